@@ -1,0 +1,1 @@
+"""The ``vairdata`` command line (click). Subcommands are imported only when used."""
