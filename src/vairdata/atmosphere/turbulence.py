@@ -269,8 +269,8 @@ class DrydenTurbulence:
             e1, cxe = Phi[0, 0, 0], Phi[0, 1, 3]
             out[0] = x0
             channels: tuple[tuple[int, int | None], ...] = ((0, None), (3, None), (4, None), (1, 3), (2, 4))
-            for i, aux in channels:
-                drive = kicks[:-1, i] if aux is None else kicks[:-1, i] + cxe * out[:-1, aux]
+            for i, driver in channels:
+                drive = kicks[:-1, i] if driver is None else kicks[:-1, i] + cxe * out[:-1, driver]
                 out[1:, i] = lfilter([1.0], [1.0, -e1], drive, zi=[e1 * x0[i]])[0]
         else:
             x = x0
