@@ -1,0 +1,196 @@
+"""Flight logs: read, validate and write (data contract, "Flight log").
+
+NetCDF is canonical (dimension ``time``, CF time units, a ``units`` attribute on each
+variable); CSV and Parquet carry the same column names and units, with time in
+seconds and the UTC origin given separately (``--t0``). Everything read is checked: a
+missing or mis-united variable, a non-finite sample, a time axis that is not strictly
+increasing or a value out of its physical range is an :class:`InputError` naming the
+file and the field.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+from vairdata.errors import InputError
+from vairdata.io.netcdf import iso_utc, open_time_series, write_netcdf_atomic
+from vairdata.io.variables import (
+    CONTROL_PREFIX,
+    CONTROL_UNITS,
+    FLIGHT_LOG_OPTIONAL,
+    FLIGHT_LOG_REQUIRED,
+    units_match,
+)
+
+#: Physical range of each variable: values outside are an input error.
+_RANGES: dict[str, tuple[float, float]] = {
+    "lat": (-90.0, 90.0),
+    "lon": (-360.0, 360.0),
+    "alt": (-1000.0, 100_000.0),
+    "roll": (-2 * np.pi, 2 * np.pi),
+    "pitch": (-np.pi / 2 - 1e-9, np.pi / 2 + 1e-9),
+    "yaw": (-2 * np.pi, 2 * np.pi),
+    "v_n": (-1e4, 1e4),
+    "v_e": (-1e4, 1e4),
+    "v_d": (-1e4, 1e4),
+    "p": (-50.0, 50.0),
+    "q": (-50.0, 50.0),
+    "r": (-50.0, 50.0),
+    "f_x": (-2000.0, 2000.0),
+    "f_y": (-2000.0, 2000.0),
+    "f_z": (-2000.0, 2000.0),
+    "mass": (0.0, 1e7),
+}
+
+
+def _expected_units(name: str) -> str | None:
+    if name in FLIGHT_LOG_REQUIRED:
+        return FLIGHT_LOG_REQUIRED[name]
+    if name in FLIGHT_LOG_OPTIONAL:
+        return FLIGHT_LOG_OPTIONAL[name]
+    if name.startswith(CONTROL_PREFIX):
+        return CONTROL_UNITS
+    return None
+
+
+def validate_flight_log(ds: xr.Dataset, path: str | os.PathLike[str] | None = None) -> xr.Dataset:
+    """Check a flight log against the contract; return it with float64 variables.
+
+    Raises
+    ------
+    InputError
+        Naming ``path`` and the offending field.
+    """
+    if "time" not in ds.coords and "time" not in ds.variables:
+        raise InputError("missing variable", path, "time")
+    time = np.asarray(ds["time"].values, dtype=float)
+    if time.size < 2:
+        raise InputError(f"needs at least 2 samples, has {time.size}", path, "time")
+    if not np.all(np.isfinite(time)):
+        bad = int(np.flatnonzero(~np.isfinite(time))[0])
+        raise InputError(f"non-finite time at sample {bad}", path, "time")
+    steps = np.diff(time)
+    if np.any(steps <= 0):
+        k = int(np.flatnonzero(steps <= 0)[0])
+        kind = "duplicate" if steps[k] == 0 else "decreasing"
+        raise InputError(f"{kind} time at sample {k + 1} (t = {time[k + 1]:.6g} s)", path, "time")
+    for name in FLIGHT_LOG_REQUIRED:
+        if name not in ds.variables:
+            raise InputError("missing variable", path, name)
+    out = ds.copy()
+    for var_name in list(ds.data_vars):
+        name = str(var_name)
+        expected = _expected_units(name)
+        if expected is None:
+            continue
+        var = ds[name]
+        if var.dims != ("time",):
+            raise InputError(f"must have the single dimension 'time', has {var.dims}", path, str(name))
+        units = var.attrs.get("units")
+        if units is None:
+            raise InputError(f"no 'units' attribute (expected '{expected}')", path, str(name))
+        if not units_match(str(units), expected):
+            raise InputError(f"units '{units}' but the contract says '{expected}'", path, str(name))
+        values = np.asarray(var.values, dtype=float)
+        finite = np.isfinite(values)
+        if not np.all(finite):
+            k = int(np.flatnonzero(~finite)[0])
+            raise InputError(
+                f"non-finite value ({values[k]}) at sample {k} (t = {time[k]:.6g} s)", path, str(name)
+            )
+        lo, hi = _RANGES.get(str(name), (-np.inf, np.inf))
+        if name == "mass" and np.any(values <= 0):
+            raise InputError("must be > 0", path, "mass")
+        if np.any(values < lo) or np.any(values > hi):
+            k = int(np.flatnonzero((values < lo) | (values > hi))[0])
+            raise InputError(
+                f"value {values[k]:.6g} at sample {k} is outside [{lo:.6g}, {hi:.6g}] {expected}",
+                path,
+                str(name),
+            )
+        out[name] = ("time", values, {**var.attrs, "units": expected})
+    out = out.assign_coords(time=("time", time, {"units": "s"}))
+    return out
+
+
+def control_names(ds: xr.Dataset) -> list[str]:
+    """The ``delta_*`` control columns of a flight log."""
+    return sorted(str(n) for n in ds.data_vars if str(n).startswith(CONTROL_PREFIX))
+
+
+def read_flight_log(path: str | os.PathLike[str], t0: str | None = None) -> xr.Dataset:
+    """Read and validate a flight log (NetCDF, CSV or Parquet).
+
+    Parameters
+    ----------
+    path
+        ``.nc``/``.nc4``/``.netcdf``, ``.csv`` or ``.parquet``/``.pq``.
+    t0
+        UTC origin (ISO 8601) of the time column of a CSV or Parquet log; ignored
+        for NetCDF, whose ``time`` units carry it.
+
+    Returns
+    -------
+    xarray.Dataset
+        Contract variables on coordinate ``time`` (float s since
+        ``attrs['time_origin']``).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("no such file", path)
+    suffix = path.suffix.lower()
+    if suffix in (".csv", ".parquet", ".pq"):
+        ds = _read_table(path, t0)
+    else:
+        ds = open_time_series(path)
+    return validate_flight_log(ds, path)
+
+
+def _read_table(path: Path, t0: str | None) -> xr.Dataset:
+    if t0 is None:
+        raise InputError("a CSV or Parquet log needs its UTC time origin (--t0 ISO-8601)", path, "time")
+    try:
+        frame = pd.read_csv(path) if path.suffix.lower() == ".csv" else pd.read_parquet(path)
+    except Exception as exc:  # pandas/pyarrow raise many kinds on corrupt input
+        raise InputError(
+            f"cannot be read as a table ({type(exc).__name__}: {exc})".splitlines()[0], path
+        ) from exc
+    if frame.empty:
+        raise InputError("has no rows", path)
+    if "time" not in frame.columns:
+        raise InputError("missing column", path, "time")
+    data_vars = {}
+    for column in frame.columns:
+        if column == "time":
+            continue
+        expected = _expected_units(str(column))
+        if expected is None:
+            continue
+        try:
+            values = pd.to_numeric(frame[column], errors="raise").to_numpy(dtype=float)
+        except (ValueError, TypeError) as exc:
+            raise InputError("has non-numeric values", path, str(column)) from exc
+        data_vars[str(column)] = ("time", values, {"units": expected})
+    try:
+        time = pd.to_numeric(frame["time"], errors="raise").to_numpy(dtype=float)
+    except (ValueError, TypeError) as exc:
+        raise InputError("has non-numeric values", path, "time") from exc
+    try:
+        origin = iso_utc(t0)
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"--t0 {t0!r} is not an ISO 8601 time", path, "time") from exc
+    return xr.Dataset(
+        data_vars, coords={"time": ("time", time, {"units": "s"})}, attrs={"time_origin": origin}
+    )
+
+
+def write_flight_log(ds: xr.Dataset, path: str | os.PathLike[str], force: bool = False) -> Path:
+    """Validate and write a flight log as contract NetCDF (atomically)."""
+    checked = validate_flight_log(ds, path)
+    checked.attrs.setdefault("Conventions", "CF-1.8")
+    return write_netcdf_atomic(checked, path, force=force)

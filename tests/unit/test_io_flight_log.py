@@ -1,0 +1,103 @@
+"""Flight-log reading and validation, and the NetCDF time convention."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from vairdata.errors import InputError, OutputExistsError
+from vairdata.io.flight_log import read_flight_log, write_flight_log
+from vairdata.io.netcdf import absolute_time, write_netcdf_atomic
+from vairdata.io.variables import FLIGHT_LOG_REQUIRED
+
+
+def make_log(n: int = 50) -> xr.Dataset:
+    t = np.arange(n) * 0.01
+    data = {name: ("time", np.zeros(n), {"units": units}) for name, units in FLIGHT_LOG_REQUIRED.items()}
+    data["lat"] = ("time", np.full(n, 40.0), {"units": "degrees_north"})
+    data["alt"] = ("time", 20000.0 - 100 * t, {"units": "m"})
+    data["f_z"] = ("time", np.full(n, -9.8), {"units": "m/s^2"})
+    data["delta_elevator"] = ("time", np.full(n, 0.01), {"units": "rad"})
+    return xr.Dataset(data, coords={"time": ("time", t)}, attrs={"time_origin": "2007-02-24T10:00:00Z"})
+
+
+def test_round_trip_netcdf_keeps_time_origin(tmp_path: Path) -> None:
+    path = write_flight_log(make_log(), tmp_path / "flight.nc")
+    raw = xr.open_dataset(path)  # CF decoding by a third-party reader gives dates
+    assert raw["time"].values[0] == np.datetime64("2007-02-24T10:00:00")
+    back = read_flight_log(path)
+    assert back.attrs["time_origin"] == "2007-02-24T10:00:00Z"
+    np.testing.assert_allclose(back["time"], make_log()["time"])
+    assert absolute_time(back)[1] == np.datetime64("2007-02-24T10:00:00.010")
+    assert back["lat"].attrs["units"] == "deg"
+
+
+def test_writes_are_deterministic_and_never_overwrite(tmp_path: Path) -> None:
+    a = write_flight_log(make_log(), tmp_path / "a.nc")
+    b = write_flight_log(make_log(), tmp_path / "b.nc")
+    assert hashlib.sha256(a.read_bytes()).digest() == hashlib.sha256(b.read_bytes()).digest()
+    with pytest.raises(OutputExistsError, match="--force"):
+        write_flight_log(make_log(), a)
+    write_flight_log(make_log(60), a, force=True)
+    assert read_flight_log(a).sizes["time"] == 60
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+@pytest.mark.parametrize(
+    ("mutate", "field", "message"),
+    [
+        (lambda ds: ds.drop_vars("v_n"), "v_n", "missing"),
+        (lambda ds: ds.assign(p=ds["p"].assign_attrs(units="deg/s")), "p", "units"),
+        (lambda ds: ds.assign(q=("time", ds["q"].values)), "q", "units"),
+        (lambda ds: ds.assign(f_x=ds["f_x"].where(ds["time"] != ds["time"][5])), "f_x", "non-finite"),
+        (
+            lambda ds: ds.assign_coords(time=np.r_[ds["time"].values[:10], ds["time"].values[9:-1]]),
+            "time",
+            "dup",
+        ),
+        (lambda ds: ds.assign_coords(time=ds["time"].values[::-1]), "time", "decreasing"),
+        (lambda ds: ds.assign(lat=ds["lat"] + 100), "lat", "outside"),
+        (lambda ds: ds.assign(mass=("time", np.zeros(ds.sizes["time"]), {"units": "kg"})), "mass", "> 0"),
+    ],
+)
+def test_bad_logs_name_the_file_and_field(tmp_path: Path, mutate, field: str, message: str) -> None:  # type: ignore[no-untyped-def]
+    path = tmp_path / "bad.nc"
+    write_netcdf_atomic(mutate(make_log()), path)
+    with pytest.raises(InputError) as info:
+        read_flight_log(path)
+    assert info.value.field == field
+    assert str(path) in str(info.value) and message in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_csv_and_parquet_need_t0_and_read_like_netcdf(tmp_path: Path) -> None:
+    ds = make_log()
+    frame = ds.to_dataframe().reset_index()
+    csv = tmp_path / "log.csv"
+    frame.to_csv(csv, index=False)
+    with pytest.raises(InputError, match="--t0"):
+        read_flight_log(csv)
+    from_csv = read_flight_log(csv, t0="2007-02-24T10:00:00Z")
+    pq = tmp_path / "log.parquet"
+    frame.to_parquet(pq)
+    from_pq = read_flight_log(pq, t0="2007-02-24T10:00:00")
+    for other in (from_csv, from_pq):
+        np.testing.assert_allclose(other["alt"], ds["alt"])
+        assert other.attrs["time_origin"] == "2007-02-24T10:00:00Z"
+
+
+def test_corrupt_and_empty_files(tmp_path: Path) -> None:
+    junk = tmp_path / "junk.nc"
+    junk.write_bytes(b"\x89HDF\r\n garbage")
+    with pytest.raises(InputError, match="not a readable NetCDF"):
+        read_flight_log(junk)
+    empty = tmp_path / "empty.csv"
+    empty.write_text("")
+    with pytest.raises(InputError, match=str(empty)):
+        read_flight_log(empty, t0="2007-02-24T10:00:00Z")
+    with pytest.raises(InputError, match="no such file"):
+        read_flight_log(tmp_path / "absent.nc")
