@@ -34,7 +34,8 @@ def test_help_does_not_import_the_heavy_stack() -> None:
     code = (
         "import sys; from vairdata.cli.main import main\n"
         "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
-        "heavy = [m for m in ('xarray', 'jsbsim', 'scipy', 'matplotlib', 'dask', 'numba') if m in sys.modules]\n"
+        "mods = ('xarray', 'jsbsim', 'scipy', 'matplotlib', 'dask', 'numba')\n"
+        "heavy = [m for m in mods if m in sys.modules]\n"
         "print('HEAVY:' + ','.join(heavy))"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
