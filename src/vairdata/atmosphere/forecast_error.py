@@ -99,8 +99,8 @@ class GaussMarkovWindError:
             ``delta_{k+1} = phi * delta_k + w_k``, ``var(w_k) = q``; each ``(2,)``:
             ``phi = exp(-|V_z| dt / H)``, ``q = sigma^2 (1 - phi^2)``.
         """
-        phi = np.exp(-abs(float(v_down)) * float(dt) / self.scale_m)
-        return phi, self.sigma**2 * -np.expm1(2.0 * np.log(phi))
+        x = abs(float(v_down)) * float(dt) / self.scale_m
+        return np.exp(-x), self.sigma**2 * -np.expm1(-2.0 * x)
 
     def sample_profile(self, alt_m: ArrayLike, rng: np.random.Generator) -> tuple[FloatArray, FloatArray]:
         """Draw one realisation of ``(delta_e, delta_n)`` at the given altitudes.
