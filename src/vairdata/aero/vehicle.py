@@ -1,0 +1,420 @@
+"""The vehicle: reference geometry, mass and aerodynamic database (ADB) with evaluation.
+
+Force coefficients (paper Eq. 13, 24-28)::
+
+    F_body = qbar * S * c_body,     qbar = gamma/2 p M^2
+
+``c_body`` is the sum of the ADB terms of each force axis, turned into body axes
+(x forward, y right, z down). For JSBSim's wind axes the terms give (D, Y, L)
+coefficients and ``c_body = T_body_from_wind(alpha, beta) @ (-C_D, C_Y, -C_L)``;
+for stability axes ``T_body_from_stab(alpha)`` (Eq. 11). The derivatives with
+respect to alpha, beta, Mach and TAS are analytic: the chain rule through every
+term (Eq. 26-28) plus the derivative of the axis rotation.
+
+Representations of the tables: ``"table"`` (exact, clamped multilinear as JSBSim),
+``"surrogate"`` (tanh networks, Eq. 25) and ``"spline"`` (tensor cubic splines).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from vairdata.aero.expr import GRAD_NAMES, Context, Leaf, Node, evaluate, from_json
+from vairdata.aero.surrogate import FitReport, TanhNet, train
+from vairdata.aero.tables import GridTable
+
+log = logging.getLogger(__name__)
+
+Arr = np.ndarray
+Representation = Literal["surrogate", "spline", "table"]
+REPRESENTATIONS: tuple[str, ...] = ("surrogate", "spline", "table")
+FORCE_FRAMES = ("wind", "body", "stability", "axial_normal")
+_NG = len(GRAD_NAMES)
+
+
+@dataclass
+class AeroState:
+    """Aerodynamic state, all arrays of shape (N,), SI units and radians.
+
+    ``controls`` maps contract control names (``delta_elevator`` ...) to deflections
+    in rad; a control the vehicle uses but that is missing is taken as 0.
+    ``others`` optionally maps JSBSim property names of the vehicle's other inputs
+    (``Vehicle.other_inputs``) to values in the property's own units.
+    """
+
+    alpha: Arr
+    beta: Arr
+    mach: Arr
+    tas: Arr
+    altitude: Arr
+    p: Arr
+    q: Arr
+    r: Arr
+    controls: dict[str, Arr] = field(default_factory=dict)
+    others: dict[str, Arr] | None = None
+
+
+@dataclass
+class AeroCoefficients:
+    """Body-axis force coefficients and their analytic derivatives, each (N, 3)."""
+
+    c_body: Arr
+    d_alpha: Arr
+    d_beta: Arr
+    d_mach: Arr
+    d_tas: Arr
+    c_native: Arr  # the coefficients of the native axes (e.g. C_D, C_Y, C_L), (N, 3)
+
+
+@dataclass
+class TableEntry:
+    """One lookup table of the ADB with its representations."""
+
+    inputs: tuple[Node, ...]
+    grid: GridTable
+    source: str
+    input_names: list[str]
+    net: TanhNet | None = None
+    fit: FitReport | None = None
+
+
+class Vehicle:
+    """A vehicle with its ADB. Build with :func:`vairdata.aero.load_vehicle`.
+
+    Attributes
+    ----------
+    name, reference_area_m2, span_m, chord_m, mass_kg
+        Reference geometry (SI) and mass (empty + point masses + tank contents for
+        a JSBSim import; see ``mass_note``).
+    control_names
+        Contract names (``delta_*``) of the control deflections the forces use.
+    control_properties
+        Contract control name -> JSBSim ``fcs/`` property.
+    other_inputs
+        Other JSBSim properties the forces read -> default value used when absent.
+    """
+
+    def __init__(
+        self,
+        *,
+        name: str,
+        reference_area_m2: float,
+        span_m: float,
+        chord_m: float,
+        mass_kg: float,
+        force_frame: str,
+        term_scale: float,
+        terms: list[dict[str, Any]],
+        functions: dict[str, Node],
+        tables: dict[str, TableEntry],
+        controls: dict[str, str],
+        others: dict[str, float],
+        source: str = "",
+        mass_note: str = "",
+    ) -> None:
+        if force_frame not in FORCE_FRAMES:
+            raise ValueError(f"force_frame must be one of {FORCE_FRAMES}")
+        self.name = name
+        self.reference_area_m2 = float(reference_area_m2)
+        self.span_m = float(span_m)
+        self.chord_m = float(chord_m)
+        self.mass_kg = float(mass_kg)
+        self.force_frame = force_frame
+        self.term_scale = float(term_scale)
+        self.terms = terms
+        self.functions = functions
+        self.tables = tables
+        self.control_properties = dict(controls)
+        self.control_names: tuple[str, ...] = tuple(controls)
+        self.other_inputs = dict(others)
+        self.source = source
+        self.mass_note = mass_note
+        self._table_inputs = {k: t.inputs for k, t in tables.items()}
+        self._axis_terms = [[str(t["name"]) for t in terms if int(t["axis"]) == a] for a in range(3)]
+        self._uses_clsq = any(
+            isinstance(n, Leaf) and n.name == "clsq" for t in terms for n in _walk(str(t["name"]), functions)
+        )
+
+    @property
+    def uses_cl_squared(self) -> bool:
+        """Whether a force term reads ``aero/cl-squared`` (the square of the total C_L)."""
+        return self._uses_clsq
+
+    # ------------------------------------------------------------------ evaluation
+    def _variables(self, s: AeroState) -> dict[str, tuple[Arr, Arr | None]]:
+        alpha = np.asarray(s.alpha, dtype=float)
+        n = alpha.shape[0]
+        beta = np.asarray(s.beta, dtype=float)
+        mach = np.asarray(s.mach, dtype=float)
+        tas = np.asarray(s.tas, dtype=float)
+
+        def unit(k: int) -> Arr:
+            g = np.zeros((n, _NG))
+            g[:, k] = 1.0
+            return g
+
+        ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
+        safe_v = np.where(tas != 0.0, tas, np.inf)
+        bi2vel = self.span_m / (2.0 * safe_v)
+        ci2vel = self.chord_m / (2.0 * safe_v)
+        g_bi = np.zeros((n, _NG))
+        g_bi[:, 3] = -bi2vel / safe_v
+        g_ci = np.zeros((n, _NG))
+        g_ci[:, 3] = -ci2vel / safe_v
+
+        def g_uvw(d_a: Arr, d_b: Arr, d_v: Arr) -> Arr:
+            g = np.zeros((n, _NG))
+            g[:, 0], g[:, 1], g[:, 3] = d_a, d_b, d_v
+            return g
+
+        zero = np.zeros(n)
+        out: dict[str, tuple[Arr, Arr | None]] = {
+            "alpha": (alpha, unit(0)),
+            "beta": (beta, unit(1)),
+            "mach": (mach, unit(2)),
+            "tas": (tas, unit(3)),
+            "altitude": (np.asarray(s.altitude, dtype=float), None),
+            "p": (np.asarray(s.p, dtype=float), None),
+            "q": (np.asarray(s.q, dtype=float), None),
+            "r": (np.asarray(s.r, dtype=float), None),
+            "bi2vel": (bi2vel, g_bi),
+            "ci2vel": (ci2vel, g_ci),
+            "u_aero": (tas * ca * cb, g_uvw(-tas * sa * cb, -tas * ca * sb, ca * cb)),
+            "v_aero": (tas * sb, g_uvw(zero, tas * cb, sb)),
+            "w_aero": (tas * sa * cb, g_uvw(tas * ca * cb, -tas * sa * sb, sa * cb)),
+            "qbar": (np.ones(n), None),
+        }
+        for name in self.control_names:
+            v = s.controls.get(name)
+            out[f"ctrl:{name}"] = (
+                np.zeros(n) if v is None else np.broadcast_to(np.asarray(v, float), (n,)),
+                None,
+            )
+        others = s.others or {}
+        if "aero/cl-squared" in others:
+            # JSBSim's own (one-frame-lagged) value, e.g. to reproduce a JSBSim run exactly;
+            # without it the self-consistent C_L^2 of this state is used.
+            out["clsq"] = (np.broadcast_to(np.asarray(others["aero/cl-squared"], float), (n,)), None)
+        for prop, default in self.other_inputs.items():
+            v = others.get(prop)
+            out[f"other:{prop}"] = (
+                np.full(n, default) if v is None else np.broadcast_to(np.asarray(v, float), (n,)),
+                None,
+            )
+        return out
+
+    def _table_eval(self, representation: str) -> Any:
+        tables = self.tables
+        if representation == "table":
+            return lambda tid, xs: tables[tid].grid.linear(xs)
+        if representation == "spline":
+            return lambda tid, xs: tables[tid].grid.spline(xs)
+        if representation == "surrogate":
+            missing = [k for k, t in tables.items() if t.net is None]
+            if missing:
+                self.train_surrogates()
+
+            def run(tid: str, xs: list[Arr]) -> tuple[Arr, list[Arr]]:
+                net = tables[tid].net
+                assert net is not None
+                return net(xs)
+
+            return run
+        raise ValueError(f"representation must be one of {REPRESENTATIONS}, not {representation!r}")
+
+    def native_coefficients(
+        self, state: AeroState, representation: str = "surrogate", with_grad: bool = True
+    ) -> tuple[Arr, Arr]:
+        """Coefficients on the native axes (N, 3) and their gradients (N, 3, 4)."""
+        variables = self._variables(state)
+        n = variables["alpha"][0].shape[0]
+        ctx = Context(
+            variables, self.functions, self._table_inputs, self._table_eval(representation), n, with_grad
+        )
+        c = np.zeros((n, 3))
+        g = np.zeros((n, 3, _NG))
+        order = (2, 0, 1)  # LIFT first: aero/cl-squared needs the total lift coefficient
+        for axis in order:
+            for name in self._axis_terms[axis]:
+                v, gr = evaluate(_ref(name), ctx)
+                c[:, axis] += v
+                if gr is not None:
+                    g[:, axis, :] += gr
+            if axis == 2 and self._uses_clsq and "clsq" not in variables:
+                cl = c[:, 2] * self.term_scale
+                # LIFT terms never read aero/cl-squared (checked at import), so the memo stays valid.
+                variables["clsq"] = (cl * cl, 2.0 * cl[:, None] * g[:, 2, :] * self.term_scale)
+        return c * self.term_scale, g * self.term_scale
+
+    def force_coefficients(self, state: AeroState, representation: str = "surrogate") -> AeroCoefficients:
+        """Body-axis force coefficients and analytic derivatives (Eq. 13, 26-28)."""
+        c, g = self.native_coefficients(state, representation)
+        alpha = np.asarray(state.alpha, dtype=float)
+        beta = np.asarray(state.beta, dtype=float)
+        frame = self.force_frame
+        if frame == "body":
+            return AeroCoefficients(c, g[:, :, 0], g[:, :, 1], g[:, :, 2], g[:, :, 3], c)
+        sign = np.array([-1.0, 1.0, -1.0])
+        w = c * sign
+        gw = g * sign[None, :, None]
+        if frame == "axial_normal":
+            return AeroCoefficients(w, gw[:, :, 0], gw[:, :, 1], gw[:, :, 2], gw[:, :, 3], c)
+        if frame == "stability":
+            beta = np.zeros_like(alpha)
+        T, dT_da, dT_db = _body_from_wind(alpha, beta)
+        cb = np.einsum("nij,nj->ni", T, w)
+        d = np.einsum("nij,njk->nik", T, gw)
+        d_alpha = d[:, :, 0] + np.einsum("nij,nj->ni", dT_da, w)
+        d_beta = d[:, :, 1] + (0.0 if frame == "stability" else np.einsum("nij,nj->ni", dT_db, w))
+        return AeroCoefficients(cb, d_alpha, d_beta, d[:, :, 2], d[:, :, 3], c)
+
+    def force_body_newton(self, state: AeroState, qbar: Arr, representation: str = "surrogate") -> Arr:
+        """Aerodynamic force in body axes, N (N, 3): qbar * S * c_body (Eq. 13)."""
+        c = self.force_coefficients(state, representation).c_body
+        return np.asarray(qbar, dtype=float)[:, None] * self.reference_area_m2 * c
+
+    # ------------------------------------------------------------------ surrogates
+    def train_surrogates(self, neurons: int = 8, target: float = 0.01, only_missing: bool = True) -> None:
+        """Train (deterministically) a tanh surrogate for every table (see ``surrogate.train``)."""
+        for tid, entry in self.tables.items():
+            if only_missing and entry.net is not None:
+                continue
+            entry.net, entry.fit = train(entry.grid, key=f"{self.name}/{tid}", neurons=neurons, target=target)
+            if entry.fit.grew:
+                log.info("table %s needed %d neurons", tid, entry.fit.neurons)
+
+    def surrogate_report(self) -> list[dict[str, Any]]:
+        """Per-table surrogate errors (fractions of each table's range), worst first."""
+        rows: list[dict[str, Any]] = []
+        for tid, e in self.tables.items():
+            if e.fit is None:
+                continue
+            rows.append(
+                {
+                    "table": tid,
+                    "inputs": e.input_names,
+                    "shape": list(e.grid.values.shape),
+                    "neurons": e.fit.neurons,
+                    "grew": e.fit.grew,
+                    "rms_breakpoints": e.fit.rms_breakpoints,
+                    "rms_midpoints": e.fit.rms_midpoints,
+                    "max_breakpoints": e.fit.max_breakpoints,
+                    "max_midpoints": e.fit.max_midpoints,
+                    "source": e.source,
+                }
+            )
+        rows.sort(key=lambda r: -max(float(r["rms_breakpoints"]), float(r["rms_midpoints"])))
+        return rows
+
+    def to_parts(self) -> dict[str, Any]:
+        """Plain description (used by the NetCDF writer)."""
+        return {
+            "name": self.name,
+            "reference_area_m2": self.reference_area_m2,
+            "span_m": self.span_m,
+            "chord_m": self.chord_m,
+            "mass_kg": self.mass_kg,
+            "force_frame": self.force_frame,
+            "term_scale": self.term_scale,
+            "terms": self.terms,
+            "functions": {k: v.to_json() for k, v in self.functions.items()},
+            "controls": self.control_properties,
+            "others": self.other_inputs,
+            "source": self.source,
+            "mass_note": self.mass_note,
+        }
+
+
+def _ref(name: str) -> Node:
+    from vairdata.aero.expr import FuncRef
+
+    return FuncRef(name)
+
+
+def _walk(name: str, functions: Mapping[str, Node]) -> list[Node]:
+    from vairdata.aero.expr import FuncRef, walk
+
+    return walk(FuncRef(name), functions)
+
+
+def _body_from_wind(alpha: Arr, beta: Arr) -> tuple[Arr, Arr, Arr]:
+    """JSBSim's ``Tw2b`` (body from wind) and its derivatives wrt alpha and beta, (N, 3, 3)."""
+    ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
+    z = np.zeros_like(alpha)
+    T = np.stack(
+        [
+            np.stack([ca * cb, -ca * sb, -sa], -1),
+            np.stack([sb, cb, z], -1),
+            np.stack([sa * cb, -sa * sb, ca], -1),
+        ],
+        -2,
+    )
+    dA = np.stack(
+        [
+            np.stack([-sa * cb, sa * sb, -ca], -1),
+            np.stack([z, z, z], -1),
+            np.stack([ca * cb, -ca * sb, -sa], -1),
+        ],
+        -2,
+    )
+    dB = np.stack(
+        [
+            np.stack([-ca * sb, -ca * cb, z], -1),
+            np.stack([cb, -sb, z], -1),
+            np.stack([-sa * sb, -sa * cb, z], -1),
+        ],
+        -2,
+    )
+    return T, dA, dB
+
+
+def vehicle_from_parts(parts: Mapping[str, Any], tables: dict[str, TableEntry]) -> Vehicle:
+    """Build a :class:`Vehicle` from the importer's or the reader's plain pieces."""
+    functions = {k: (v if isinstance(v, Node) else from_json(v)) for k, v in dict(parts["functions"]).items()}
+    return Vehicle(
+        name=str(parts["name"]),
+        reference_area_m2=float(parts["reference_area_m2"]),
+        span_m=float(parts["span_m"]),
+        chord_m=float(parts["chord_m"]),
+        mass_kg=float(parts["mass_kg"]),
+        force_frame=str(parts["force_frame"]),
+        term_scale=float(parts["term_scale"]),
+        terms=[dict(t) for t in parts["terms"]],
+        functions=functions,
+        tables=tables,
+        controls=dict(parts["controls"]),
+        others={k: float(v) for k, v in dict(parts["others"]).items()},
+        source=str(parts.get("source", "")),
+        mass_note=str(parts.get("mass_note", "")),
+    )
+
+
+def dumps(obj: Any) -> str:
+    """Compact JSON for NetCDF attributes."""
+    return json.dumps(obj, separators=(",", ":"), sort_keys=False)
+
+
+def load_vehicle_path(name_or_path: str | Path) -> Vehicle:
+    """Load a vehicle: our ADB NetCDF, a JSBSim aircraft XML, or a bundled JSBSim name."""
+    p = Path(name_or_path)
+    if p.suffix.lower() in (".nc", ".nc4", ".netcdf"):
+        from vairdata.aero.adb_file import read_adb
+
+        return read_adb(p)
+    from vairdata.aero.jsbsim_import import import_jsbsim
+
+    parts = import_jsbsim(name_or_path)
+    raw_tables = parts.pop("tables")
+    assert isinstance(raw_tables, dict)
+    tables = {
+        tid: TableEntry(inputs=inp, grid=grid, source=src, input_names=names)
+        for tid, (inp, grid, src, names) in raw_tables.items()
+    }
+    return vehicle_from_parts(parts, tables)
