@@ -1,0 +1,467 @@
+"""``write_report``: from a run directory to ``report.html``, the figures as PNG and ``report.json``.
+
+Layout of the output directory (by default ``<run_dir>/report``):
+
+- ``report.html``: self-contained (CSS inline, figures as base64 PNG, no external URL);
+- ``<slug>.png``: each figure, the same bytes as embedded (``overview.png``, ``alpha.png``,
+  ``error_alpha.png``, ``wind.png``, ``vane_oscillation.png``, ``lateral_load_factor.png``,
+  ``innovations_<method>.png``, ``nis.png``, ...: the figures the inputs allow);
+- ``report.json``: the list of figures and the statistics (SI units, radians).
+
+Every file is written atomically (temporary file, then rename), the HTML last. An existing
+report is never overwritten unless ``force=True``; with it, figures of the old report that
+the new one no longer has are removed (only those the old ``report.json`` lists).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from importlib import metadata
+from io import BytesIO
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from vairdata.errors import InputError, OutputExistsError
+from vairdata.report import figures as figs
+from vairdata.report.data import AIR_DATA, RunData, first_time, load_run
+from vairdata.report.html import FigureEntry, Page, Section, render_page, table_html
+from vairdata.report.stats import TABLE1_BOUNDS, ErrorStats, error_statistics, measurement_statistics
+
+REPORT_NAME = "report.html"
+MANIFEST_NAME = "report.json"
+DPI = 100
+DEFAULT_T_START = 15.0
+"""Seconds after the flight's first sample before which statistics ignore samples (paper Sec. V)."""
+
+_SYMBOL = {"alpha": "α", "beta": "β", "mach": "Mach", "tas": "TAS"}
+_DIGITS = {"alpha": 3, "beta": 3, "mach": 4, "tas": 2}
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        os.chmod(tmp, 0o666 & ~_umask())
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _png(fig: Figure) -> bytes:
+    buffer = BytesIO()
+    fig.savefig(buffer, format="png", dpi=DPI, metadata={"Software": None})
+    return buffer.getvalue()
+
+
+def _fmt(value: float, digits: int) -> str:
+    return "-" if not math.isfinite(value) else f"{value:.{digits}f}"
+
+
+def _pct(share: float) -> str:
+    return "-" if not math.isfinite(share) else f"{100.0 * share:.1f} %"
+
+
+def _display(name: str, value: float) -> float:
+    return value * figs.quantity(name).factor
+
+
+def _stats_table(stats: dict[str, dict[str, ErrorStats]], share_label: str) -> str:
+    names = [n for n in AIR_DATA if any(n in s for s in stats.values())]
+    header = [
+        [("method", 1)] + [(f"{_SYMBOL[n]} [{figs.quantity(n).unit}]", 3) for n in names],
+        [("", 1)] + [(h, 1) for _ in names for h in ("RMS", "max", share_label)],
+    ]
+    rows = []
+    for label, per_name in stats.items():
+        row = [label]
+        for n in names:
+            s = per_name.get(n)
+            if s is None:
+                row += ["-", "-", "-"]
+            else:
+                row += [
+                    _fmt(_display(n, s.rms), _DIGITS[n]),
+                    _fmt(_display(n, s.max_abs), _DIGITS[n]),
+                    _pct(s.within),
+                ]
+        rows.append(row)
+    return table_html(header, rows)
+
+
+def _stats_json(stats: dict[str, dict[str, ErrorStats]], share_key: str) -> dict[str, Any]:
+    def num(x: float) -> float | None:
+        return x if math.isfinite(x) else None
+
+    return {
+        label: {
+            n: {"rms": num(s.rms), "max": num(s.max_abs), share_key: num(s.within), "n": s.n}
+            for n, s in per_name.items()
+        }
+        for label, per_name in stats.items()
+    }
+
+
+class _Builder:
+    """Renders figures into sections, remembering every entry."""
+
+    def __init__(self) -> None:
+        self.entries: list[FigureEntry] = []
+
+    def add(self, section: Section, slug: str, title: str, fig: Figure | None, caption: str) -> bool:
+        if fig is None:
+            return False
+        entry = FigureEntry(slug=slug, title=title, caption=caption, png=_png(fig))
+        section.figures.append(entry)
+        self.entries.append(entry)
+        return True
+
+
+def _air_data_caption(name: str, run: RunData) -> str:
+    q = figs.quantity(name)
+    meas = figs.MEASURED_NAME[name]
+    parts = [f"{q.label[0].upper()}{q.label[1:]} of each method (one panel each)"]
+    if run.flight is not None and meas in run.flight:
+        bound = TABLE1_BOUNDS.get(name)
+        what = "vane" if name in ("alpha", "beta") else "probe"
+        if bound is not None:
+            parts.append(
+                f"against the measured {what} ({meas}, red) with its declared accuracy "
+                f"± {bound * q.factor:g} {q.unit} (Table 1, shaded)"
+            )
+        else:
+            parts.append(f"against the measurement ({meas}, red; Table 1 declares no accuracy for it)")
+    else:
+        parts.append(f"(the flight log has no {meas}: no measurement drawn)")
+    parts.append(
+        "and the truth (dashed)"
+        if run.truth is not None and name in run.truth
+        else "(no truth in the run: none drawn)"
+    )
+    paper = {
+        "alpha": " Compare paper Figs. 6, 10 and 14.",
+        "beta": " Compare paper Figs. 8, 11 and 15.",
+        "mach": " Compare paper Figs. 9, 13 and 16.",
+        "tas": "",
+    }[name]
+    return " ".join(parts) + "." + paper
+
+
+def build_page(
+    run: RunData, t_start: float = DEFAULT_T_START
+) -> tuple[Page, list[FigureEntry], dict[str, Any]]:
+    """Figures, captions, tables and statistics of a run.
+
+    Returns
+    -------
+    (Page, list of FigureEntry, dict)
+        The page to render, its figures in order, and the statistics for ``report.json``.
+    """
+    t0 = first_time(run)
+    t_from = t0 + t_start
+    ests = run.estimates
+    builder = _Builder()
+    sections: list[Section] = []
+    origin = run.time_origin or "an unknown origin"
+
+    # Overview
+    overview = Section("Flight overview", anchor="overview")
+    builder.add(
+        overview,
+        "overview",
+        "Altitude, Mach number and true airspeed",
+        figs.fig_overview(run.flight, run.truth, ests),
+        "Altitude of the flight log (H_meas) and the pressure altitude of each estimate; Mach number and "
+        "true airspeed of each estimate, of the measurement when logged (red) and of the truth (dashed) "
+        f"when there is one. Time in seconds since {origin}.",
+    )
+    sections.append(overview)
+
+    # Statistics
+    truth_stats: dict[str, dict[str, ErrorStats]] = {}
+    meas_stats: dict[str, dict[str, ErrorStats]] = {}
+    for label, est in ests.items():
+        if run.truth is not None:
+            truth_stats[label] = error_statistics(est, run.truth, t_from)
+        if run.flight is not None:
+            meas_stats[label] = measurement_statistics(est, run.flight, t_from)
+    stats_section = Section("Statistics", anchor="statistics")
+    window = (
+        f"Samples from t = {t_from:g} s on ({t_start:g} s after the first sample at t = {t0:g} s; "
+        "the paper judges the vanes only after 15 s)."
+    )
+    html_parts = []
+    if any(truth_stats.values()):
+        html_parts.append("<h3>Against the truth</h3>")
+        html_parts.append(
+            f"<p>Absolute error: RMS and maximum; share of samples whose error lies within "
+            f"± 2σ of the estimate's own standard deviation (about 95 % if the σ is honest). "
+            f"{window}</p>"
+        )
+        html_parts.append(_stats_table(truth_stats, "within 2σ"))
+    else:
+        html_parts.append(
+            "<p>No truth in the run (truth.nc absent or without alpha, beta, mach, tas): "
+            "no error statistics.</p>"
+        )
+    if any(meas_stats.values()):
+        html_parts.append("<h3>Against the measured vanes and probes</h3>")
+        html_parts.append(
+            "<p>Estimate minus measurement: RMS and maximum; share of samples within the "
+            "declared accuracy of Table 1 (± 0.5 deg for α and β, ± 0.01 for Mach; none "
+            f"declared for TAS). The measurement has its own errors. {window}</p>"
+        )
+        html_parts.append(_stats_table(meas_stats, "within Table 1"))
+    stats_section.html = "\n".join(html_parts)
+    sections.append(stats_section)
+
+    # Air data, one section per quantity
+    titles = {"alpha": "Angle of attack", "beta": "Sideslip", "mach": "Mach number", "tas": "True airspeed"}
+    for name in AIR_DATA:
+        section = Section(titles[name], anchor=name)
+        q = figs.quantity(name)
+        builder.add(
+            section,
+            name,
+            f"{titles[name]}: estimates against measurement and truth",
+            figs.fig_air_data(name, ests, run.flight, run.truth, TABLE1_BOUNDS.get(name)),
+            _air_data_caption(name, run),
+        )
+        builder.add(
+            section,
+            f"error_{name}",
+            f"{titles[name]}: error against truth with 2σ envelope",
+            figs.fig_error(name, ests, run.truth, t_from),
+            f"Estimate minus truth ({q.unit}) of each method, shaded ± 2 {name}_std (the estimate's "
+            f"own 1σ); the dotted line marks the start of the statistics window (t = {t_from:g} s). "
+            "The vertical scale shows the bulk of the curves after it.",
+        )
+        if name == "beta":
+            builder.add(
+                section,
+                "lateral_load_factor",
+                "Lateral load factor and sideslip",
+                figs.fig_lateral_load_factor(run.flight, run.truth, ests),
+                "Lateral load factor n_y = f_y / g0 measured by the accelerometer (paper Fig. 12), "
+                "above the sideslip of the measurement, each method and the truth: through the "
+                "aerodynamic model a lateral force goes with a sideslip, which is how the EKF "
+                "sees β.",
+            )
+        if section.figures:
+            sections.append(section)
+
+    # Wind
+    wind = Section("Wind", anchor="wind")
+    has_forecast = any(f"forecast_{c}" in e for e in ests.values() for c in ("wind_n", "wind_e"))
+    builder.add(
+        wind,
+        "wind",
+        "Wind: estimated, forecast and true",
+        figs.fig_wind(ests, run.truth),
+        "North and east wind (the direction the air moves towards) of each method with ± 2σ, "
+        + (
+            "the forecast wind at the vehicle (dotted, forecast_wind_n/e of the estimate that carries it)"
+            if has_forecast
+            else "(no estimate carries the forecast wind at the vehicle, forecast_wind_n/e: curve omitted)"
+        )
+        + (" and the truth (dashed)." if run.truth is not None else "; no truth in the run."),
+    )
+    for comp in ("wind_n", "wind_e"):
+        builder.add(
+            wind,
+            f"error_{comp}",
+            f"{figs.quantity(comp).label.capitalize()}: error against truth",
+            figs.fig_error(comp, ests, run.truth, t_from),
+            f"Estimated minus true {figs.quantity(comp).label} (m/s), shaded ± 2 {comp}_std.",
+        )
+    if wind.figures:
+        sections.append(wind)
+
+    # Vanes at low airspeed
+    vane = Section("Vanes at low airspeed", anchor="vanes")
+    result = figs.fig_vane_oscillation(run.flight, run.truth, ests)
+    if result is not None:
+        fig, reference = result
+        ref_text = (
+            "the truth (dashed)"
+            if reference == "truth"
+            else f"the {reference} estimate (no truth in the run)"
+        )
+        builder.add(
+            vane,
+            "vane_oscillation",
+            "Vane measurements in the first 20 s",
+            fig,
+            "Measured angle of attack and sideslip in the first 20 s against "
+            + ref_text
+            + ", and the airspeed below: at low airspeed the lightly damped vanes oscillate, "
+            "the virtual air data do not (paper Fig. 7).",
+        )
+        sections.append(vane)
+
+    # Filter consistency
+    consistency = Section("Filter consistency", anchor="consistency")
+    for label, est in ests.items():
+        safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in label)
+        builder.add(
+            consistency,
+            f"innovations_{safe}",
+            f"Innovations of the {label} estimate",
+            figs.fig_innovations(est, label),
+            "Innovations (measurement minus prediction) of each measurement the filter uses, with "
+            "± 2 predicted σ when the estimate carries it; about 95 % of the points should fall "
+            f"inside. At most {figs.MAX_INNOVATION_ROWS} panels.",
+        )
+    nis_notes = []
+    for label, est in ests.items():
+        if "nis" in est and est["nis"].dims == ("time",):
+            dof = figs.nis_dof(est)
+            if dof is not None:
+                lo, hi = figs.nis_bounds(dof)
+                nis = np.asarray(est["nis"].values, float)
+                finite = nis[np.isfinite(nis)]
+                if finite.size:
+                    share = float(np.mean((finite >= lo) & (finite <= hi)))
+                    nis_notes.append(
+                        f"{label}: {100 * share:.1f} % inside, mean {finite.mean():.2f} (expected {dof})"
+                    )
+    builder.add(
+        consistency,
+        "nis",
+        "Normalized innovation squared",
+        figs.fig_nis(ests),
+        "NIS of each estimate that has it (single values as dots, 1-s running mean as line), with "
+        "the 95 % χ² interval for the number of measurements (degrees of freedom from the nis "
+        "attributes, else the number of innovations). " + ("; ".join(nis_notes) + "." if nis_notes else ""),
+    )
+    builder.add(
+        consistency,
+        "quality",
+        "Quality flags",
+        figs.fig_quality(ests),
+        "Quality flags (integers) of each estimate that has them; see the variable's "
+        "flag_meanings attribute for what they mean.",
+    )
+    if consistency.figures:
+        sections.append(consistency)
+
+    notes = list(run.notes)
+    if not any("nis" in e or figs.innovation_series(e) for e in ests.values()):
+        notes.append("No estimate has innovations or nis: no consistency figures.")
+    try:
+        version = metadata.version("vairdata")
+    except metadata.PackageNotFoundError:  # pragma: no cover - not installed
+        version = "unknown"
+    meta = [
+        ("run directory", str(run.run_dir)),
+        ("estimates", ", ".join(f"{label} ({path.name})" for label, path in run.estimate_paths.items())),
+        ("flight log", "flight.nc" if run.flight is not None else "absent"),
+        ("truth", "truth.nc" if run.truth is not None else "absent"),
+        ("other files", ", ".join(run.other_files) or "none"),
+        ("time origin", run.time_origin or "unknown (time taken as plain seconds)"),
+        ("statistics from", f"t = {t_from:g} s"),
+        ("written by", f"vairdata {version}"),
+    ]
+    page = Page(
+        title=f"vairdata report: {run.run_dir.resolve().name}", meta=meta, notes=notes, sections=sections
+    )
+    summary = {
+        "t_from": t_from,
+        "time_origin": run.time_origin,
+        "against_truth": _stats_json(truth_stats, "within_2sigma"),
+        "against_measurement": _stats_json(meas_stats, "within_table1"),
+    }
+    return page, builder.entries, summary
+
+
+def write_report(
+    run_dir: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str] | None = None,
+    *,
+    force: bool = False,
+    t_start: float = DEFAULT_T_START,
+) -> Path:
+    """Write the HTML report of a run directory, with its figures as PNG.
+
+    Parameters
+    ----------
+    run_dir
+        Directory with ``estimate_<method>.nc`` (at least one) and optionally ``flight.nc``,
+        ``truth.nc`` and forecast files (data contract).
+    out_dir
+        Where to write; default ``<run_dir>/report``. Created if needed.
+    force
+        Overwrite an existing report.
+    t_start
+        Statistics ignore the first ``t_start`` seconds of the flight.
+
+    Returns
+    -------
+    Path
+        The ``report.html`` written.
+
+    Raises
+    ------
+    InputError
+        Missing run directory, no estimate, unreadable file (exit status 2).
+    OutputExistsError
+        A report already exists in ``out_dir`` and ``force`` is false (exit status 2).
+    """
+    run_dir = Path(run_dir)
+    out = Path(out_dir) if out_dir is not None else run_dir / "report"
+    report_path = out / REPORT_NAME
+    manifest_path = out / MANIFEST_NAME
+    if out.exists() and not out.is_dir():
+        raise InputError("output exists and is not a directory", out)
+    if not force:
+        for path in (report_path, manifest_path):
+            if path.exists():
+                raise OutputExistsError("a report already exists (use --force to overwrite)", path)
+    if not math.isfinite(t_start) or t_start < 0:
+        raise InputError(f"t_start must be a finite number of seconds >= 0, not {t_start}", None, "t_start")
+    run = load_run(run_dir)
+    page, entries, summary = build_page(run, t_start)
+    html = render_page(page)
+
+    out.mkdir(parents=True, exist_ok=True)
+    if not force:
+        for entry in entries:
+            if (out / entry.filename).exists():
+                raise OutputExistsError("file exists (use --force to overwrite)", out / entry.filename)
+    old_figures: list[str] = []
+    if force and manifest_path.exists():
+        try:
+            old_figures = [str(f) for f in json.loads(manifest_path.read_text())["figures"]]
+        except (ValueError, KeyError, TypeError, OSError):
+            old_figures = []
+    for entry in entries:
+        _atomic_write(out / entry.filename, entry.png)
+    manifest = {
+        "report": REPORT_NAME,
+        "figures": [e.filename for e in entries],
+        "captions": {e.filename: e.caption for e in entries},
+        **summary,
+    }
+    _atomic_write(manifest_path, (json.dumps(manifest, indent=2, ensure_ascii=False) + "\n").encode())
+    _atomic_write(report_path, html.encode("utf-8"))
+    new = {e.filename for e in entries}
+    for name in old_figures:
+        stale = out / Path(name).name
+        if name not in new and stale.suffix == ".png" and stale.is_file():
+            stale.unlink()
+    return report_path
