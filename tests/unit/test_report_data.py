@@ -11,7 +11,7 @@ import xarray as xr
 from vairdata.errors import InputError
 from vairdata.report.data import load_run, parse_time_units, series_on
 from vairdata.report.sample import write_sample_run
-from vairdata.report.stats import TABLE1_BOUNDS, error_statistics, measurement_statistics
+from vairdata.report.stats import TABLE1_BOUNDS, error_statistics, measurement_statistics, truth_statistics
 
 
 def _series(t: np.ndarray, attrs: dict[str, str] | None = None, **variables: np.ndarray) -> xr.Dataset:
@@ -125,6 +125,8 @@ def test_error_statistics_by_hand() -> None:
     assert stats["alpha"].max_abs == pytest.approx(3.0)
     assert stats["alpha"].within == pytest.approx(0.75)
     assert stats["alpha"].n == 4
+    assert stats["alpha"].bias == pytest.approx(0.125)
+    assert stats["alpha"].sigma_rms == pytest.approx(1.0)
     assert stats["mach"].rms == pytest.approx(0.02)
     assert np.isnan(stats["mach"].within)  # no mach_std: no 2-sigma share
 
@@ -134,8 +136,9 @@ def test_error_statistics_skip_nan_samples() -> None:
     truth = _series(t, beta=np.zeros(4))
     est = _series(t, beta=np.array([np.nan, 1.0, -1.0, 4.0]), beta_std=np.array([1.0, 1.0, np.nan, 1.0]))
     stats = error_statistics(est, truth, t_from=0.0)
-    assert stats["beta"].n == 2  # t=0 (nan estimate) and t=2 (nan sigma) left out
-    assert stats["beta"].within == pytest.approx(0.5)
+    assert stats["beta"].n == 3  # t=0 (nan estimate) left out
+    assert stats["beta"].rms == pytest.approx(np.sqrt((1 + 1 + 16) / 3))
+    assert stats["beta"].within == pytest.approx(0.5)  # of t=1 and t=3; t=2 has no sigma
 
 
 def test_measurement_statistics_against_table1() -> None:
@@ -149,3 +152,36 @@ def test_measurement_statistics_against_table1() -> None:
     assert stats["alpha"].max_abs == pytest.approx(0.7 * deg)
     assert stats["tas"].rms == pytest.approx(3.0)
     assert np.isnan(stats["tas"].within)  # Table 1 declares no TAS accuracy
+
+
+def test_own_statistics_agree_with_evaluate(tmp_path: Path) -> None:
+    metrics = pytest.importorskip("vairdata.estimation.metrics")
+    run = load_run(write_sample_run(tmp_path, duration=30.0, rate_hz=5.0, methods=("basic", "ekf")))
+    assert run.truth is not None
+    for est in run.estimates.values():
+        ours = error_statistics(est, run.truth, t_from=15.0)
+        theirs = metrics.evaluate(est, run.truth, t_start=15.0)
+        used, source = truth_statistics(est, run.truth, t_from=15.0)
+        assert source == "evaluate"
+        for name in ("alpha", "beta", "mach", "tas"):
+            for key, attr in (
+                ("rms", "rms"),
+                ("max", "max_abs"),
+                ("bias", "bias"),
+                ("within_2sigma", "within"),
+            ):
+                assert getattr(ours[name], attr) == pytest.approx(theirs[name][key]), (name, key)
+                assert getattr(used[name], attr) == pytest.approx(theirs[name][key]), (name, key)
+            assert ours[name].n == theirs[name]["n"]
+
+
+def test_truth_statistics_falls_back_when_evaluate_refuses() -> None:
+    # no tas in the estimate: evaluate (if present) refuses; the report still scores alpha
+    t = np.arange(20.0)
+    truth = _series(t, alpha=np.zeros(20), tas=np.full(20, 100.0))
+    est = _series(t, alpha=np.full(20, 0.01), alpha_std=np.full(20, 0.01))
+    stats, source = truth_statistics(est, truth, t_from=0.0)
+    assert source == "report"
+    assert set(stats) == {"alpha"}
+    assert stats["alpha"].rms == pytest.approx(0.01)
+    assert stats["alpha"].within == pytest.approx(1.0)

@@ -112,9 +112,34 @@ def test_innovations_and_nis(run: RunData) -> None:
     assert all(s[2] is not None for s in series)
     assert figs.fig_innovations(run.estimates["ekf"], "ekf") is not None
     assert figs.fig_innovations(run.estimates["basic"], "basic") is None
-    assert figs.nis_dof(run.estimates["ekf"]) == 3
+    assert figs.nis_variables(run.estimates["ekf"]) == ["nis"]
+    assert figs.nis_dof(run.estimates["ekf"]) == 3  # from the attribute
     fig = figs.fig_nis(run.estimates)
-    assert fig is not None and len(fig.axes) == 2  # ekf and smoother carry nis
+    assert fig is not None and len(fig.axes) == 3  # ekf nis, smoother nis_velocity and nis_force
+
+
+def test_estimation_layout_two_nis_groups_mixed_units(run: RunData) -> None:
+    smoother = run.estimates["smoother"]
+    series = figs.innovation_series(smoother)
+    assert [s[3] for s in series] == ["m/s"] * 3 + ["m/s^2"] * 3
+    assert sorted(figs.nis_variables(smoother)) == ["nis_force", "nis_velocity"]
+    # no dof attribute: six innovations shared by two NIS series
+    assert figs.nis_dof(smoother, "nis_velocity") == 3
+    assert figs._column_units("m/s; m/s^2", 6) == ["m/s"] * 3 + ["m/s^2"] * 3
+    assert figs._column_units("rad", 2) == ["rad", "rad"]
+    assert figs._column_units("a; b", 3) == ["a; b"] * 3
+
+
+def test_quality_bits(run: RunData) -> None:
+    assert figs.quality_bits(np.array([0.0, 4.0, 5.0, np.nan, 16.0])) == [1, 4, 16]
+    assert figs.quality_bits(np.zeros(3)) == []
+    fig = figs.fig_quality(run.estimates)
+    assert fig is not None
+    assert len(fig.axes) == 2  # ekf and smoother carry quality
+    assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == ["bit 1", "bit 4"]
+    assert "low TAS" in figs.quality_meanings(run.estimates)["ekf"]
+    quiet = {k: v.assign(quality=v["quality"] * 0) for k, v in run.estimates.items() if "quality" in v}
+    assert figs.fig_quality(quiet) is None  # nothing flagged: no figure
 
 
 def test_nis_bounds_are_chi_square_quantiles() -> None:

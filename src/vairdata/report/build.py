@@ -31,7 +31,7 @@ from vairdata.errors import InputError, OutputExistsError
 from vairdata.report import figures as figs
 from vairdata.report.data import AIR_DATA, RunData, first_time, load_run
 from vairdata.report.html import FigureEntry, Page, Section, render_page, table_html
-from vairdata.report.stats import TABLE1_BOUNDS, ErrorStats, error_statistics, measurement_statistics
+from vairdata.report.stats import TABLE1_BOUNDS, ErrorStats, measurement_statistics, truth_statistics
 
 REPORT_NAME = "report.html"
 MANIFEST_NAME = "report.json"
@@ -81,27 +81,25 @@ def _display(name: str, value: float) -> float:
     return value * figs.quantity(name).factor
 
 
-def _stats_table(stats: dict[str, dict[str, ErrorStats]], share_label: str) -> str:
-    names = [n for n in AIR_DATA if any(n in s for s in stats.values())]
-    header = [
-        [("method", 1)] + [(f"{_SYMBOL[n]} [{figs.quantity(n).unit}]", 3) for n in names],
-        [("", 1)] + [(h, 1) for _ in names for h in ("RMS", "max", share_label)],
-    ]
+def _stats_table(stats: dict[str, dict[str, ErrorStats]], share_label: str, with_sigma: bool) -> str:
+    """One row per (quantity, method): RMS, bias, max, [RMS of sigma], share within the band, n."""
+    columns = ["RMS", "bias", "max", *(["RMS of σ"] if with_sigma else []), share_label, "n"]
+    header = [[("quantity", 1), ("method", 1), *((c, 1) for c in columns)]]
     rows = []
-    for label, per_name in stats.items():
-        row = [label]
-        for n in names:
+    for n in AIR_DATA:
+        first = True
+        for label, per_name in stats.items():
             s = per_name.get(n)
             if s is None:
-                row += ["-", "-", "-"]
-            else:
-                row += [
-                    _fmt(_display(n, s.rms), _DIGITS[n]),
-                    _fmt(_display(n, s.max_abs), _DIGITS[n]),
-                    _pct(s.within),
-                ]
-        rows.append(row)
-    return table_html(header, rows)
+                continue
+            digits = _DIGITS[n]
+            name = f"{_SYMBOL[n]} [{figs.quantity(n).unit}]" if first else ""
+            first = False
+            values = [_display(n, s.rms), _display(n, s.bias), _display(n, s.max_abs)]
+            if with_sigma:
+                values.append(_display(n, s.sigma_rms))
+            rows.append([name, label, *(_fmt(v, digits) for v in values), _pct(s.within), str(s.n)])
+    return table_html(header, rows, left_columns=2)
 
 
 def _stats_json(stats: dict[str, dict[str, ErrorStats]], share_key: str) -> dict[str, Any]:
@@ -110,7 +108,14 @@ def _stats_json(stats: dict[str, dict[str, ErrorStats]], share_key: str) -> dict
 
     return {
         label: {
-            n: {"rms": num(s.rms), "max": num(s.max_abs), share_key: num(s.within), "n": s.n}
+            n: {
+                "rms": num(s.rms),
+                "bias": num(s.bias),
+                "max": num(s.max_abs),
+                "sigma_rms": num(s.sigma_rms),
+                share_key: num(s.within),
+                "n": s.n,
+            }
             for n, s in per_name.items()
         }
         for label, per_name in stats.items()
@@ -194,10 +199,12 @@ def build_page(
 
     # Statistics
     truth_stats: dict[str, dict[str, ErrorStats]] = {}
+    sources: set[str] = set()
     meas_stats: dict[str, dict[str, ErrorStats]] = {}
     for label, est in ests.items():
         if run.truth is not None:
-            truth_stats[label] = error_statistics(est, run.truth, t_from)
+            truth_stats[label], source = truth_statistics(est, run.truth, t_from)
+            sources.add(source)
         if run.flight is not None:
             meas_stats[label] = measurement_statistics(est, run.flight, t_from)
     stats_section = Section("Statistics", anchor="statistics")
@@ -208,12 +215,20 @@ def build_page(
     html_parts = []
     if any(truth_stats.values()):
         html_parts.append("<h3>Against the truth</h3>")
-        html_parts.append(
-            f"<p>Absolute error: RMS and maximum; share of samples whose error lies within "
-            f"± 2σ of the estimate's own standard deviation (about 95 % if the σ is honest). "
-            f"{window}</p>"
+        computed_by = (
+            "vairdata.estimation.metrics.evaluate (as vairdata evaluate prints them)"
+            if sources == {"evaluate"}
+            else "the report from the files"
+            if sources == {"report"}
+            else "vairdata.estimation.metrics.evaluate where it accepted the files, else the report"
         )
-        html_parts.append(_stats_table(truth_stats, "within 2σ"))
+        html_parts.append(
+            "<p>Error = estimate minus truth: RMS, mean (bias) and maximum of its absolute value; RMS of "
+            "the estimate's own σ (honest bounds make it comparable with the RMS error); share of samples "
+            "whose error lies within ± 2σ (about 95 % if the σ is honest). "
+            f"{window} Computed by {computed_by}.</p>"
+        )
+        html_parts.append(_stats_table(truth_stats, "within 2σ", with_sigma=True))
     else:
         html_parts.append(
             "<p>No truth in the run (truth.nc absent or without alpha, beta, mach, tas): "
@@ -222,11 +237,11 @@ def build_page(
     if any(meas_stats.values()):
         html_parts.append("<h3>Against the measured vanes and probes</h3>")
         html_parts.append(
-            "<p>Estimate minus measurement: RMS and maximum; share of samples within the "
+            "<p>Estimate minus measurement: RMS, mean (bias) and maximum; share of samples within the "
             "declared accuracy of Table 1 (± 0.5 deg for α and β, ± 0.01 for Mach; none "
             f"declared for TAS). The measurement has its own errors. {window}</p>"
         )
-        html_parts.append(_stats_table(meas_stats, "within Table 1"))
+        html_parts.append(_stats_table(meas_stats, "within Table 1", with_sigma=False))
     stats_section.html = "\n".join(html_parts)
     sections.append(stats_section)
 
@@ -277,7 +292,9 @@ def build_page(
         + (
             "the forecast wind at the vehicle (dotted, forecast_wind_n/e of the estimate that carries it)"
             if has_forecast
-            else "(no estimate carries the forecast wind at the vehicle, forecast_wind_n/e: curve omitted)"
+            else "(no estimate carries the forecast wind at the vehicle, forecast_wind_n/e: no separate "
+            "curve; the basic method, where present, uses the forecast wind as it is, so its curve is "
+            "the forecast)"
         )
         + (" and the truth (dashed)." if run.truth is not None else "; no truth in the run."),
     )
@@ -329,39 +346,44 @@ def build_page(
         )
     nis_notes = []
     for label, est in ests.items():
-        if "nis" in est and est["nis"].dims == ("time",):
-            dof = figs.nis_dof(est)
-            if dof is not None:
+        for name in figs.nis_variables(est):
+            dof = figs.nis_dof(est, name)
+            nis = np.asarray(est[name].values, float)
+            finite = nis[np.isfinite(nis)]
+            if dof is not None and finite.size:
                 lo, hi = figs.nis_bounds(dof)
-                nis = np.asarray(est["nis"].values, float)
-                finite = nis[np.isfinite(nis)]
-                if finite.size:
-                    share = float(np.mean((finite >= lo) & (finite <= hi)))
-                    nis_notes.append(
-                        f"{label}: {100 * share:.1f} % inside, mean {finite.mean():.2f} (expected {dof})"
-                    )
+                share = float(np.mean((finite >= lo) & (finite <= hi)))
+                nis_notes.append(
+                    f"{label} {name}: {100 * share:.1f} % inside, mean {finite.mean():.2f} (expected {dof})"
+                )
     builder.add(
         consistency,
         "nis",
         "Normalized innovation squared",
         figs.fig_nis(ests),
-        "NIS of each estimate that has it (single values as dots, 1-s running mean as line), with "
-        "the 95 % χ² interval for the number of measurements (degrees of freedom from the nis "
-        "attributes, else the number of innovations). " + ("; ".join(nis_notes) + "." if nis_notes else ""),
+        "NIS of each estimate and measurement group that has it (nis, nis_<group>; single values as "
+        "dots, 1-s running mean as line), with the 95 % χ² interval for the number of measurements "
+        "(degrees of freedom from the variable's dof attribute, else the innovations shared equally "
+        "among the NIS series). About 95 % of the values should fall inside. "
+        + ("; ".join(nis_notes) + "." if nis_notes else ""),
     )
-    builder.add(
+    meanings = figs.quality_meanings(ests)
+    meaning_text = " ".join(f"{label}: {text}." for label, text in meanings.items())
+    added = builder.add(
         consistency,
         "quality",
         "Quality flags",
         figs.fig_quality(ests),
-        "Quality flags (integers) of each estimate that has them; see the variable's "
-        "flag_meanings attribute for what they mean.",
+        "Quality bit flags of each estimate that has them, one row per bit, shaded where set. "
+        + (f"What the bits mean, as the files say: {meaning_text}" if meaning_text else ""),
     )
+    if not added and any("quality" in e for e in ests.values()):
+        consistency.intro = "No quality flag is set in any sample of any estimate."
     if consistency.figures:
         sections.append(consistency)
 
     notes = list(run.notes)
-    if not any("nis" in e or figs.innovation_series(e) for e in ests.values()):
+    if not any(figs.nis_variables(e) or figs.innovation_series(e) for e in ests.values()):
         notes.append("No estimate has innovations or nis: no consistency figures.")
     try:
         version = metadata.version("vairdata")

@@ -335,7 +335,9 @@ def fig_wind(estimates: Mapping[str, xr.Dataset], truth: xr.Dataset | None) -> F
     """Estimated, forecast and true wind, north and east components.
 
     Each estimate's ``wind_n``/``wind_e`` with its 2-sigma band; the forecast wind at the
-    vehicle (``forecast_wind_n``/``forecast_wind_e``) when an estimate carries it.
+    vehicle (``forecast_wind_n``/``forecast_wind_e``) when an estimate carries it. Without
+    it, the basic method's wind is labelled as the forecast: basic VAD takes the forecast
+    wind as it is (paper Sec. II).
     """
     components = ("wind_n", "wind_e")
     have_est = any(c in est for est in estimates.values() for c in components)
@@ -344,6 +346,7 @@ def fig_wind(estimates: Mapping[str, xr.Dataset], truth: xr.Dataset | None) -> F
         return None
     fig, axes = _new_figure(2, height=2.6)
     order = list(estimates)
+    has_forecast = any(f"forecast_{c}" in est for est in estimates.values() for c in components)
     for ax, comp in zip(axes, components, strict=True):
         forecast_drawn = False
         for label, est in estimates.items():
@@ -354,7 +357,8 @@ def fig_wind(estimates: Mapping[str, xr.Dataset], truth: xr.Dataset | None) -> F
             std = series_on(est, f"{comp}_std", t)
             if std is not None and label != "zero-wind":
                 ax.fill_between(t, w - 2 * std, w + 2 * std, color=color, alpha=0.12, lw=0)
-            ax.plot(t, w, color=color, lw=1.0, label=f"{label}" + (" ± 2σ" if std is not None else ""))
+            name = f"{label} (= forecast)" if label == "basic" and not has_forecast else label
+            ax.plot(t, w, color=color, lw=1.0, label=name + (" ± 2σ" if std is not None else ""))
             if not forecast_drawn and f"forecast_{comp}" in est:
                 ax.plot(
                     t,
@@ -499,12 +503,27 @@ def fig_lateral_load_factor(
     return fig
 
 
+def _column_units(units: str, n: int) -> list[str]:
+    """Units of each of ``n`` columns from a ``units`` attribute, ``"m/s; m/s^2"`` style allowed.
+
+    One unit applies to every column; k units separated by ``;`` with k dividing n apply to
+    consecutive equal blocks (``"m/s; m/s^2"`` over v_n v_e v_d f_x f_y f_z).
+    """
+    parts = [p.strip() for p in units.split(";")] if units else [""]
+    if len(parts) == 1:
+        return parts * n
+    if n % len(parts) == 0:
+        return [u for u in parts for _ in range(n // len(parts))]
+    return [units] * n
+
+
 def innovation_series(estimate: xr.Dataset) -> list[tuple[str, np.ndarray, np.ndarray | None, str]]:
     """Innovation time series of an estimate: (label, values, 1-sigma or None, units).
 
     Innovations are the data variables whose name contains ``innov`` (not ``*_std``); a
-    two-dimensional one (time, k) gives one series per k. Their ``<name>_std`` companion,
-    when present, is the predicted 1-sigma (square root of the diagonal of S).
+    two-dimensional one (time, k) gives one series per k, labelled by the coordinate of its
+    second dimension. Their ``<name>_std`` companion, when present, is the predicted
+    1-sigma (square root of the diagonal of S).
     """
     out: list[tuple[str, np.ndarray, np.ndarray | None, str]] = []
     for name in sorted(map(str, estimate.data_vars)):
@@ -521,11 +540,12 @@ def innovation_series(estimate: xr.Dataset) -> list[tuple[str, np.ndarray, np.nd
             continue
         other = var.dims[1]
         keys = estimate[other].values if other in estimate.coords else np.arange(var.shape[1])
+        col_units = _column_units(units, var.shape[1])
         for k, key in enumerate(keys):
             std = None
             if std_var is not None and std_var.shape == var.shape:
                 std = np.asarray(std_var.values[:, k], float)
-            out.append((f"{name}[{key}]", np.asarray(var.values[:, k], float), std, units))
+            out.append((f"{name}[{key}]", np.asarray(var.values[:, k], float), std, col_units[k]))
     return out
 
 
@@ -538,7 +558,7 @@ def fig_innovations(estimate: xr.Dataset, label: str) -> Figure | None:
     if not series:
         return None
     t = _time(estimate)
-    fig, axes = _new_figure(len(series), height=1.7)
+    fig, axes = _new_figure(len(series), height=1.5)
     color = method_color(label)
     for ax, (name, values, std, units) in zip(axes, series, strict=True):
         factor, unit = (1.0 / DEG_TO_RAD, "deg") if units == "rad" else (1.0, units)
@@ -567,9 +587,26 @@ def fig_innovations(estimate: xr.Dataset, label: str) -> Figure | None:
     return fig
 
 
-def nis_dof(estimate: xr.Dataset) -> int | None:
-    """Degrees of freedom of the NIS: attribute of ``nis`` if given, else the number of innovations."""
-    attrs = estimate["nis"].attrs
+def nis_variables(estimate: xr.Dataset) -> list[str]:
+    """NIS series of an estimate: ``nis`` and ``nis_<group>`` variables along ``time``."""
+    return [
+        str(name)
+        for name in estimate.data_vars
+        if (str(name) == "nis" or str(name).startswith("nis_"))
+        and not str(name).endswith("_std")
+        and estimate[name].dims == ("time",)
+    ]
+
+
+def nis_dof(estimate: xr.Dataset, name: str = "nis") -> int | None:
+    """Degrees of freedom of a NIS series.
+
+    From its attribute ``dof`` (or ``degrees_of_freedom``, ``n_measurements``,
+    ``measurement_dimension``) when given; otherwise the number of innovation series
+    shared equally among the NIS series (6 innovations and ``nis_velocity``,
+    ``nis_force`` give 3 each); ``None`` when that does not divide.
+    """
+    attrs = estimate[name].attrs
     for key in ("dof", "degrees_of_freedom", "n_measurements", "measurement_dimension"):
         if key in attrs:
             try:
@@ -579,7 +616,8 @@ def nis_dof(estimate: xr.Dataset) -> int | None:
             if value > 0:
                 return value
     n = len(innovation_series(estimate))
-    return n if n > 0 else None
+    groups = max(1, len(nis_variables(estimate)))
+    return n // groups if n > 0 and n % groups == 0 else None
 
 
 def nis_bounds(dof: int, probability: float = 0.95) -> tuple[float, float]:
@@ -591,20 +629,21 @@ def nis_bounds(dof: int, probability: float = 0.95) -> tuple[float, float]:
 
 
 def fig_nis(estimates: Mapping[str, xr.Dataset]) -> Figure | None:
-    """Normalized innovation squared of each estimate that has ``nis``, with its 95 % chi-square band.
+    """Normalized innovation squared of each estimate and NIS series, with its 95 % chi-square band.
 
-    Log scale; the line is a 1-s running mean (centred), the dots the single values.
+    One panel per (estimate, series: ``nis`` or ``nis_<group>``); log scale; the line is a
+    1-s running mean (centred), the dots the single values.
     """
-    labels = [label for label, est in estimates.items() if "nis" in est and est["nis"].dims == ("time",)]
-    if not labels:
+    panels = [(label, name) for label, est in estimates.items() for name in nis_variables(est)]
+    if not panels:
         return None
-    fig, axes = _new_figure(len(labels))
-    for ax, label in zip(axes, labels, strict=True):
+    fig, axes = _new_figure(len(panels), height=1.9)
+    for ax, (label, name) in zip(axes, panels, strict=True):
         est = estimates[label]
-        t, nis = _time(est), _values(est, "nis")
+        t, nis = _time(est), _values(est, name)
         color = method_color(label, list(estimates))
         positive = np.where(nis > 0, nis, np.nan)
-        ax.plot(t, positive, ls="none", marker=".", ms=1.5, color=color, alpha=0.35, label="NIS")
+        ax.plot(t, positive, ls="none", marker=".", ms=1.5, color=color, alpha=0.35, label=name)
         if t.size > 2:
             dt = float(np.median(np.diff(t)))
             width = max(1, round(1.0 / dt)) if dt > 0 else 1
@@ -615,40 +654,71 @@ def fig_nis(estimates: Mapping[str, xr.Dataset]) -> Figure | None:
             with np.errstate(invalid="ignore", divide="ignore"):
                 mean = np.where(den > 0, num / den, np.nan)
             ax.plot(t, np.where(mean > 0, mean, np.nan), color=color, lw=1.1, label="1-s running mean")
-        dof = nis_dof(est)
+        dof = nis_dof(est, name)
         if dof is not None:
             lo, hi = nis_bounds(dof)
             ax.axhline(dof, color="black", lw=0.8, label=f"expected mean {dof}")
-            ax.axhspan(lo, hi, color="grey", alpha=0.15, lw=0, label="95 % χ² interval")
+            ax.axhspan(lo, hi, color="grey", alpha=0.15, lw=0, label=f"95 % χ²({dof}) interval")
         if np.any(positive > 0):
             ax.set_yscale("log")
         ax.set_ylabel("NIS")
-        ax.set_title(label, fontsize="medium", loc="left")
+        ax.set_title(f"{label}: {name}", fontsize="medium", loc="left")
         _legend(ax)
     axes[-1].set_xlabel(_time_label(_first(*estimates.values())))
     _suptitle(fig, "Normalized innovation squared (filter consistency)")
     return fig
 
 
+def quality_bits(values: np.ndarray) -> list[int]:
+    """The powers of two set anywhere in integer flags ``values`` (NaN and negatives ignored)."""
+    finite = values[np.isfinite(values)]
+    flags = finite[(finite >= 0) & (finite == np.round(finite))].astype(np.int64)
+    combined = int(np.bitwise_or.reduce(flags)) if flags.size else 0
+    return [1 << b for b in range(combined.bit_length()) if combined & (1 << b)]
+
+
 def fig_quality(estimates: Mapping[str, xr.Dataset]) -> Figure | None:
-    """Quality flags (integers) of each estimate against time, as a step plot."""
+    """Quality bit flags of each estimate against time: one row per bit, shaded where set.
+
+    ``None`` when no estimate has ``quality`` or no flag is set anywhere (the caller says so).
+    """
     labels = [
         label for label, est in estimates.items() if "quality" in est and est["quality"].dims == ("time",)
     ]
-    if not labels:
+    if not any(quality_bits(_values(estimates[label], "quality")) for label in labels):
         return None
-    fig, axes = _new_figure(len(labels), height=1.5)
+    fig, axes = _new_figure(len(labels), height=1.3)
     for ax, label in zip(axes, labels, strict=True):
         est = estimates[label]
-        ax.step(
-            _time(est),
-            _values(est, "quality"),
-            where="post",
-            color=method_color(label, list(estimates)),
-            lw=1.0,
-        )
-        ax.set_ylabel("flag")
-        ax.set_title(label, fontsize="medium", loc="left")
+        t, q = _time(est), _values(est, "quality")
+        color = method_color(label, list(estimates))
+        bits = quality_bits(q)
+        flags = np.where(np.isfinite(q), q, 0).astype(np.int64)
+        for i, bit in enumerate(bits):
+            ax.fill_between(
+                t, i - 0.4, i + 0.4, where=(flags & bit) != 0, step="post", color=color, alpha=0.8, lw=0
+            )
+        if bits:
+            ax.set_yticks(range(len(bits)), [f"bit {b}" for b in bits])
+        else:
+            ax.set_yticks([])
+            ax.text(0.5, 0.5, "no flag set", transform=ax.transAxes, ha="center", va="center", color="grey")
+        ax.set_ylim(-0.6, max(len(bits), 1) - 0.4)
+        ax.set_xlim(t[0], t[-1])
+        share = float(np.mean(flags != 0)) if flags.size else 0.0
+        ax.set_title(f"{label}: {100 * share:.1f} % of samples flagged", fontsize="medium", loc="left")
     axes[-1].set_xlabel(_time_label(_first(*estimates.values())))
-    _suptitle(fig, "Quality flags")
+    _suptitle(fig, "Quality flags (shaded where set)")
     return fig
+
+
+def quality_meanings(estimates: Mapping[str, xr.Dataset]) -> dict[str, str]:
+    """Method -> what its quality bits mean (``long_name`` or CF ``flag_meanings``), where given."""
+    out = {}
+    for label, est in estimates.items():
+        if "quality" in est:
+            attrs = est["quality"].attrs
+            meaning = attrs.get("long_name") or attrs.get("flag_meanings")
+            if meaning:
+                out[label] = str(meaning)
+    return out

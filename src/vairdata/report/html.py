@@ -56,6 +56,7 @@ h2 { font-size: 1.25em; border-bottom: 1px solid #ccc; padding-bottom: 0.2em; ma
 table { border-collapse: collapse; margin: 0.8em 0; font-size: 0.9em; }
 th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: right; }
 th { background: #f2f2f2; }
+th[colspan] { text-align: center; }
 td.left, th.left { text-align: left; }
 table.meta td, table.meta th { text-align: left; }
 figure { margin: 1.2em 0 2em; }
@@ -146,8 +147,10 @@ def render_page(page: Page) -> str:
     return "\n".join(out) + "\n"
 
 
-def table_html(header: list[list[tuple[str, int]]], rows: list[list[str]], caption: str = "") -> str:
-    """A table: ``header`` rows of (text, colspan); body ``rows``, first cell left-aligned."""
+def table_html(
+    header: list[list[tuple[str, int]]], rows: list[list[str]], caption: str = "", left_columns: int = 1
+) -> str:
+    """A table: ``header`` rows of (text, colspan); body ``rows``, first ``left_columns`` left-aligned."""
     out = ["<table>"]
     if caption:
         out.append(f"<caption>{escape(caption)}</caption>")
@@ -155,13 +158,13 @@ def table_html(header: list[list[tuple[str, int]]], rows: list[list[str]], capti
     for hrow in header:
         heads = []
         for j, (text, span) in enumerate(hrow):
-            attrs = (f' colspan="{span}"' if span > 1 else "") + (' class="left"' if j == 0 else "")
+            attrs = (f' colspan="{span}"' if span > 1 else "") + (' class="left"' if j < left_columns else "")
             heads.append(f"<th{attrs}>{escape(text)}</th>")
         out.append(f"<tr>{''.join(heads)}</tr>")
     out.append("</thead><tbody>")
     for row in rows:
         cells = "".join(
-            f'<td class="left">{escape(c)}</td>' if j == 0 else f"<td>{escape(c)}</td>"
+            f'<td class="left">{escape(c)}</td>' if j < left_columns else f"<td>{escape(c)}</td>"
             for j, c in enumerate(row)
         )
         out.append(f"<tr>{cells}</tr>")

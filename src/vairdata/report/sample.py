@@ -105,8 +105,11 @@ def write_sample_run(
     run_dir
         Directory to write into (created).
     methods
-        Estimates to write, ``estimate_<method>.nc``; ekf and smoother carry innovations,
-        ``nis`` and ``quality``; basic carries ``forecast_wind_n``/``forecast_wind_e``.
+        Estimates to write, ``estimate_<method>.nc``; ekf carries ``innovation`` (3) with
+        ``innovation_std`` and ``nis`` with a ``dof`` attribute; smoother carries the layout
+        of ``vairdata.estimation`` (``innovation`` over v_n..f_z in ``"m/s; m/s^2"``,
+        ``nis_velocity``, ``nis_force``); both carry ``quality`` bit flags; basic carries
+        ``forecast_wind_n``/``forecast_wind_e``.
     flight, truth
         Whether to write ``flight.nc`` and ``truth.nc``.
     duration, rate_hz
@@ -224,7 +227,8 @@ def write_sample_run(
         ds = _dataset(
             t + shift, data, est_origin, {"method": method, "title": f"synthetic {method} estimate"}
         )
-        if method in ("ekf", "smoother"):
+        if method == "ekf":
+            # one NIS with its degrees of freedom, innovations with their predicted sigma
             innov_std = np.stack([np.full(n, 0.05), np.full(n, 0.05), np.full(n, 0.08)], axis=1)
             innov = innov_std * rng.standard_normal((n, 3))
             ds = ds.assign_coords(measurement=("measurement", ["f_x", "f_y", "f_z"]))
@@ -233,9 +237,20 @@ def write_sample_run(
             ds["nis"] = xr.Variable(
                 "time", np.sum((innov / innov_std) ** 2, axis=1), {"units": "1", "dof": 3}
             )
-            quality = np.where(t < 10.0, 1, 0).astype(np.int32)
+        if method == "smoother":
+            # the layout vairdata.estimation writes: two NIS groups, six innovations, mixed units
+            sigma_v, sigma_f = 0.05, 0.08
+            innov = np.concatenate(
+                [sigma_v * rng.standard_normal((n, 3)), sigma_f * rng.standard_normal((n, 3))], axis=1
+            )
+            ds = ds.assign_coords(measurement=("measurement", ["v_n", "v_e", "v_d", "f_x", "f_y", "f_z"]))
+            ds["innovation"] = xr.Variable(("time", "measurement"), innov, {"units": "m/s; m/s^2"})
+            ds["nis_velocity"] = xr.Variable("time", np.sum((innov[:, :3] / sigma_v) ** 2, axis=1))
+            ds["nis_force"] = xr.Variable("time", np.sum((innov[:, 3:] / sigma_f) ** 2, axis=1))
+        if method in ("ekf", "smoother"):
+            quality = np.where(t < 10.0, 4, 0).astype(np.int32) | np.where(np.abs(t - 26.0) < 1.0, 1, 0)
             ds["quality"] = xr.Variable(
-                "time", quality, {"flag_values": [0, 1], "flag_meanings": "ok converging"}
+                "time", quality.astype(np.int32), {"units": "1", "long_name": "bit flags: 1 gated, 4 low TAS"}
             )
         _write(ds, run_dir / f"estimate_{method}.nc")
     return run_dir
