@@ -1,0 +1,192 @@
+"""``vairdata forecast``: look at a forecast file before flying with it.
+
+``vairdata forecast info FILE`` says what is in it (format, variables, region, valid
+times, levels); ``vairdata forecast sample FILE --lat --lon --alt [--time]`` prints the
+wind, temperature and pressure the estimator would take from it at those points.
+``FILE`` may be ``none`` (the standard atmosphere with zero wind).
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import click
+import numpy as np
+
+from vairdata.errors import InputError
+
+
+def _floats(text: str, name: str) -> np.ndarray:
+    try:
+        values = np.array([float(x) for x in text.split(",") if x.strip()], dtype=float)
+    except ValueError:
+        raise InputError(f"not a number or comma-separated list of numbers: {text!r}", field=name) from None
+    if values.size == 0 or not np.all(np.isfinite(values)):
+        raise InputError(f"needs finite numbers, got {text!r}", field=name)
+    return values
+
+
+def _times(text: str) -> np.ndarray:
+    import pandas as pd
+
+    out = []
+    for item in (x.strip() for x in text.split(",")):
+        if not item:
+            continue
+        try:
+            ts = pd.Timestamp(item)
+        except (ValueError, TypeError):
+            raise InputError(f"not an ISO 8601 time: {item!r}", field="time") from None
+        if ts is pd.NaT:
+            raise InputError(f"not an ISO 8601 time: {item!r}", field="time")
+        if ts.tzinfo is not None:
+            ts = ts.tz_convert("UTC").tz_localize(None)
+        out.append(ts.to_datetime64())
+    if not out:
+        raise InputError("no time given", field="time")
+    return np.array(out, dtype="datetime64[ns]")
+
+
+def _open(file: str) -> Any:
+    import warnings
+
+    from vairdata.io.forecast import open_forecast
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # logged as well; printed once by logging
+        return open_forecast(None if file.lower() == "none" else file)
+
+
+@click.group(name="forecast")
+def forecast() -> None:
+    """Inspect and sample forecast files (GRIB1/2, ERA5 NetCDF, soundings, 'none').
+
+    \b
+    Examples:
+      vairdata forecast info run1/forecast.grib2
+      vairdata forecast sample run1/forecast.grib2 --lat 40.6 --lon 8.9 \\
+          --alt 0,5000,10000,20000 --time 2007-02-24T10:00Z
+    """
+
+
+def _format_info(info: dict[str, Any]) -> str:
+    if info.get("format") == "none":
+        return f"no forecast: {info['description']}\nwind error model: {info['wind_error_model']}"
+    lat, lon = info["latitude"], info["longitude"]
+    times = info["valid_times"]
+    lines = [
+        f"file:       {info['source']}",
+        f"format:     {info['format']}",
+        f"variables:  {info.get('variables', '')}",
+    ]
+    if info["format"] == "sounding":
+        lines.append(f"site:       lat {lat['first']:g}, lon {lon['first']:g} (uniform in space and time)")
+    else:
+
+        def axis(d: dict[str, Any], unit: str) -> str:
+            step = f", step {d['step']:g}" if "step" in d else ""
+            return f"{d['first']:g} .. {d['last']:g} {unit} ({d['count']} points{step})"
+
+        lines.append(f"latitude:   {axis(lat, 'deg')}")
+        wrap = ", global" if info.get("global_in_longitude") else ""
+        lines.append(f"longitude:  {axis(lon, 'deg')}{wrap}")
+        step = info.get("time_step_s")
+        step_text = f", every {step / 3600:g} h" if step else ""
+        span = times[0] if len(times) == 1 else f"{times[0]} .. {times[-1]}"
+        lines.append(f"valid time: {span} ({len(times)} times{step_text})")
+        if info.get("time_tolerance_s"):
+            lines.append(f"            used within +/- {info['time_tolerance_s'] / 3600:g} h")
+    levels = info["levels_hpa"]
+    z0, z1 = info["geopotential_height_range_m"]
+    lines.append(
+        f"levels:     {len(levels)} isobaric, {levels[0]:g} .. {levels[-1]:g} hPa ({z0:.0f} .. {z1:.0f} gpm)"
+    )
+    if len(levels) <= 40:
+        lines.append("            " + " ".join(f"{x:g}" for x in levels))
+    return "\n".join(lines)
+
+
+@forecast.command("info")
+@click.argument("file")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of text.")
+def info(file: str, as_json: bool) -> None:
+    """What FILE holds: format, variables, region, valid times and levels."""
+    field = _open(file)
+    data = field.info()
+    if as_json:
+        click.echo(json.dumps(data, indent=2, default=str))
+    else:
+        click.echo(_format_info(data))
+
+
+@forecast.command("sample")
+@click.argument("file")
+@click.option("--lat", required=True, help="Latitude, deg (or a comma-separated list).")
+@click.option("--lon", required=True, help="Longitude, deg (any convention; or a list).")
+@click.option("--alt", required=True, help="Geometric height above MSL, m (or a list).")
+@click.option(
+    "--time",
+    "time_text",
+    default=None,
+    help="UTC time, ISO 8601 (or a list); default: the forecast's first valid time.",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
+def sample(file: str, lat: str, lon: str, alt: str, time_text: str | None, as_json: bool) -> None:
+    """Wind, temperature and pressure from FILE at the given points.
+
+    Lists are broadcast against each other (one value or the same length).
+    """
+    field = _open(file)
+    lat_v, lon_v, alt_v = _floats(lat, "lat"), _floats(lon, "lon"), _floats(alt, "alt")
+    if time_text is None:
+        info_data = field.info()
+        first = info_data.get("valid_times", [None])[0]
+        if first is None or info_data.get("format") == "sounding":
+            first = "2000-01-01T00:00:00Z"
+        t_v = _times(first)
+    else:
+        t_v = _times(time_text)
+    try:
+        t_b, lat_b, lon_b, alt_b = np.broadcast_arrays(t_v, lat_v, lon_v, alt_v)
+    except ValueError:
+        raise InputError(
+            "--time, --lat, --lon and --alt lists must have one value or the same length"
+        ) from None
+    s = field.sample(t_b, lat_b, lon_b, alt_b)
+    speed = np.hypot(s.wind_n, s.wind_e)
+    direction = np.mod(np.rad2deg(np.arctan2(-s.wind_e, -s.wind_n)), 360.0)  # where it blows from
+    rows = []
+    for i in range(t_b.size):
+        rows.append(
+            {
+                "time": str(t_b[i].astype("datetime64[s]")) + "Z",
+                "lat": float(lat_b[i]),
+                "lon": float(lon_b[i]),
+                "alt": float(alt_b[i]),
+                "wind_n": float(s.wind_n[i]),
+                "wind_e": float(s.wind_e[i]),
+                "wind_speed": float(speed[i]),
+                "wind_from_deg": float(direction[i]),
+                "temperature": float(s.temperature[i]),
+                "pressure": float(s.pressure[i]),
+                "dwind_n_dalt": float(s.dwind_n_dalt[i]),
+                "dwind_e_dalt": float(s.dwind_e_dalt[i]),
+                "dtemperature_dalt": float(s.dtemperature_dalt[i]),
+                "dpressure_dalt": float(s.dpressure_dalt[i]),
+            }
+        )
+    if as_json:
+        click.echo(json.dumps(rows, indent=2))
+        return
+    header = (
+        f"{'time (UTC)':<21}{'lat':>9}{'lon':>10}{'alt m':>9}{'wind_n':>9}{'wind_e':>9}"
+        f"{'speed':>8}{'from':>6}{'T K':>9}{'p Pa':>11}"
+    )
+    click.echo(header)
+    for r in rows:
+        click.echo(
+            f"{r['time']:<21}{r['lat']:>9.4f}{r['lon']:>10.4f}{r['alt']:>9.0f}{r['wind_n']:>9.2f}"
+            f"{r['wind_e']:>9.2f}{r['wind_speed']:>8.2f}{r['wind_from_deg']:>6.0f}{r['temperature']:>9.2f}"
+            f"{r['pressure']:>11.1f}"
+        )

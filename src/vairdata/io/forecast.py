@@ -1,0 +1,967 @@
+"""Forecast files: readers (GRIB1/2, ERA5 NetCDF, soundings, none), writers, grid builders.
+
+Every reader produces the *canonical grid*, an ``xarray.Dataset`` with
+
+* ``u``, ``v``: eastward and northward wind, m/s (the direction the air moves towards),
+* ``t``: temperature, K,
+* ``z``: geopotential, m^2/s^2 (``gh``, geopotential height in gpm, is converted: ``z = g0 gh``),
+
+on dims ``(valid_time, pressure_level [hPa], latitude [deg], longitude [deg])``, and
+:func:`open_forecast` turns it into a :class:`~vairdata.atmosphere.forecast_field.ForecastField`
+to sample along a trajectory. Provider names are mapped to the canonical ones in one
+place, :data:`VARIABLE_ALIASES` / :data:`COORDINATE_ALIASES` (ECMWF GRIB shortNames and
+paramIds, ERA5 NetCDF names, CF standard names).
+
+Formats (detected from the file's first bytes, not its name):
+
+* GRIB2 / GRIB1 as ECMWF publishes them (``u``, ``v``, ``t``, ``z`` or ``gh`` on
+  ``isobaricInhPa``; one or more steps and runs; regular lat-lon), through cfgrib /
+  ecCodes. No ``.idx`` index file is left beside the user's file.
+* NetCDF as ERA5 comes from the CDS: current layout (``valid_time``, ``pressure_level``)
+  or the older one (``time``, ``level``), packed or not.
+* A sounding table (:mod:`vairdata.io.sounding`).
+* ``None`` (or ``"none"``): the US 1976 standard atmosphere with zero wind and a warning.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import tempfile
+import warnings
+from collections.abc import Sequence
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+from numpy.typing import ArrayLike
+
+from vairdata.atmosphere.forecast_field import (
+    DEFAULT_VERTICAL_MARGIN_M,
+    ForecastField,
+    GridForecastField,
+    StandardAtmosphereField,
+    height_to_geopotential,
+    hydrostatic_geopotential,
+)
+from vairdata.constants import G0, R_AIR
+from vairdata.errors import InputError
+
+__all__ = [
+    "COORDINATE_ALIASES",
+    "ERA5_LEVELS_HPA",
+    "IFS_OPEN_DATA_LEVELS_HPA",
+    "VARIABLE_ALIASES",
+    "canonical_grid",
+    "detect_format",
+    "grid_from_profiles",
+    "hydrostatic_geopotential",
+    "open_forecast",
+    "read_forecast_grid",
+    "write_era5_netcdf",
+    "write_grib",
+]
+
+log = logging.getLogger(__name__)
+PathType = str | PathLike[str]
+
+#: The 37 ERA5 pressure levels, hPa.
+ERA5_LEVELS_HPA: tuple[float, ...] = (
+    1000, 975, 950, 925, 900, 875, 850, 825, 800, 775, 750, 700, 650, 600, 550, 500, 450, 400,
+    350, 300, 250, 225, 200, 175, 150, 125, 100, 70, 50, 30, 20, 10, 7, 5, 3, 2, 1,
+)  # fmt: skip
+#: The 13 pressure levels of ECMWF open data (IFS), hPa.
+IFS_OPEN_DATA_LEVELS_HPA: tuple[float, ...] = (
+    1000, 925, 850, 700, 600, 500, 400, 300, 250, 200, 150, 100, 50,
+)  # fmt: skip
+
+# ---------------------------------------------------------------------------------------
+# The provider -> canonical name mapping (the only place names are known)
+# ---------------------------------------------------------------------------------------
+#: canonical variable -> names used by providers (matched case-insensitively).
+#: ``gh`` (geopotential height, gpm) is converted to ``z``.
+VARIABLE_ALIASES: dict[str, tuple[str, ...]] = {
+    "u": ("u", "u_component_of_wind", "eastward_wind", "ugrd", "ua", "uwnd", "wind_e"),
+    "v": ("v", "v_component_of_wind", "northward_wind", "vgrd", "va", "vwnd", "wind_n"),
+    "t": ("t", "temperature", "air_temperature", "tmp", "ta", "air"),
+    "z": ("z", "geopotential", "phi"),
+    "gh": ("gh", "geopotential_height", "hgt", "zg", "gph"),
+}
+#: ECMWF paramId -> canonical variable (GRIB attribute ``GRIB_paramId``).
+GRIB_PARAM_IDS: dict[int, str] = {131: "u", 132: "v", 130: "t", 129: "z", 156: "gh"}
+#: CF standard_name -> canonical variable.
+STANDARD_NAMES: dict[str, str] = {
+    "eastward_wind": "u",
+    "northward_wind": "v",
+    "air_temperature": "t",
+    "geopotential": "z",
+    "geopotential_height": "gh",
+}
+#: canonical coordinate -> names used by providers.
+COORDINATE_ALIASES: dict[str, tuple[str, ...]] = {
+    "valid_time": ("valid_time", "time"),
+    "pressure_level": ("pressure_level", "isobaricInhPa", "level", "plev", "lev", "pressure", "isobaric"),
+    "latitude": ("latitude", "lat"),
+    "longitude": ("longitude", "lon"),
+}
+_GRIB_SHORT_NAMES = {"u": (131, "u"), "v": (132, "v"), "t": (130, "t"), "z": (129, "z"), "gh": (156, "gh")}
+_VAR_ATTRS = {
+    "u": {"units": "m s**-1", "long_name": "U component of wind", "standard_name": "eastward_wind"},
+    "v": {"units": "m s**-1", "long_name": "V component of wind", "standard_name": "northward_wind"},
+    "t": {"units": "K", "long_name": "Temperature", "standard_name": "air_temperature"},
+    "z": {"units": "m**2 s**-2", "long_name": "Geopotential", "standard_name": "geopotential"},
+}
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+# ---------------------------------------------------------------------------------------
+# Format detection and reading
+# ---------------------------------------------------------------------------------------
+def detect_format(path: PathType) -> str:
+    """``"grib"``, ``"netcdf"`` or ``"text"`` from the file's first bytes.
+
+    Raises
+    ------
+    InputError
+        Missing, unreadable, empty or unrecognised file.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise InputError("no such forecast file", p)
+    if p.is_dir():
+        raise InputError("is a directory, not a forecast file", p)
+    try:
+        with open(p, "rb") as handle:
+            head = handle.read(4096)
+    except OSError as exc:
+        raise InputError(f"cannot read: {exc.strerror}", p) from None
+    if not head:
+        raise InputError("is empty", p)
+    if head.startswith(b"\x89HDF\r\n\x1a\n") or head[:4] in (b"CDF\x01", b"CDF\x02", b"CDF\x05"):
+        return "netcdf"
+    if b"GRIB" in head[:1024]:
+        return "grib"
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError:
+        # a multi-byte character may be cut at the end of the block
+        try:
+            head[:-4].decode("utf-8")
+        except UnicodeDecodeError:
+            raise InputError("not a GRIB, NetCDF or sounding file (unrecognised content)", p) from None
+    return "text"
+
+
+def _find_name(ds: xr.Dataset, canonical: str) -> str | None:
+    """The dataset variable that is ``canonical`` (by paramId, name, then standard_name)."""
+    names = list(ds.data_vars)
+    for name in names:
+        pid = ds[name].attrs.get("GRIB_paramId")
+        if pid is not None and GRIB_PARAM_IDS.get(int(pid)) == canonical:
+            return str(name)
+    aliases = VARIABLE_ALIASES[canonical]
+    for alias in aliases:
+        for name in names:
+            if str(name).lower() == alias.lower():
+                return str(name)
+    for name in names:
+        if STANDARD_NAMES.get(str(ds[name].attrs.get("standard_name", "")).lower()) == canonical:
+            return str(name)
+    return None
+
+
+def _find_coord(ds: xr.Dataset, canonical: str) -> str | None:
+    for alias in COORDINATE_ALIASES[canonical]:
+        for name in list(ds.coords) + list(ds.dims):
+            if str(name).lower() == alias.lower():
+                return str(name)
+    return None
+
+
+def _units(da: xr.DataArray) -> str:
+    return str(da.attrs.get("units", da.attrs.get("GRIB_units", ""))).strip()
+
+
+def _to_si(name: str, da: xr.DataArray, path: PathType | None) -> xr.DataArray:
+    """Convert a variable to the canonical unit (K, m/s, m^2/s^2 for z; gh -> z)."""
+    units = _units(da).lower().replace(" ", "")
+    values = da.astype(float)
+    if name == "t":
+        if units in ("degc", "c", "celsius", "°c", "degreesc", "deg_c"):
+            values = values + 273.15
+        elif units not in ("", "k", "kelvin", "degk"):
+            raise InputError(f"temperature units {units!r} not understood (K or degC)", path, str(da.name))
+    elif name in ("u", "v"):
+        if units in ("kt", "kts", "knot", "knots"):
+            values = values * (1852.0 / 3600.0)
+        elif units not in ("", "ms**-1", "m/s", "ms-1", "m.s-1", "meters/second", "m.s**-1", "metre/second"):
+            raise InputError(f"wind units {units!r} not understood (m/s)", path, str(da.name))
+    elif name == "z":
+        if units not in ("", "m**2s**-2", "m2s-2", "m^2/s^2", "m2/s2", "m**2/s**2", "m^2s^-2"):
+            raise InputError(f"geopotential units {units!r} not understood (m^2/s^2)", path, str(da.name))
+    elif name == "gh":
+        if units in ("dam", "decametre", "decameter", "dagpm"):
+            values = values * 10.0
+        elif units not in ("", "gpm", "m", "metre", "meter", "meters", "geopotentialmetre"):
+            raise InputError(f"geopotential height units {units!r} not understood (gpm)", path, str(da.name))
+        values = values * G0
+    return values
+
+
+def _normalise_time(ds: xr.Dataset, path: PathType | None) -> xr.Dataset:
+    """Give ``ds`` a 1-D ``valid_time`` dimension (from cfgrib's time/step, ERA5's time...)."""
+    dims = set(ds.dims)
+    if "valid_time" in dims:
+        return ds
+    if "time" in dims and "step" in dims:
+        ds = ds.stack(_vt=("time", "step"))
+        vt = ds["valid_time"].values
+        ds = ds.drop_vars(["_vt", "time", "step", "valid_time"], errors="ignore")
+        ds = ds.assign_coords(valid_time=("_vt", vt)).swap_dims({"_vt": "valid_time"})
+        # the same valid time from several runs: keep the latest run (shortest lead)
+        _, last = np.unique(vt[::-1], return_index=True)
+        keep = np.sort(vt.size - 1 - last)
+        if keep.size != vt.size:
+            log.info("%s: %d duplicate valid times, keeping the latest run", path, vt.size - keep.size)
+        return ds.isel(valid_time=keep)
+    for dim in ("step", "time"):
+        if dim in dims:
+            if "valid_time" in ds.coords and ds["valid_time"].dims == (dim,):
+                return ds.swap_dims({dim: "valid_time"}).drop_vars(
+                    [c for c in ("time", "step") if c in ds.coords and c != "valid_time"], errors="ignore"
+                )
+            if dim == "time":
+                drop = [c for c in ("valid_time", "step") if c in ds.coords]
+                return ds.drop_vars(drop).rename({"time": "valid_time"})
+            raise InputError("forecast steps without valid times", path, "valid_time")
+    # no time dimension: a single time as a scalar coordinate
+    for name in ("valid_time", "time"):
+        if name in ds.coords and ds[name].ndim == 0:
+            value = ds[name].values
+            drop = [c for c in ("valid_time", "time", "step") if c in ds.coords]
+            return ds.drop_vars(drop).expand_dims(valid_time=[value])
+    raise InputError("no valid time in the forecast", path, "valid_time")
+
+
+def canonical_grid(ds: xr.Dataset, path: PathType | None = None) -> xr.Dataset:
+    """Map any provider's dataset to the canonical grid (names, units, dims; see module doc).
+
+    Parameters
+    ----------
+    ds
+        Dataset as read (cfgrib, ERA5 NetCDF, or already canonical).
+    path
+        File name, for error messages.
+
+    Raises
+    ------
+    InputError
+        A variable, coordinate or level missing, or units not understood.
+    """
+    found: dict[str, str] = {}
+    for canonical in ("u", "v", "t", "z", "gh"):
+        name = _find_name(ds, canonical)
+        if name is not None:
+            found[canonical] = name
+    for canonical in ("u", "v", "t"):
+        if canonical not in found:
+            raise InputError(
+                f"variable missing (looked for {', '.join(VARIABLE_ALIASES[canonical][:4])})", path, canonical
+            )
+    if "z" not in found and "gh" not in found:
+        raise InputError(
+            "geopotential missing (looked for z, gh, geopotential, geopotential_height)", path, "z"
+        )
+    geo = "z" if "z" in found else "gh"
+    out = xr.Dataset({c: _to_si(c, ds[found[c]], path) for c in ("u", "v", "t", geo)})
+    out = out.rename({"gh": "z"}) if geo == "gh" else out
+    # coordinates
+    renames = {}
+    for canonical in ("latitude", "longitude", "pressure_level"):
+        name = _find_coord(out, canonical)
+        if name is None:
+            raise InputError("coordinate missing", path, canonical)
+        if name != canonical:
+            renames[name] = canonical
+    out = out.rename(renames)
+    if "valid_time" not in out.dims:
+        tname = _find_coord(out, "valid_time")
+        if tname is None and "step" not in out.dims:
+            raise InputError("coordinate missing", path, "valid_time")
+        out = _normalise_time(out, path)
+    # pressure levels in hPa
+    lev = out["pressure_level"]
+    if lev.ndim == 0:
+        raise InputError(
+            f"only one pressure level ({float(lev):g}); at least 2 are needed", path, "pressure_level"
+        )
+    lev_units = _units(lev).lower()
+    values = np.asarray(lev.values, dtype=float)
+    if lev_units in ("pa", "pascal", "pascals") or (lev_units == "" and values.max() > 1100.0):
+        values = values / 100.0
+    elif lev_units not in ("", "hpa", "millibars", "millibar", "mbar", "mb"):
+        raise InputError(
+            f"pressure level units {lev_units!r} not understood (hPa or Pa)", path, "pressure_level"
+        )
+    out = out.assign_coords(pressure_level=("pressure_level", values, {"units": "hPa"}))
+    # ensemble members
+    if "number" in out.dims:
+        if out.sizes["number"] > 1:
+            msg = f"{path}: {out.sizes['number']} ensemble members; using their mean"
+            log.warning(msg)
+            warnings.warn(msg, UserWarning, stacklevel=3)
+        out = out.mean("number")
+    dims = ("valid_time", "pressure_level", "latitude", "longitude")
+    for extra in [d for d in out.dims if d not in dims]:
+        if out.sizes[extra] == 1:
+            out = out.squeeze(extra, drop=True)
+        else:
+            raise InputError(f"unexpected dimension of size {out.sizes[extra]}", path, str(extra))
+    for d in dims:
+        if d not in out.dims:
+            raise InputError("dimension missing", path, d)
+    out = out.drop_vars([c for c in out.coords if c not in dims])
+    out = out.transpose(*dims)
+    out["valid_time"] = out["valid_time"].astype("datetime64[ns]")
+    for name in ("u", "v", "t", "z"):
+        out[name].attrs = dict(_VAR_ATTRS[name])
+    out.attrs = {"source": None if path is None else str(path), "geopotential_variable": found[geo]}
+    out.attrs["variables"] = ", ".join(f"{c}={found[c]}" for c in ("u", "v", "t", geo))
+    return out
+
+
+def _grib_geometry(path: PathType) -> tuple[int, np.ndarray | None, np.ndarray | None]:
+    """Edition and, for a regular lat-lon grid, the latitudes/longitudes in scan order.
+
+    cfgrib takes longitudes from ecCodes' ``distinctLongitudes``, which ecCodes >= 2.27
+    returns sorted: wrong for a grid across the 0 meridian in 0..360 (first 350, last 10).
+    The coordinates are rebuilt here from the first isobaric message.
+    """
+    import eccodes
+
+    edition = 0
+    with open(path, "rb") as handle:
+        while True:
+            h = eccodes.codes_grib_new_from_file(handle)
+            if h is None:
+                break
+            try:
+                edition = edition or int(eccodes.codes_get(h, "edition"))
+                if eccodes.codes_get(h, "typeOfLevel") != "isobaricInhPa":
+                    continue
+                if eccodes.codes_get(h, "gridType") != "regular_ll":
+                    raise InputError(
+                        f"grid type {eccodes.codes_get(h, 'gridType')!r} not supported (regular_ll only)",
+                        path,
+                        "gridType",
+                    )
+                ni, nj = int(eccodes.codes_get(h, "Ni")), int(eccodes.codes_get(h, "Nj"))
+                lats = np.asarray(eccodes.codes_get_double_array(h, "latitudes"))
+                lons = np.asarray(eccodes.codes_get_double_array(h, "longitudes"))
+                # GRIB stores micro-degrees (GRIB1: milli-degrees): round off ecCodes' float noise
+                if eccodes.codes_get(h, "jPointsAreConsecutive"):
+                    return edition, np.round(lats[:nj], 6), np.round(lons[::nj], 6)
+                return edition, np.round(lats[::ni], 6), np.round(lons[:ni], 6)
+            finally:
+                eccodes.codes_release(h)
+    return edition, None, None
+
+
+def _read_grib(path: PathType) -> tuple[xr.Dataset, str]:
+    import cfgrib
+
+    try:
+        edition, lats, lons = _grib_geometry(path)
+    except InputError:
+        raise
+    except Exception as exc:
+        raise InputError(f"corrupted or unreadable GRIB ({_one_line(exc)})", path) from None
+    if lats is None or lons is None:
+        raise InputError("no isobaric (isobaricInhPa) GRIB messages", path, "typeOfLevel")
+    kwargs: dict[str, Any] = {
+        "backend_kwargs": {
+            "indexpath": "",
+            "filter_by_keys": {"typeOfLevel": "isobaricInhPa"},
+            "errors": "raise",
+        },
+        "values_dtype": np.dtype("float64"),
+    }
+    try:
+        try:
+            datasets = [xr.open_dataset(path, engine="cfgrib", **kwargs)]
+        except cfgrib.dataset.DatasetBuildError:
+            datasets = cfgrib.open_datasets(path, **kwargs)
+        loaded = []
+        for d in datasets:
+            loaded.append(d.load())
+            d.close()
+    except InputError:
+        raise
+    except Exception as exc:
+        raise InputError(f"corrupted or unreadable GRIB ({_one_line(exc)})", path) from None
+    grids = []
+    for d in loaded:
+        if d.sizes.get("latitude") == lats.size and d.sizes.get("longitude") == lons.size:
+            d = d.assign_coords(latitude=lats, longitude=lons)
+        grids.append(d)
+    if len(grids) == 1:
+        merged = grids[0]
+    else:
+        merged = _merge_partial(grids, path)
+    return merged, f"grib{edition}"
+
+
+def _merge_partial(datasets: Sequence[xr.Dataset], path: PathType) -> xr.Dataset:
+    """Merge cfgrib's separate hypercubes variable by variable on their common coordinates."""
+    parts: dict[str, xr.DataArray] = {}
+    for d in datasets:
+        d = _normalise_time(d, path) if "valid_time" not in d.dims else d
+        for name in d.data_vars:
+            if name not in parts:
+                parts[str(name)] = d[name]
+    try:
+        arrays = xr.align(*parts.values(), join="inner")
+    except Exception as exc:
+        raise InputError(f"GRIB variables on incompatible grids ({_one_line(exc)})", path) from None
+    return xr.Dataset({a.name: a for a in arrays})
+
+
+def _read_netcdf(path: PathType) -> tuple[xr.Dataset, str]:
+    try:
+        with xr.open_dataset(path, decode_timedelta=False) as d:
+            ds = d.load()
+    except Exception as exc:
+        raise InputError(f"corrupted or unreadable NetCDF ({_one_line(exc)})", path) from None
+    layout = "era5-cds" if "valid_time" in ds.dims or "pressure_level" in ds.dims else "era5-legacy"
+    return ds, layout
+
+
+def read_forecast_grid(path: PathType) -> xr.Dataset:
+    """Read a GRIB, NetCDF or sounding file into the canonical grid.
+
+    ``attrs`` of the result: ``source``, ``format`` (``grib2``, ``grib1``, ``era5-cds``,
+    ``era5-legacy``, ``sounding``), ``variables`` (which file variables were used).
+    """
+    fmt = detect_format(path)
+    if fmt == "grib":
+        raw, kind = _read_grib(path)
+    elif fmt == "netcdf":
+        raw, kind = _read_netcdf(path)
+    else:
+        from vairdata.io.sounding import read_sounding
+
+        grid = read_sounding(path)
+        grid.attrs["format"] = "sounding"
+        return grid
+    if not raw.data_vars:
+        raise InputError("contains no variables", path)
+    grid = canonical_grid(raw, path)
+    grid.attrs["format"] = kind
+    return grid
+
+
+def open_forecast(
+    path: PathType | xr.Dataset | None,
+    *,
+    time_tolerance_s: float | None = None,
+    vertical_margin_m: float = DEFAULT_VERTICAL_MARGIN_M,
+    wind_error_model: Any = None,
+) -> ForecastField:
+    """Open a forecast to sample along a trajectory (the virtual sensor of Eq. 18).
+
+    Parameters
+    ----------
+    path
+        GRIB1/GRIB2, ERA5 NetCDF, or sounding file; a canonical grid ``xr.Dataset``;
+        or ``None`` / ``"none"`` for the US 1976 standard atmosphere with zero wind (a
+        warning is logged and issued, and the field carries an inflated wind-error model).
+    time_tolerance_s
+        How far before the first / after the last valid time a sample may be (held at
+        the end values). Default: 0 for a file with several valid times, 3 h for a
+        single valid time; a sounding is valid at any time.
+    vertical_margin_m
+        Extrapolation allowed below the lowest / above the highest level, m.
+    wind_error_model
+        A :class:`~vairdata.atmosphere.forecast_error.GaussMarkovWindError` for this
+        forecast, if known; ``None`` leaves the filter's default.
+
+    Raises
+    ------
+    InputError
+        Missing, empty, corrupted or unrecognised file, or a variable missing.
+    """
+    if path is None or (isinstance(path, str) and path.lower() == "none" and not os.path.exists(path)):
+        return StandardAtmosphereField()
+    if isinstance(path, xr.Dataset):
+        grid = canonical_grid(path, path.attrs.get("source"))
+        source = path.attrs.get("source")
+        kind = "grid"
+    else:
+        grid = read_forecast_grid(path)
+        source = str(path)
+        kind = grid.attrs["format"]
+    metadata = {k: v for k, v in grid.attrs.items() if k not in ("source", "format")}
+    if kind == "sounding":
+        time_tolerance_s = np.inf if time_tolerance_s is None else time_tolerance_s
+        metadata.update(valid_times=["any"], time_step_s=None, time_tolerance_s=None)
+    return GridForecastField.from_grid(
+        grid,
+        source=source,
+        kind=kind,
+        time_tolerance_s=time_tolerance_s,
+        vertical_margin_m=vertical_margin_m,
+        metadata=metadata,
+        wind_error_model=wind_error_model,
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# Writers
+# ---------------------------------------------------------------------------------------
+def _check_grid(grid: xr.Dataset, what: str) -> xr.Dataset:
+    dims = ("valid_time", "pressure_level", "latitude", "longitude")
+    for name in ("u", "v", "t", "z"):
+        if name not in grid:
+            raise InputError(f"{what}: canonical grid lacks the variable", field=name)
+    for d in dims:
+        if d not in grid.dims:
+            raise InputError(f"{what}: canonical grid lacks the dimension", field=d)
+    g = grid[["u", "v", "t", "z"]].transpose(*dims)
+    for name in ("u", "v", "t", "z"):
+        if not np.all(np.isfinite(g[name].values)):
+            raise InputError(f"{what}: non-finite values", field=name)
+    return g
+
+
+def _uniform_step(values: np.ndarray, name: str, what: str) -> float:
+    if values.size < 2:
+        return 0.0
+    steps = np.diff(values)
+    if np.any(np.abs(steps - steps[0]) > 1e-6 * max(1.0, abs(steps[0]))):
+        raise InputError(f"{what}: GRIB regular lat-lon grids need a uniform spacing", field=name)
+    return float(steps[0])
+
+
+def _step_units(offsets_s: np.ndarray, edition: int) -> tuple[str, np.ndarray]:
+    for unit, seconds in (("h", 3600), ("m", 60), ("s", 1)):
+        if np.all(offsets_s % seconds == 0):
+            if unit == "s" and edition == 1:
+                break
+            return unit, offsets_s // seconds
+    raise InputError("write_grib: forecast steps must be whole minutes for GRIB1", field="valid_time")
+
+
+def write_grib(
+    grid: xr.Dataset,
+    path: PathType,
+    edition: int = 2,
+    *,
+    reference_time: ArrayLike | None = None,
+    geopotential: str = "z",
+    packing: str = "grid_simple",
+    bits_per_value: int = 24,
+    force: bool = False,
+) -> Path:
+    """Write a canonical grid as GRIB (edition 2 or 1), as ECMWF publishes it, through ecCodes.
+
+    One message per (valid time, level, variable), ``typeOfLevel=isobaricInhPa``,
+    ECMWF parameters ``u`` (131), ``v`` (132), ``t`` (130) and ``z`` (129) or ``gh``
+    (156), regular lat-lon scanned north to south and west to east, reference time and
+    forecast steps set from the valid times. Built from ecCodes' own samples
+    (``regular_ll_pl_grib2`` / ``_grib1``): no network needed. Written atomically.
+
+    Parameters
+    ----------
+    grid
+        Canonical grid: ``u``, ``v`` (m/s), ``t`` (K), ``z`` (m^2/s^2) on
+        ``(valid_time, pressure_level [hPa, whole numbers], latitude, longitude)``,
+        uniformly spaced in latitude and longitude (any longitude convention).
+    path
+        Output file (``.grib2`` / ``.grib1`` by convention; the content decides).
+    edition
+        2 or 1.
+    reference_time
+        Analysis (run) time; default ``grid.attrs["reference_time"]`` or the first valid
+        time. Steps are whole hours (or minutes / seconds when needed).
+    geopotential
+        ``"z"`` (geopotential, m^2/s^2) or ``"gh"`` (geopotential height, gpm = z / g0).
+    packing
+        ecCodes ``packingType``: ``"grid_simple"`` (default), ``"grid_ieee"``, ``"grid_ccsds"``...
+    bits_per_value
+        Bits per packed value for simple/CCSDS packing (16 is ECMWF's usual; 24 default
+        here keeps wind to ~1e-5 m/s; up to 60). For ``grid_ieee``: 32 or 64 (default).
+    force
+        Replace an existing file.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    import eccodes
+
+    from vairdata.io.netcdf import write_bytes_atomic
+
+    what = "write_grib"
+    if edition not in (1, 2):
+        raise InputError(f"{what}: edition must be 1 or 2, got {edition}", field="edition")
+    if geopotential not in ("z", "gh"):
+        raise InputError(f"{what}: geopotential must be 'z' or 'gh'", field="geopotential")
+    g = _check_grid(grid, what)
+    g = g.sortby("latitude", ascending=False)
+    perm, lons = _lon_axis(np.asarray(g["longitude"].values, dtype=float))
+    g = g.isel(longitude=perm)
+    lats = np.asarray(g["latitude"].values, dtype=float)
+    dlat = abs(_uniform_step(lats, "latitude", what))
+    dlon = _uniform_step(lons, "longitude", what)
+    scale = 1000.0 if edition == 1 else 1e6
+    for name, vals in (("latitude", lats), ("longitude", lons)):
+        if np.any(np.abs(vals * scale - np.round(vals * scale)) > 1e-6 * scale):
+            raise InputError(f"{what}: coordinates not representable in GRIB{edition}", field=name)
+    levels = np.asarray(g["pressure_level"].values, dtype=float)
+    if np.any(levels < 1) or np.any(levels != np.round(levels)):
+        raise InputError(f"{what}: isobaric levels must be whole hPa >= 1", field="pressure_level")
+    times = np.asarray(g["valid_time"].values).astype("datetime64[s]")
+    if reference_time is None:
+        reference_time = grid.attrs.get("reference_time", times.min())
+    ref = np.datetime64(np.asarray(reference_time).astype("datetime64[s]").item(), "s")
+    offsets = (times - ref).astype(np.int64)
+    if np.any(offsets < 0):
+        raise InputError(f"{what}: valid time before the reference time", field="valid_time")
+    if ref.astype(np.int64) % 60:
+        raise InputError(f"{what}: reference time must be a whole minute", field="reference_time")
+    step_unit, steps = _step_units(offsets, edition)
+    ref_str = str(ref)
+    data_date = int(ref_str[0:4] + ref_str[5:7] + ref_str[8:10])
+    data_time = int(ref_str[11:13] + ref_str[14:16])
+    nj, ni = lats.size, lons.size
+    if ni < 2 or nj < 2:
+        raise InputError(f"{what}: at least 2 latitudes and 2 longitudes are needed", field="latitude")
+    values = {name: np.asarray(g[name].values, dtype=float) for name in ("u", "v", "t", "z")}
+    if geopotential == "gh":
+        values["gh"] = values.pop("z") / G0
+    # one template with the geometry and the run; each message is a clone of it
+    template = eccodes.codes_grib_new_from_samples(f"regular_ll_pl_grib{edition}")
+    messages = []
+    try:
+        if edition == 1:
+            eccodes.codes_set(template, "centre", "ecmf")
+            eccodes.codes_set(template, "table2Version", 128)
+        keys: dict[str, Any] = {
+            "Ni": ni,
+            "Nj": nj,
+            "latitudeOfFirstGridPointInDegrees": float(lats[0]),
+            "latitudeOfLastGridPointInDegrees": float(lats[-1]),
+            "longitudeOfFirstGridPointInDegrees": float(lons[0] % 360.0),
+            "longitudeOfLastGridPointInDegrees": float(lons[-1] % 360.0),
+            "iDirectionIncrementInDegrees": dlon,
+            "jDirectionIncrementInDegrees": dlat,
+            "iScansNegatively": 0,
+            "jScansPositively": 0,
+            "jPointsAreConsecutive": 0,
+            "typeOfLevel": "isobaricInhPa",
+            "dataDate": data_date,
+            "dataTime": data_time,
+            "stepUnits": step_unit,
+            "packingType": packing,
+        }
+        for key, value in keys.items():
+            eccodes.codes_set(template, key, value)
+        if packing == "grid_ieee":
+            eccodes.codes_set(template, "precision", 1 if bits_per_value == 32 else 2)  # 32 / 64 bit
+        else:
+            eccodes.codes_set(template, "bitsPerValue", int(bits_per_value))
+        for it in range(times.size):
+            for ik, level in enumerate(levels):
+                for name, arr in values.items():
+                    param_id, short = _GRIB_SHORT_NAMES[name]
+                    h = eccodes.codes_clone(template)
+                    try:
+                        eccodes.codes_set(h, "paramId", param_id)
+                        eccodes.codes_set(h, "level", int(level))
+                        eccodes.codes_set(h, "stepUnits", step_unit)
+                        eccodes.codes_set(h, "step", int(steps[it]))
+                        eccodes.codes_set_values(h, np.ascontiguousarray(arr[it, ik]).ravel())
+                        if it == 0 and ik == 0 and eccodes.codes_get(h, "shortName") != short:
+                            raise InputError(
+                                f"{what}: ecCodes wrote {eccodes.codes_get(h, 'shortName')!r}", field=name
+                            )
+                        messages.append(eccodes.codes_get_message(h))
+                    finally:
+                        eccodes.codes_release(h)
+    finally:
+        eccodes.codes_release(template)
+    return write_bytes_atomic(b"".join(messages), path, force=force)
+
+
+def _lon_axis(lons: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    from vairdata.atmosphere.forecast_field import _longitude_axis
+
+    return _longitude_axis(lons, None)
+
+
+def write_era5_netcdf(
+    grid: xr.Dataset,
+    path: PathType,
+    layout: str = "cds",
+    *,
+    dtype: str = "float32",
+    packed: bool = False,
+    force: bool = False,
+) -> Path:
+    """Write a canonical grid as ERA5 pressure-level NetCDF, as the Climate Data Store does.
+
+    Parameters
+    ----------
+    grid
+        Canonical grid (see :func:`write_grib`).
+    path
+        Output file; written atomically.
+    layout
+        ``"cds"``: the current CDS layout, dims ``valid_time`` (seconds since 1970),
+        ``pressure_level`` (hPa), ``latitude`` (descending), ``longitude``, with the
+        ``number`` and ``expver`` coordinates. ``"legacy"``: the older layout, dims
+        ``time`` (hours since 1900-01-01), ``level`` (millibars, int32), ``latitude``,
+        ``longitude``.
+    dtype
+        Value type when not packed (the CDS uses ``float32``; ``float64`` for exact tests).
+    packed
+        Pack as int16 with ``scale_factor`` / ``add_offset`` (as older CDS files were).
+    force
+        Replace an existing file.
+    """
+    from vairdata.io.netcdf import check_can_write
+
+    if layout not in ("cds", "legacy"):
+        raise InputError(
+            f"write_era5_netcdf: layout must be 'cds' or 'legacy', got {layout!r}", field="layout"
+        )
+    g = _check_grid(grid, "write_era5_netcdf").sortby("latitude", ascending=False)
+    g = g.sortby("pressure_level", ascending=False)
+    times = np.asarray(g["valid_time"].values).astype("datetime64[ns]")
+    encoding: dict[str, dict[str, Any]] = {}
+    attrs_global = {
+        "Conventions": "CF-1.7",
+        "institution": "European Centre for Medium-Range Weather Forecasts",
+        "GRIB_centre": "ecmf",
+        "history": "written by vairdata.io.forecast.write_era5_netcdf",
+    }
+    if layout == "cds":
+        tname = "valid_time"
+        out = g.copy()
+        out = out.assign_coords(
+            number=0,
+            expver=("valid_time", np.array(["0001"] * times.size, dtype=object)),
+        )
+        out["pressure_level"] = out["pressure_level"].assign_attrs(
+            units="hPa", long_name="pressure", standard_name="air_pressure", positive="down"
+        )
+        encoding["valid_time"] = {
+            "units": "seconds since 1970-01-01",
+            "calendar": "proleptic_gregorian",
+            "dtype": "int64",
+        }
+    else:
+        tname = "time"
+        out = g.rename({"valid_time": "time", "pressure_level": "level"})
+        out = out.assign_coords(level=("level", np.asarray(out["level"].values).astype(np.int32)))
+        out["level"] = out["level"].assign_attrs(units="millibars", long_name="pressure_level")
+        encoding["time"] = {
+            "units": "hours since 1900-01-01 00:00:00.0",
+            "calendar": "gregorian",
+            "dtype": "int32",
+        }
+        hours = (times - np.datetime64("1900-01-01")).astype("timedelta64[s]").astype(np.int64)
+        if np.any(hours % 3600):
+            raise InputError("write_era5_netcdf: legacy layout needs whole-hour times", field="valid_time")
+    out["latitude"] = out["latitude"].assign_attrs(
+        units="degrees_north", standard_name="latitude", long_name="latitude"
+    )
+    out["longitude"] = out["longitude"].assign_attrs(
+        units="degrees_east", standard_name="longitude", long_name="longitude"
+    )
+    out[tname] = out[tname].assign_attrs(standard_name="time", long_name="time")
+    for name, pid in (("u", 131), ("v", 132), ("t", 130), ("z", 129)):
+        out[name].attrs = dict(_VAR_ATTRS[name], GRIB_paramId=pid)
+        if packed:
+            values = np.asarray(out[name].values)
+            vmin, vmax = float(values.min()), float(values.max())
+            scale = (vmax - vmin) / (2**16 - 4) if vmax > vmin else 1.0  # keeps -32767 free
+            offset = (vmax + vmin) / 2.0
+            encoding[name] = {
+                "dtype": "int16",
+                "scale_factor": scale,
+                "add_offset": offset,
+                "_FillValue": np.int16(-32767),
+            }
+        else:
+            encoding[name] = {"dtype": dtype, "zlib": True, "complevel": 1}
+    out.attrs = attrs_global
+    dest = check_can_write(path, force)
+    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
+    os.close(fd)
+    try:
+        out.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=encoding)
+        os.replace(tmp, dest)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return dest
+
+
+# ---------------------------------------------------------------------------------------
+# Building canonical grids (for the mission simulator and tests)
+# ---------------------------------------------------------------------------------------
+def grid_from_profiles(
+    alt_m: ArrayLike,
+    temperature: ArrayLike,
+    wind_e: ArrayLike,
+    wind_n: ArrayLike,
+    *,
+    valid_time: ArrayLike,
+    latitude: ArrayLike,
+    longitude: ArrayLike,
+    pressure_bottom_pa: ArrayLike = 101325.0,
+    pressure: ArrayLike | None = None,
+    levels_hpa: ArrayLike | None = None,
+) -> xr.Dataset:
+    """Canonical grid from vertical profiles, hydrostatically consistent.
+
+    The profile (geometric height against temperature and wind) is put on pressure
+    levels: heights become geopotential at the grid's mean latitude (WGS84, see
+    :mod:`vairdata.atmosphere.forecast_field`), temperature is taken linear in
+    geopotential between profile points and the hypsometric equation is integrated
+    exactly from ``pressure_bottom_pa`` at ``alt_m[0]``; each level's geopotential and
+    temperature follow, and its wind is the profile's, linear in height. The same column
+    is used at every latitude and longitude (horizontally uniform); profiles may vary
+    with time.
+
+    Parameters
+    ----------
+    alt_m
+        Geometric heights of the profile, m above MSL, strictly increasing, shape ``(M,)``.
+    temperature, wind_e, wind_n
+        Temperature (K), eastward and northward wind (m/s), shape ``(M,)`` or ``(T, M)``.
+    valid_time
+        Valid times, ``datetime64`` UTC, shape ``(T,)``.
+    latitude, longitude
+        Grid axes, deg (use at least 2 of each, uniformly spaced, for GRIB).
+    pressure_bottom_pa
+        Pressure at ``alt_m[0]``, Pa, scalar or ``(T,)`` (ignored if ``pressure`` is given).
+    pressure
+        The profile's pressure, Pa, shape ``(M,)`` or ``(T, M)``, strictly decreasing.
+    levels_hpa
+        Pressure levels, hPa; default: the ERA5 levels inside the profile's pressure
+        range. Every level must lie inside it (start the profile lower to cover
+        1000 hPa, e.g. at -500 m).
+
+    Returns
+    -------
+    xr.Dataset
+        ``u``, ``v``, ``t``, ``z`` on ``(valid_time, pressure_level, latitude, longitude)``.
+    """
+    z = np.asarray(alt_m, dtype=float)
+    times = np.atleast_1d(np.asarray(valid_time).astype("datetime64[ns]"))
+    nt = times.size
+    lats = np.atleast_1d(np.asarray(latitude, dtype=float))
+    lons = np.atleast_1d(np.asarray(longitude, dtype=float))
+    if z.ndim != 1 or z.size < 2 or np.any(np.diff(z) <= 0):
+        raise InputError("profile heights must be 1-D and strictly increasing", field="alt")
+
+    def per_time(a: ArrayLike, name: str) -> np.ndarray:
+        arr = np.asarray(a, dtype=float)
+        if arr.ndim == 1:
+            arr = np.broadcast_to(arr, (nt, z.size))
+        if arr.shape != (nt, z.size):
+            raise InputError(
+                f"profile shape {arr.shape}, expected ({z.size},) or ({nt}, {z.size})", field=name
+            )
+        if not np.all(np.isfinite(arr)):
+            raise InputError("profile has non-finite values", field=name)
+        return arr
+
+    t_prof = per_time(temperature, "temperature")
+    u_prof = per_time(wind_e, "wind_e")
+    v_prof = per_time(wind_n, "wind_n")
+    if np.any(t_prof <= 0):
+        raise InputError("temperature must be positive (K)", field="temperature")
+    p_bottom = np.broadcast_to(np.asarray(pressure_bottom_pa, dtype=float), (nt,))
+    phi_prof = height_to_geopotential(z, float(np.mean(lats)))
+    dphi = np.diff(phi_prof)
+    # ln p at the profile points: exact for T linear in geopotential (log-mean temperature)
+    if pressure is None:
+        t_lm = _log_mean_t(t_prof[:, :-1], t_prof[:, 1:])
+        lnp_prof = np.log(p_bottom)[:, None] + np.concatenate(
+            [np.zeros((nt, 1)), np.cumsum(-dphi / (R_AIR * t_lm), axis=1)], axis=1
+        )
+    else:
+        p_prof = per_time(pressure, "pressure")
+        if np.any(p_prof <= 0) or np.any(np.diff(p_prof, axis=1) >= 0):
+            raise InputError("profile pressure must be positive and strictly decreasing", field="pressure")
+        lnp_prof = np.log(p_prof)
+    if levels_hpa is None:
+        lo, hi = np.exp(lnp_prof[:, -1].max()) / 100.0, np.exp(lnp_prof[:, 0].min()) / 100.0
+        levels = np.array([x for x in ERA5_LEVELS_HPA if lo <= x <= hi], dtype=float)
+    else:
+        levels = np.sort(np.asarray(levels_hpa, dtype=float).ravel())[::-1]
+    if levels.size < 2:
+        raise InputError("fewer than 2 pressure levels inside the profile", field="pressure_level")
+    lnp_lev = np.log(levels * 100.0)
+    phi_out = np.empty((nt, levels.size))
+    t_out = np.empty_like(phi_out)
+    u_out = np.empty_like(phi_out)
+    v_out = np.empty_like(phi_out)
+    for it in range(nt):
+        col = lnp_prof[it]
+        if lnp_lev.max() > col[0] + 1e-12 or lnp_lev.min() < col[-1] - 1e-12:
+            raise InputError(
+                f"levels {levels.max():g}..{levels.min():g} hPa are not all inside the profile's "
+                f"{np.exp(col[0]) / 100:.2f}..{np.exp(col[-1]) / 100:.2f} hPa",
+                field="pressure_level",
+            )
+        # segment m with col[m] >= lnp >= col[m+1] (col decreasing)
+        m = np.clip(np.searchsorted(-col, -lnp_lev, side="right") - 1, 0, z.size - 2)
+        t0 = t_prof[it, m]
+        a = (t_prof[it, m + 1] - t0) / dphi[m]
+        big_l = lnp_lev - col[m]
+        if pressure is None:  # exact inverse of the hypsometric equation, T linear in Phi
+            ral = -R_AIR * a * big_l
+            small = np.abs(ral) < 1e-12
+            safe_a = np.where(small, 1.0, a)
+            x = np.where(small, -R_AIR * t0 * big_l * (1.0 + ral / 2.0), t0 * np.expm1(ral) / safe_a)
+        else:  # ln p linear in Phi between the profile's points
+            x = big_l / (col[m + 1] - col[m]) * dphi[m]
+        phi_out[it] = phi_prof[m] + x
+        t_out[it] = t0 + a * x
+        u_out[it] = np.interp(phi_out[it], phi_prof, u_prof[it])
+        v_out[it] = np.interp(phi_out[it], phi_prof, v_prof[it])
+    shape = (nt, levels.size, lats.size, lons.size)
+
+    def spread(col: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(np.broadcast_to(col[:, :, None, None], shape))
+
+    dims = ("valid_time", "pressure_level", "latitude", "longitude")
+    return xr.Dataset(
+        {
+            name: (dims, spread(col), dict(_VAR_ATTRS[name]))
+            for name, col in (("u", u_out), ("v", v_out), ("t", t_out), ("z", phi_out))
+        },
+        coords={
+            "valid_time": times,
+            "pressure_level": ("pressure_level", levels, {"units": "hPa"}),
+            "latitude": ("latitude", lats, {"units": "degrees_north"}),
+            "longitude": ("longitude", lons, {"units": "degrees_east"}),
+        },
+    )
+
+
+def _log_mean_t(t0: np.ndarray, t1: np.ndarray) -> np.ndarray:
+    from vairdata.atmosphere.forecast_field import _log_mean
+
+    return _log_mean(t0, t1)
