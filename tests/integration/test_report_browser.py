@@ -93,3 +93,9 @@ def test_the_check_catches_a_broken_figure(report_html: Path, tmp_path: Path) ->
     status = image_status(dump_dom(page, tmp_path / "profile"))
     assert status[1] == "no"
     assert status.count("yes") == len(status) - 1
+
+
+def test_skips_with_the_reason_when_chromium_is_absent(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(shutil, "which", lambda _name: None)
+    with pytest.raises(pytest.skip.Exception, match="Chromium not installed"):
+        _chromium()
