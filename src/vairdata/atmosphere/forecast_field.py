@@ -402,6 +402,15 @@ def _bracket(grid: FloatArray, x: float) -> tuple[int, float]:  # pragma: no cov
     return lo, w
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _blend(flat: FloatArray, base: NDArray[np.int64], wts: FloatArray, off: int) -> float:  # pragma: no cover
+    """Value at flat offset ``off`` of the 8 corner columns, blended with their weights."""
+    acc = 0.0
+    for cc in range(8):
+        acc += wts[cc] * flat[base[cc] + off]
+    return acc
+
+
 @numba.njit(cache=True, nogil=True)
 def _sample_kernel(  # pragma: no cover - compiled; tested through GridForecastField.sample
     t_s: FloatArray,
@@ -527,18 +536,21 @@ def _sample_kernel(  # pragma: no cover - compiled; tested through GridForecastF
             k = nlev - 2
             extrap = 1
         else:
+            # bracket on the first corner's column, then fix it on the blended column
+            # (the blend is monotonic in k; the two rarely differ by more than a level)
+            b0c = base[0]
             klo, khi = 0, nlev - 1
             while khi - klo > 1:
                 kmid = (klo + khi) >> 1
-                pm = 0.0
-                off = kmid * 4
-                for cc in range(8):
-                    pm += wts[cc] * flat[base[cc] + off]
-                if pm <= phi_v:
+                if flat[b0c + kmid * 4] <= phi_v:
                     klo = kmid
                 else:
                     khi = kmid
             k = klo
+            while k > 0 and _blend(flat, base, wts, k * 4) > phi_v:
+                k -= 1
+            while k < nlev - 2 and _blend(flat, base, wts, (k + 1) * 4) <= phi_v:
+                k += 1
         o0 = k * 4
         o1 = o0 + 4
         phi0 = phi1 = u0 = u1 = v0 = v1 = tt0 = tt1 = 0.0
