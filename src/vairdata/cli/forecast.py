@@ -155,7 +155,8 @@ def sample(file: str, lat: str, lon: str, alt: str, time_text: str | None, as_js
         ) from None
     s = field.sample(t_b, lat_b, lon_b, alt_b)
     speed = np.hypot(s.wind_n, s.wind_e)
-    direction = np.mod(np.rad2deg(np.arctan2(-s.wind_e, -s.wind_n)), 360.0)  # where it blows from
+    # where it blows from (meteorological), 0 when calm
+    direction = np.where(speed > 1e-9, np.mod(np.rad2deg(np.arctan2(-s.wind_e, -s.wind_n)), 360.0), 0.0)
     rows = []
     for i in range(t_b.size):
         rows.append(
