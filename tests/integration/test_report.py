@@ -5,7 +5,6 @@ from __future__ import annotations
 import base64
 import json
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -82,17 +81,23 @@ def test_statistics_table_matches_the_files(full_run: tuple[Path, Path]) -> None
     assert manifest["t_from"] == pytest.approx(15.0)
 
 
-def test_never_overwrites_without_force(full_run: tuple[Path, Path], tmp_path: Path) -> None:
+def test_never_overwrites_without_force(full_run: tuple[Path, Path]) -> None:
     run_dir, html_path = full_run
     before = html_path.read_bytes()
     with pytest.raises(OutputExistsError, match="--force"):
         write_report(run_dir)
     assert html_path.read_bytes() == before
-    out = tmp_path / "copy"
-    shutil.copytree(html_path.parent, out)
-    (out / "report.html").write_text("old")
-    assert write_report(run_dir, out, force=True) == out / "report.html"
-    assert (out / "report.html").read_bytes() == before  # deterministic: same inputs, same bytes
+
+
+def test_force_rewrites_the_same_bytes(tmp_path: Path) -> None:
+    run_dir = write_sample_run(tmp_path / "run", duration=20.0, rate_hz=2.0, methods=("basic", "ekf"))
+    html_path = write_report(run_dir)
+    before = html_path.read_bytes()
+    html_path.write_text("old")
+    with pytest.raises(OutputExistsError):
+        write_report(run_dir)
+    assert write_report(run_dir, force=True) == html_path
+    assert html_path.read_bytes() == before  # deterministic: same inputs, same bytes
 
 
 def test_force_removes_figures_the_new_report_lacks(tmp_path: Path) -> None:
@@ -159,8 +164,6 @@ def test_cli_exit_codes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     assert code == 0 and str(out / "report.html") in stdout
     code, _, err = _run_cli(["report", str(run_dir), "--out", str(out)], capsys)
     assert code == 2 and "--force" in err
-    code, _, _ = _run_cli(["report", str(run_dir), "--out", str(out), "--force"], capsys)
-    assert code == 0
     code, stdout, _ = _run_cli(["-q", "report", str(run_dir), "--out", str(out), "--force"], capsys)
     assert code == 0 and stdout == ""
     code, _, err = _run_cli(["report", str(run_dir), "--out", str(out), "--force", "--t-start", "-1"], capsys)
