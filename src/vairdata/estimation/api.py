@@ -1,0 +1,156 @@
+"""Python API of the estimators.
+
+>>> from vairdata.io.flight_log import read_flight_log          # doctest: +SKIP
+>>> from vairdata.io.forecast import open_forecast
+>>> from vairdata.aero import load_vehicle
+>>> from vairdata.estimation import estimate, evaluate
+>>> est = estimate(read_flight_log("run1/flight.nc"), open_forecast("run1/forecast.grib2"),
+...                load_vehicle("X15"), method="ekf")
+>>> evaluate(est, truth)["alpha"]["rms"]
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+import xarray as xr
+from numpy.typing import NDArray
+
+from vairdata.errors import InputError
+from vairdata.estimation import state as st
+from vairdata.estimation.airdata import air_data_dataset
+from vairdata.estimation.basic import algebraic_tas
+from vairdata.estimation.config import FilterConfig
+from vairdata.estimation.inputs import FlightInputs, VehicleAero, prepare_inputs
+from vairdata.estimation.model import AeroModel, tas_body_jacobian
+from vairdata.estimation.smoother import rts_smooth
+from vairdata.estimation.vad_ekf import EkfRun, VadEkf, run_ekf
+
+FloatArray = NDArray[np.float64]
+Method = Literal["ekf", "smoother", "basic", "zero-wind"]
+METHODS: tuple[str, ...] = ("ekf", "smoother", "basic", "zero-wind")
+
+
+def aero_model_of(vehicle: Any, config: FilterConfig) -> AeroModel:
+    """The filter's per-sample aero model for a vehicle (or the vehicle itself if it is one)."""
+    if hasattr(vehicle, "coefficients"):
+        return vehicle
+    return VehicleAero(vehicle, config.representation)
+
+
+def _states_to_tas(inp: FlightInputs, x: FloatArray, P: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Body TAS vector (N, 3) and covariance (N, 3, 3) from filter states (Eq. 15-16)."""
+    N, n = x.shape
+    tas_ned = np.stack(
+        [
+            x[:, st.V_N] - inp.wind_n - x[:, st.DELTA_N],
+            x[:, st.V_E] - inp.wind_e - x[:, st.DELTA_E],
+            x[:, st.V_D],
+        ],
+        axis=1,
+    )
+    tas_b = np.einsum("kij,kj->ki", inp.C_bn, tas_ned) + x[:, st.TURB_BODY]
+    J = np.stack([tas_body_jacobian(inp.C_bn[k], n) for k in range(N)])
+    P_tas = np.einsum("kia,kab,kjb->kij", J, P, J)
+    return tas_b, P_tas
+
+
+def _filter_dataset(
+    inp: FlightInputs, config: FilterConfig, run: EkfRun, x: FloatArray, P: FloatArray, method: str
+) -> xr.Dataset:
+    tas_b, P_tas = _states_to_tas(inp, x, P)
+    wind_n = inp.wind_n + x[:, st.DELTA_N]
+    wind_e = inp.wind_e + x[:, st.DELTA_E]
+    std = np.sqrt(np.clip(np.diagonal(P, axis1=1, axis2=2), 0.0, None))
+    extra: dict[str, Any] = {
+        "quality": (("time",), run.quality.astype(np.int32), {
+            "units": "1", "long_name": "bit flags: 1 velocity gated, 2 force gated, 4 low TAS, "
+            "8 measurement missing, 16 divergence recovery (0: all good)"}),
+        "nis_velocity": (("time",), run.nis[:, 0], {"units": "1", "long_name": "NIS of the INS velocity"}),
+        "nis_force": (("time",), run.nis[:, 1], {"units": "1", "long_name": "NIS of the specific force"}),
+        "innovation": (("time", "measurement"), run.innovation, {"units": "m/s; m/s^2",
+                       "long_name": "forward-pass innovations (v_n v_e v_d f_x f_y f_z)"}),
+    }
+    names = st.StateLayout(config.aero_error).names
+    for i, name in enumerate(names):
+        if name.startswith(("delta_", "k_")):
+            units = "1" if name.startswith("k_") else "m/s"
+            extra[f"state_{name}"] = (("time",), x[:, i], {"units": units, "long_name": f"state {name}"})
+            extra[f"state_{name}_std"] = (
+                ("time",), std[:, i], {"units": units, "long_name": f"1-sigma {name}"}
+            )
+    ds = air_data_dataset(
+        inp.time, tas_b, P_tas, wind_n, wind_e, std[:, st.DELTA_N], std[:, st.DELTA_E], inp.temperature,
+        inp.pressure, config.sigma_temperature, method, attrs=dict(inp.attrs), extra=extra,
+    )
+    ds = ds.assign_coords(measurement=("measurement", list(st.MEAS_NAMES)))
+    return ds
+
+
+def estimate(
+    flight: xr.Dataset,
+    forecast: Any,
+    vehicle: Any,
+    method: Method | str = "ekf",
+    config: FilterConfig | None = None,
+) -> xr.Dataset:
+    """Estimate the air data of a flight (paper Sec. II and IV).
+
+    Parameters
+    ----------
+    flight
+        Flight log (contract names; ``read_flight_log``).
+    forecast
+        Forecast field (``open_forecast``), or ``None`` for the standard atmosphere
+        with zero wind.
+    vehicle
+        Vehicle (``load_vehicle``), a vehicle name/path, or any object with
+        ``reference_area_m2``, ``mass_kg``, ``control_names`` and a per-sample
+        ``coefficients`` method (:class:`vairdata.estimation.model.AeroModel`).
+    method
+        ``ekf`` (advanced VAD), ``smoother`` (EKF + RTS), ``basic`` (V_NED - W_forecast)
+        or ``zero-wind`` (V_NED).
+    config
+        Filter settings (defaults: :class:`FilterConfig`).
+
+    Returns
+    -------
+    xarray.Dataset
+        Contract "Estimate" variables with 1-sigma companions, ``quality``, and for the
+        filters the NIS, innovations and the wind-error and aero-error states;
+        ``attrs['method']``.
+    """
+    if method not in METHODS:
+        raise InputError(f"unknown method {method!r} (ekf|smoother|basic|zero-wind)", field="method")
+    config = config or FilterConfig()
+    if isinstance(vehicle, str):
+        from vairdata.aero import load_vehicle
+
+        vehicle = load_vehicle(vehicle)
+    inp = prepare_inputs(flight, forecast, vehicle, config)
+    if method in ("basic", "zero-wind"):
+        use = method == "basic"
+        sig = (
+            (float(inp.wind_sigma[1]), float(inp.wind_sigma[0]))
+            if use
+            else (config.climatological_wind_sigma, config.climatological_wind_sigma)
+        )
+        tas_b, P_tas, wn, we = algebraic_tas(inp, use, sig, config.sigma_v_meas)
+        quality = np.where(np.linalg.norm(tas_b, axis=1) < config.tas_min, 4, 0).astype(np.int32)
+        extra = {"quality": (("time",), quality, {"units": "1", "long_name": "bit flags: 4 low TAS"})}
+        return air_data_dataset(
+            inp.time, tas_b, P_tas, wn, we, np.full(wn.shape, sig[0]), np.full(we.shape, sig[1]),
+            inp.temperature, inp.pressure, config.sigma_temperature, method, attrs=dict(inp.attrs),
+            extra=extra,
+        )
+    ekf = VadEkf(config, aero_model_of(vehicle, config), inp.wind_sigma, inp.wind_scale_m)
+    run = run_ekf(
+        ekf, inp.time, inp.step_inputs(), inp.v_meas, inp.f_meas, inp.turb_sigma,
+        store_for_smoother=(method == "smoother"),
+    )
+    if method == "smoother":
+        consider = st.AERO if (config.aero_error and config.aero_error_mode == "consider") else None
+        xs, Ps = rts_smooth(run, consider)
+        return _filter_dataset(inp, config, run, xs, Ps, method)
+    return _filter_dataset(inp, config, run, run.x, run.P, method)

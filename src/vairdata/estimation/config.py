@@ -1,0 +1,194 @@
+"""Filter settings: a documented dataclass with defaults, readable from TOML.
+
+Every setting is SI. The TOML file holds the same keys, either at the top level or
+in an ``[estimation]`` table; unknown keys and impossible values are bad input
+(:class:`vairdata.errors.InputError`). Example::
+
+    [estimation]
+    accel_noise_psd = 0.02
+    sigma_aero_scale = [0.1, 0.15, 0.1]
+    turbulence_severity = "moderate"
+
+Discretisation (stated once here for the whole filter): the Gauss-Markov wind error and
+the Dryden turbulence blocks use their exact transition and process-noise covariance
+(closed-form Van Loan integrals); the velocity and aerodynamic-error blocks use the
+first-order ``Phi = I + A T_c``, ``Q_k = Q' T_c`` of Eq. 23.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field, fields, replace
+from os import PathLike
+from typing import Any
+
+from vairdata.errors import InputError
+
+
+@dataclass(frozen=True)
+class FilterConfig:
+    """Settings of the advanced-VAD EKF and smoother (paper Sec. IV).
+
+    Attributes
+    ----------
+    sigma_v_meas
+        1-sigma white noise of the INS velocity, per axis, m/s (R' of Eq. 19).
+    sigma_f_meas
+        1-sigma white noise of the accelerometers, per axis, m/s^2 (R' of Eq. 19).
+    f_model_rel
+        Relative error of the aerodynamic force model not carried by the scale-factor
+        states (surrogate fit, unmodelled terms), as a fraction of |f| predicted; added in
+        quadrature to ``sigma_f_meas``.
+    accel_noise_psd
+        White-noise intensity of the NED acceleration (Q' of w_a_NED, Eq. 8), m^2/s^3.
+    aero_error
+        Carry the three aerodynamic-error states (``k_x, k_y, k_z``).
+    aero_error_mode
+        ``consider`` (default): Schmidt consider states; their covariance enters every
+        gain and every stated sigma but they are never updated. ``estimate``: ordinary
+        states. Estimating them was found to be inconsistent (the lift error trades
+        against alpha and the wind error along a valley the EKF collapses; see
+        docs/estimation.md), so the default keeps the bounds honest instead.
+    aero_error_form
+        ``bias`` (default): ``C_stab + k |C_stab|`` with ``|C_stab|`` taken at the
+        prediction as an input; ``scale``: ``diag(1 + k) C_stab``. The two predict the
+        same force; ``bias`` is less nonlinear.
+    sigma_aero_scale
+        Prior 1-sigma of ``(k_x, k_y, k_z)``, the relative errors of the stability-axis
+        force coefficients (drag, side force, lift side).
+    aero_scale_rw
+        Random-walk intensity of each aero-error state, 1/sqrt(s) (the error may change
+        with Mach number along the flight).
+    wind_sigma_east, wind_sigma_north, wind_scale_east_m, wind_scale_north_m
+        Gauss-Markov forecast wind-error model (Eq. 1); ``None`` takes the forecast's
+        ``wind_error_model``, and the defaults below where it has none.
+    default_wind_sigma, default_wind_scale_m
+        Used when neither the settings nor the forecast give the wind-error model.
+    turbulence_severity
+        ``none``, ``light``, ``moderate`` or ``severe`` (MIL-F-8785C, Eq. 5).
+    turbulence_sigma
+        Fixed Dryden intensity, m/s, instead of the altitude curve (``None``: curve).
+    turbulence_sigma_min
+        Floor of the Dryden intensity, m/s (keeps a little turbulence where the
+        MIL-F-8785C curve is zero).
+    turbulence_length_m
+        Dryden scale length L, m (1750 ft, Eq. 5).
+    tas_min
+        Below this true airspeed, m/s, the air data are flagged (quality bit 4) and the
+        turbulence time constant L/V is held at L/tas_min.
+    sigma_temperature
+        1-sigma of the forecast static temperature, K; enters the Mach 1-sigma only.
+    climatological_wind_sigma
+        1-sigma of the horizontal wind assumed by the ``zero-wind`` method, m/s (its
+        stated bounds; the zero-wind estimate ignores the wind).
+    gate_probability
+        Probability of a false rejection by the NIS gate, per measurement group
+        (chi-square with 3 degrees of freedom). 0 disables gating.
+    gate_recovery_s
+        After this long of consecutive rejections of a group the filter flags
+        divergence (quality bit 16), inflates the covariance and accepts the data.
+    force_iterations
+        Gauss-Newton iterations of the specific-force update (1: plain EKF; more: the
+        iterated EKF, which keeps the update consistent when the airspeed is low and
+        the wind error large compared with it).
+    coriolis
+        Include the Coriolis and transport-rate terms in the velocity dynamics.
+    representation
+        Aerodynamic model representation passed to ``Vehicle.force_coefficients``.
+    """
+
+    sigma_v_meas: float = 0.1
+    sigma_f_meas: float = 0.05
+    f_model_rel: float = 0.01
+    accel_noise_psd: float = 0.05
+    aero_error: bool = True
+    sigma_aero_scale: tuple[float, float, float] = (0.1, 0.15, 0.1)
+    aero_scale_rw: float = 0.002
+    wind_sigma_east: float | None = None
+    wind_sigma_north: float | None = None
+    wind_scale_east_m: float | None = None
+    wind_scale_north_m: float | None = None
+    default_wind_sigma: float = 2.5
+    default_wind_scale_m: float = 3000.0
+    turbulence_severity: str = "moderate"
+    turbulence_sigma: float | None = None
+    turbulence_sigma_min: float = 0.05
+    turbulence_length_m: float = 1750.0 * 0.3048
+    tas_min: float = 5.0
+    sigma_temperature: float = 1.0
+    climatological_wind_sigma: float = 20.0
+    gate_probability: float = 1e-6
+    gate_recovery_s: float = 1.0
+    force_iterations: int = 1
+    aero_error_form: str = "bias"
+    aero_error_mode: str = "consider"
+    coriolis: bool = True
+    representation: str = field(default="surrogate")
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or isinstance(value, str) or value is None:
+                continue
+            values = value if isinstance(value, tuple) else (value,)
+            for v in values:
+                if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                    raise InputError(f"must be a finite number >= 0, got {value!r}", field=f.name)
+        if len(self.sigma_aero_scale) != 3:
+            raise InputError("needs three values (x, y, z)", field="sigma_aero_scale")
+        if self.turbulence_severity not in ("none", "light", "moderate", "severe"):
+            raise InputError(
+                f"unknown severity {self.turbulence_severity!r} (none|light|moderate|severe)",
+                field="turbulence_severity",
+            )
+        if self.aero_error_mode not in ("consider", "estimate"):
+            raise InputError("must be 'consider' or 'estimate'", field="aero_error_mode")
+        if self.aero_error_form not in ("bias", "scale"):
+            raise InputError("must be 'bias' or 'scale'", field="aero_error_form")
+        if self.turbulence_length_m <= 0:
+            raise InputError("must be > 0", field="turbulence_length_m")
+        if self.gate_probability >= 1:
+            raise InputError("must be < 1", field="gate_probability")
+        if self.sigma_v_meas <= 0 or self.sigma_f_meas <= 0:
+            raise InputError("measurement noise must be > 0", field="sigma_v_meas/sigma_f_meas")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dictionary (TOML-writable: ``None`` entries dropped)."""
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items() if v is not None}
+
+    def replace(self, **changes: Any) -> FilterConfig:
+        """A copy with some settings changed."""
+        return replace(self, **changes)
+
+    @classmethod
+    def from_mapping(cls, data: dict[str, Any], path: str | PathLike[str] | None = None) -> FilterConfig:
+        """Build from a mapping (e.g. parsed TOML); unknown keys are bad input."""
+        if "estimation" in data and isinstance(data["estimation"], dict):
+            data = data["estimation"]
+        known = {f.name: f for f in fields(cls)}
+        kwargs: dict[str, Any] = {}
+        for key, value in data.items():
+            if key not in known:
+                raise InputError(f"unknown setting (known: {', '.join(sorted(known))})", path, key)
+            if isinstance(value, list):
+                value = tuple(float(v) for v in value)
+            kwargs[key] = value
+        try:
+            return cls(**kwargs)
+        except InputError as exc:
+            raise InputError(exc.reason, path, exc.field) from None
+        except TypeError as exc:  # pragma: no cover - defensive
+            raise InputError(str(exc), path) from None
+
+    @classmethod
+    def from_toml(cls, path: str | PathLike[str]) -> FilterConfig:
+        """Read settings from a TOML file."""
+        try:
+            with open(path, "rb") as fh:
+                data = tomllib.load(fh)
+        except FileNotFoundError:
+            raise InputError("no such file", path) from None
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError(f"not valid TOML: {exc}", path) from None
+        return cls.from_mapping(data, path)

@@ -1,0 +1,371 @@
+"""The advanced-VAD process and measurement models with analytic Jacobians (Sec. IV).
+
+Process (Eq. 8), in continuous time::
+
+    dV_NED/dt = C_ned_from_body f_body(x) + (0, 0, g) - (2 w_ie + w_en) x V_NED + w_a
+    d delta/dt = -delta / tau_delta + w_delta,        tau_delta = H / |V_z|  (Eq. 29)
+    Dryden shaping filters of Eq. 30-31                tau = L / TAS
+    dk/dt = w_k                                        (aero scale factors, random walk)
+
+Measurements (Eq. 19): ``z = (V_NED, f_body)`` with ``h_V = V_NED`` and::
+
+    f_body = qbar S / m * C_body_from_stab(alpha) diag(1 + k) C_stab_from_body(alpha) c_body
+
+where ``c_body`` is the ADB force coefficient (Eq. 12-14; F_body = qbar S c_body),
+``qbar = rho/2 TAS^2 = gamma/2 p_s M^2`` (Eq. 13) with the forecast p_s, T_s, and
+``TAS_body = C_body_from_ned (V_NED - W_forecast - delta) + Delta`` (Eq. 15-16).
+
+Departures from the printed text:
+
+- Eq. 8's printed Delta-v row reads ``-Du/tau + ...``. From
+  ``H_v(s) = (1 + sqrt3 tau s) / (1 + tau s)^2`` (Eq. 7) with Eq. 31 it is
+  ``-Dv/tau + (1 - sqrt3)/tau Dv1 + sqrt3 n / tau``; the same for w.
+- The v and dv1 channels are driven by the same white noise n (Eq. 31), so their process
+  noise is correlated (Eq. 32 lists only the diagonal). The intensities are
+  ``2 tau sigma^2`` (u) and ``tau sigma^2`` (v, w) for two-sided white noise, which give
+  the exact stationary variance sigma^2 (the printed ``/pi`` values belong to one-sided
+  spectra).
+- Nothing divides by V_z or by the airspeed: the Gauss-Markov rate is ``|V_z| / H``
+  and the Dryden rate ``TAS / L`` (TAS held at ``tas_min`` or above), so both stay
+  finite in level flight and at release.
+- The dependence of the time constants on the state (TAS, V_z) is not differentiated
+  (they are treated as known parameters at each step, a standard EKF simplification).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vairdata.constants import GAMMA_AIR, R_AIR
+from vairdata.estimation import state as st
+
+FloatArray = NDArray[np.float64]
+SQRT3 = math.sqrt(3.0)
+
+
+class AeroModel(Protocol):
+    """Force coefficients of a vehicle at one sample (Eq. 14, 26-28).
+
+    ``coefficients`` returns ``(c_body, d_alpha, d_beta, d_mach, d_tas)``, each shape
+    ``(3,)``: the body-axis force coefficient (``F_body = qbar S c_body``) and its
+    partial derivatives with respect to alpha, beta (rad), Mach and TAS (m/s, at fixed
+    Mach; e.g. through the dynamic-derivative terms ``p b / 2V``).
+    """
+
+    reference_area_m2: float
+
+    def coefficients(
+        self,
+        alpha: float,
+        beta: float,
+        mach: float,
+        tas: float,
+        altitude: float,
+        p: float,
+        q: float,
+        r: float,
+        controls: Mapping[str, float],
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]: ...
+
+
+# --------------------------------------------------------------------------------------
+# Exact discrete blocks
+# --------------------------------------------------------------------------------------
+def _int_pow_exp(n: int, x: float) -> float:
+    """``integral_0^x y^n exp(-2y) dy`` for n = 0, 1, 2, accurate for small x."""
+    if x < 0.05:
+        total, term = 0.0, 1.0
+        for k in range(20):
+            total += term * x ** (n + 1) / (n + k + 1)
+            term *= -2.0 * x / (k + 1)
+        return total
+    e = math.exp(-2.0 * x)
+    em = -math.expm1(-2.0 * x)
+    if n == 0:
+        return em / 2.0
+    if n == 1:
+        return (em - 2.0 * x * e) / 4.0
+    return (em - e * (2.0 * x + 2.0 * x * x)) / 4.0
+
+
+def dryden_discrete(dt: float, tas: float, sigma: float, length_m: float) -> tuple[FloatArray, FloatArray]:
+    """Exact transition and process noise of the Dryden block ``[du, dv, dw, dv1, dw1]``.
+
+    Closed form of ``expm(A dt)`` and of the Van Loan integral of Eq. 30-31 (with the
+    corrected Delta-v row and the correlated v/v1 noise; module notes).
+
+    Parameters
+    ----------
+    dt
+        Step, s.
+    tas
+        True airspeed, m/s (``tau = L / tas``).
+    sigma
+        Dryden intensity, m/s.
+    length_m
+        Scale length L, m.
+    """
+    x = dt * tas / length_m
+    e1 = math.exp(-x)
+    c = 1.0 - SQRT3
+    Phi = np.zeros((5, 5))
+    for i in range(5):
+        Phi[i, i] = e1
+    Phi[1, 3] = Phi[2, 4] = c * x * e1
+    i0, i1, i2 = _int_pow_exp(0, x), _int_pow_exp(1, x), _int_pow_exp(2, x)
+    s2 = sigma * sigma
+    Q = np.zeros((5, 5))
+    Q[0, 0] = s2 * 2.0 * i0
+    q_main = s2 * (3.0 * i0 + 2.0 * SQRT3 * c * i1 + c * c * i2)
+    q_cross = s2 * (SQRT3 * i0 + c * i1)
+    for m, a in ((1, 3), (2, 4)):
+        Q[m, m] = q_main
+        Q[m, a] = Q[a, m] = q_cross
+        Q[a, a] = s2 * i0
+    return Phi, Q
+
+
+def dryden_stationary(sigma: float) -> FloatArray:
+    """Stationary covariance of ``[du, dv, dw, dv1, dw1]`` (each of du, dv, dw: sigma^2)."""
+    s2 = sigma * sigma
+    P = np.zeros((5, 5))
+    P[0, 0] = s2
+    for m, a in ((1, 3), (2, 4)):
+        P[m, m] = s2
+        P[m, a] = P[a, m] = s2 * (SQRT3 / 2.0 + (1.0 - SQRT3) / 4.0)
+        P[a, a] = s2 / 2.0
+    return P
+
+
+def gauss_markov_transition(
+    dt: float, v_down: float, sigma: FloatArray, scale_m: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Exact Gauss-Markov step of ``(delta_e, delta_n)`` (Eq. 1-3, 29).
+
+    ``phi = exp(-|V_z| dt / H)``, ``q = sigma^2 (1 - phi^2)``: finite as V_z -> 0.
+    """
+    rate = abs(v_down) * dt / scale_m
+    phi = np.exp(-rate)
+    return phi, sigma**2 * -np.expm1(-2.0 * rate)
+
+
+# --------------------------------------------------------------------------------------
+# Air data and forces
+# --------------------------------------------------------------------------------------
+def tas_body(x: FloatArray, C_bn: FloatArray, wind_n: float, wind_e: float) -> FloatArray:
+    """Body TAS vector of Eq. 15-16."""
+    tas_ned = np.array([x[st.V_N] - wind_n - x[st.DELTA_N], x[st.V_E] - wind_e - x[st.DELTA_E], x[st.V_D]])
+    return C_bn @ tas_ned + x[st.TURB_BODY]
+
+
+def tas_body_jacobian(C_bn: FloatArray, n: int) -> FloatArray:
+    """``d TAS_body / d x``, shape (3, n) (Eq. 15-16)."""
+    J = np.zeros((3, n))
+    J[:, st.VEL] = C_bn
+    J[:, st.DELTA_N] = -C_bn[:, 0]
+    J[:, st.DELTA_E] = -C_bn[:, 1]
+    J[0, st.DU] = J[1, st.DV] = J[2, st.DW] = 1.0
+    return J
+
+
+def air_data_scalar(uvw: FloatArray, v_min: float) -> tuple[float, float, float, FloatArray]:
+    """``(TAS, alpha, beta)`` of Eq. 17 and their Jacobian w.r.t. (u, v, w).
+
+    Denominators are held at ``v_min`` so that the Jacobian stays finite at release.
+    """
+    u, v, w = float(uvw[0]), float(uvw[1]), float(uvw[2])
+    V2 = u * u + v * v + w * w
+    V = math.sqrt(V2)
+    alpha = math.atan2(w, u)
+    beta = math.asin(max(-1.0, min(1.0, v / V))) if V > 0 else 0.0
+    V2r = max(V2, v_min * v_min)
+    Vr = math.sqrt(V2r)
+    uw2 = max(u * u + w * w, v_min * v_min)
+    uw = math.sqrt(uw2)
+    J = np.empty((3, 3))
+    J[0, 0], J[0, 1], J[0, 2] = u / Vr, v / Vr, w / Vr
+    J[1, 0], J[1, 1], J[1, 2] = -w / uw2, 0.0, u / uw2
+    J[2, 0], J[2, 1], J[2, 2] = -v * u / (V2r * uw), uw / V2r, -v * w / (V2r * uw)
+    return V, alpha, beta, J
+
+
+def _stab(alpha: float) -> tuple[FloatArray, FloatArray]:
+    """``C_body_from_stab(alpha)`` (Eq. 11) and its derivative in alpha."""
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    M = np.array([[ca, 0.0, -sa], [0.0, 1.0, 0.0], [sa, 0.0, ca]])
+    dM = np.array([[-sa, 0.0, -ca], [0.0, 0.0, 0.0], [ca, 0.0, -sa]])
+    return M, dM
+
+
+class StepInput:
+    """Inputs of the model at one sample (Eq. 18), as plain floats and small arrays."""
+
+    __slots__ = (
+        "C_bn",
+        "a_sound",
+        "altitude",
+        "controls",
+        "g",
+        "omega_c",
+        "p",
+        "pressure",
+        "q",
+        "r",
+        "rho_half",
+        "s_over_m",
+        "temperature",
+        "v_down_meas",
+        "wind_e",
+        "wind_n",
+    )
+
+    def __init__(
+        self,
+        C_bn: FloatArray,
+        wind_n: float,
+        wind_e: float,
+        temperature: float,
+        pressure: float,
+        g: float,
+        altitude: float,
+        p: float,
+        q: float,
+        r: float,
+        controls: Mapping[str, float],
+        s_over_m: float,
+        omega_c: FloatArray,
+        v_down_meas: float,
+    ) -> None:
+        self.C_bn = C_bn
+        self.wind_n = wind_n
+        self.wind_e = wind_e
+        self.temperature = temperature
+        self.pressure = pressure
+        self.g = g
+        self.altitude = altitude
+        self.p = p
+        self.q = q
+        self.r = r
+        self.controls = controls
+        self.s_over_m = s_over_m
+        self.omega_c = omega_c
+        self.v_down_meas = v_down_meas
+        self.a_sound = math.sqrt(GAMMA_AIR * R_AIR * temperature)
+        self.rho_half = 0.5 * pressure / (R_AIR * temperature)
+
+
+def specific_force(
+    x: FloatArray,
+    u: StepInput,
+    aero: AeroModel,
+    n_aero: int,
+    v_min: float,
+    jacobian: bool = True,
+    c_ref: FloatArray | None = None,
+) -> tuple[FloatArray, FloatArray | None]:
+    """Predicted body specific force (Eq. 12-14, 19) and its Jacobian ``(3, n)``.
+
+    Parameters
+    ----------
+    x
+        State (see :mod:`vairdata.estimation.state`).
+    u
+        Inputs at this sample.
+    aero
+        Force-coefficient model.
+    n_aero
+        0 or 3: number of aerodynamic scale-factor states carried.
+    v_min
+        Floor of the airspeed in the air-data Jacobian denominators.
+    jacobian
+        Also return the Jacobian.
+    c_ref
+        Reference magnitudes of the stability-axis coefficients, (3,). Given, the aero
+        error enters additively, ``C_stab + k * c_ref`` with ``c_ref`` an input (not
+        differentiated; the filter passes ``|C_stab|`` at its prediction), which keeps
+        the model nearly linear in ``(alpha, k)``. ``None``: the multiplicative form
+        ``diag(1 + k) C_stab``.
+    """
+    n = x.shape[0]
+    uvw = tas_body(x, u.C_bn, u.wind_n, u.wind_e)
+    V, alpha, beta, J_ad = air_data_scalar(uvw, v_min)
+    mach = V / u.a_sound
+    c, d_a, d_b, d_m, d_v = aero.coefficients(
+        alpha, beta, mach, V, u.altitude, u.p, u.q, u.r, u.controls
+    )
+    qbar = u.rho_half * V * V
+    if n_aero:
+        M, dM = _stab(alpha)
+        c_stab = M.T @ c
+        if c_ref is None:
+            scale = 1.0 + x[st.AERO]
+            c_err = scale * c_stab
+        else:
+            c_err = c_stab + x[st.AERO] * c_ref
+        c_eff = M @ c_err
+    else:
+        c_eff = np.asarray(c, dtype=float)
+    f = u.s_over_m * qbar * c_eff
+    if not jacobian:
+        return f, None
+    if n_aero and c_ref is None:
+        MK = M * scale  # M @ diag(scale)
+        dc_alpha = dM @ c_err + MK @ (dM.T @ c) + MK @ (M.T @ d_a)
+        dc_beta = MK @ (M.T @ d_b)
+        dc_V = MK @ (M.T @ (d_v + d_m / u.a_sound))
+    elif n_aero:
+        dc_alpha = dM @ c_err + M @ (dM.T @ c) + np.asarray(d_a, dtype=float)
+        dc_beta = np.asarray(d_b, dtype=float)
+        dc_V = np.asarray(d_v, dtype=float) + np.asarray(d_m, dtype=float) / u.a_sound
+    else:
+        dc_alpha = np.asarray(d_a, dtype=float)
+        dc_beta = np.asarray(d_b, dtype=float)
+        dc_V = np.asarray(d_v, dtype=float) + np.asarray(d_m, dtype=float) / u.a_sound
+    dq = 2.0 * u.rho_half * V  # d qbar / d TAS
+    df_duvw = u.s_over_m * (
+        np.outer(c_eff * dq + qbar * dc_V, J_ad[0]) + qbar * np.outer(dc_alpha, J_ad[1])
+        + qbar * np.outer(dc_beta, J_ad[2])
+    )
+    Hf = df_duvw @ tas_body_jacobian(u.C_bn, n)
+    if n_aero:
+        Hf[:, st.AERO] = u.s_over_m * qbar * M * (c_stab if c_ref is None else c_ref)
+    return f, Hf
+
+
+def stability_coefficients(x: FloatArray, u: StepInput, aero: AeroModel, v_min: float) -> FloatArray:
+    """``C_stab`` of the ADB at state x (no aero-error correction), (3,)."""
+    uvw = tas_body(x, u.C_bn, u.wind_n, u.wind_e)
+    V, alpha, beta, _ = air_data_scalar(uvw, v_min)
+    c, *_ = aero.coefficients(alpha, beta, V / u.a_sound, V, u.altitude, u.p, u.q, u.r, u.controls)
+    M, _ = _stab(alpha)
+    return M.T @ np.asarray(c, dtype=float)
+
+
+def skew(w: FloatArray) -> FloatArray:
+    """Cross-product matrix: ``skew(w) @ v = w x v``."""
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def ned_acceleration(
+    x: FloatArray, u: StepInput, aero: AeroModel, n_aero: int, v_min: float, c_ref: FloatArray | None = None
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Velocity derivative of Eq. 8 and its Jacobian ``(3, n)``; also the specific force.
+
+    ``dV/dt = C_ned_from_body f_body + (0, 0, g) - omega_c x V`` with
+    ``omega_c = 2 w_ie + w_en`` (an input, computed from the measured trajectory).
+    """
+    f, Hf = specific_force(x, u, aero, n_aero, v_min, jacobian=True, c_ref=c_ref)
+    assert Hf is not None
+    C_nb = u.C_bn.T
+    a = C_nb @ f
+    a[2] += u.g
+    A = C_nb @ Hf
+    v = x[st.VEL]
+    a -= np.cross(u.omega_c, v)
+    A[:, st.VEL] -= skew(u.omega_c)
+    return a, A, f

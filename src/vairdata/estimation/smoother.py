@@ -1,0 +1,48 @@
+"""Rauch-Tung-Striebel smoother over the EKF's forward pass (post-flight; beyond the paper).
+
+With the filtered ``x_k|k, P_k|k``, the predictions ``x_k+1|k, P_k+1|k`` and the
+transition Jacobians ``F_k+1`` stored by :func:`vairdata.estimation.vad_ekf.run_ekf`::
+
+    C_k    = P_k|k F_k+1^T P_k+1|k^-1
+    x_k|N  = x_k|k + C_k (x_k+1|N - x_k+1|k)
+    P_k|N  = P_k|k + C_k (P_k+1|N - P_k+1|k) C_k^T
+
+(the extended RTS smoother: linearised about the forward pass).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vairdata.estimation.vad_ekf import EkfRun
+
+FloatArray = NDArray[np.float64]
+
+
+def rts_smooth(run: EkfRun, consider: slice | None = None) -> tuple[FloatArray, FloatArray]:
+    """Smoothed states ``(N, n)`` and covariances ``(N, n, n)``.
+
+    Parameters
+    ----------
+    run
+        Forward pass stored with ``store_for_smoother``.
+    consider
+        States the forward pass carried as Schmidt consider states (never updated);
+        their rows of the smoother gain are zeroed so that they stay consider states.
+    """
+    if run.x_pred.shape[0] != run.x.shape[0]:
+        raise ValueError("the forward pass was run without store_for_smoother")
+    N = run.x.shape[0]
+    xs = run.x.copy()
+    Ps = run.P.copy()
+    for k in range(N - 2, -1, -1):
+        Pp = run.P_pred[k + 1]
+        # C = P F^T Pp^-1  <=>  C^T = Pp^-1 F P (Pp, P symmetric)
+        C = np.linalg.solve(Pp, run.F[k + 1] @ run.P[k]).T
+        if consider is not None:
+            C[consider, :] = 0.0
+        xs[k] = run.x[k] + C @ (xs[k + 1] - run.x_pred[k + 1])
+        P = run.P[k] + C @ (Ps[k + 1] - Pp) @ C.T
+        Ps[k] = 0.5 * (P + P.T)
+    return xs, Ps

@@ -1,0 +1,86 @@
+"""State layout of the advanced-VAD filter: the single source of truth for indices.
+
+The state of Eq. 8 (10 states) is followed by optional aerodynamic-error states:
+
+====  ===========  =====================================================================
+idx   name         meaning
+====  ===========  =====================================================================
+0-2   v_n v_e v_d  inertial velocity V_NED, m/s (Eq. 8)
+3     delta_e      east forecast-wind error, m/s (Eq. 1-3, 15)
+4     delta_n      north forecast-wind error, m/s
+5-7   du dv dw     Dryden turbulence, body axes, m/s (Eq. 16, 30-31)
+8-9   dv1 dw1      auxiliary states of the second-order v, w shaping filters (Eq. 31)
+10    k_x          relative error of the stability-axis x force coefficient (drag side)
+11    k_y          relative error of the side-force coefficient
+12    k_z          relative error of the stability-axis z force coefficient (lift side)
+====  ===========  =====================================================================
+
+The aerodynamic-error states are beyond the paper: the force in stability axes is
+``F_stab = qbar S diag(1 + k) C_stab^ADB`` (Eq. 13 with scale factors). They keep the
+filter honest when the ADB is wrong by several per cent; without them the filter reads a
+drag error as dynamic pressure (see docs/estimation.md).
+
+Everything else (filter, smoother, output) indexes the state through these names.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Final
+
+V_N: Final = 0
+V_E: Final = 1
+V_D: Final = 2
+DELTA_E: Final = 3
+DELTA_N: Final = 4
+DU: Final = 5
+DV: Final = 6
+DW: Final = 7
+DV1: Final = 8
+DW1: Final = 9
+K_X: Final = 10
+K_Y: Final = 11
+K_Z: Final = 12
+
+#: Slices of the blocks.
+VEL: Final = slice(0, 3)
+WIND_ERR: Final = slice(3, 5)
+TURB: Final = slice(5, 10)
+TURB_BODY: Final = slice(5, 8)
+AERO: Final = slice(10, 13)
+
+BASE_NAMES: Final = ("v_n", "v_e", "v_d", "delta_e", "delta_n", "du", "dv", "dw", "dv1", "dw1")
+AERO_NAMES: Final = ("k_x", "k_y", "k_z")
+N_BASE: Final = len(BASE_NAMES)
+
+#: Measurement layout (Eq. 19): INS velocity then body specific force.
+MEAS_NAMES: Final = ("v_n", "v_e", "v_d", "f_x", "f_y", "f_z")
+MEAS_VEL: Final = slice(0, 3)
+MEAS_FORCE: Final = slice(3, 6)
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """Names and size of the state vector for a given configuration.
+
+    Parameters
+    ----------
+    aero_error
+        Whether the three aerodynamic scale-factor states are carried.
+    """
+
+    aero_error: bool = True
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """State names in order."""
+        return BASE_NAMES + (AERO_NAMES if self.aero_error else ())
+
+    @property
+    def n(self) -> int:
+        """Number of states (10 or 13)."""
+        return len(self.names)
+
+    def index(self, name: str) -> int:
+        """Index of a named state."""
+        return self.names.index(name)

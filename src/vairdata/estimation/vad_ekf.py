@@ -1,0 +1,330 @@
+"""The advanced-VAD extended Kalman filter (paper Sec. IV.A), streaming and batch.
+
+One step per sample of the log (the log's rate; the paper's is 100 Hz):
+
+1. Predict from the previous sample with the model of :mod:`vairdata.estimation.model`
+   (Euler step of the mean; ``Phi = I + A T_c`` and ``Q_k = Q' T_c`` of Eq. 23 for the
+   velocity and aerodynamic-error blocks; the exact transition and noise of the
+   Gauss-Markov wind-error and Dryden blocks).
+2. Update with the INS velocity, then with the body specific force (Eq. 19), as two
+   groups: R is block diagonal, so this equals the joint update for a linear model, and
+   the force model is relinearised after the velocity update. Each group is gated by
+   its normalised innovation squared (NIS, chi-square with 3 degrees of freedom);
+   Joseph-form update, covariance symmetrised.
+
+``quality`` bit flags (0 = all measurements used, filter healthy):
+
+====  ==================================================================================
+bit   meaning
+====  ==================================================================================
+1     INS velocity rejected by the NIS gate
+2     specific force rejected by the NIS gate
+4     TAS below ``tas_min``: flow angles not meaningful
+8     a measurement group missing (NaN): prediction only for that group
+16    divergence: a group was rejected for ``gate_recovery_s`` in a row; the filter
+      inflated its covariance (wind, turbulence and aero blocks back to their priors)
+      and accepted the measurement (documented recovery)
+====  ==================================================================================
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vairdata.estimation import state as st
+from vairdata.estimation.config import FilterConfig
+from vairdata.estimation.model import (
+    AeroModel,
+    StepInput,
+    dryden_discrete,
+    dryden_stationary,
+    gauss_markov_transition,
+    ned_acceleration,
+    specific_force,
+    stability_coefficients,
+    tas_body,
+)
+
+FloatArray = NDArray[np.float64]
+
+Q_GATE_V = 1
+Q_GATE_F = 2
+Q_LOW_TAS = 4
+Q_MISSING = 8
+Q_DIVERGED = 16
+
+
+def chi2_3_quantile(p_false: float) -> float:
+    """Chi-square (3 dof) threshold exceeded with probability ``p_false``; inf for 0."""
+    if p_false <= 0:
+        return math.inf
+    from scipy.stats import chi2
+
+    return float(chi2.isf(p_false, 3))
+
+
+class VadEkf:
+    """Streaming advanced-VAD EKF: construct once, then :meth:`step` once per sample.
+
+    Parameters
+    ----------
+    config
+        Filter settings.
+    aero
+        Force-coefficient model of the vehicle.
+    wind_sigma, wind_scale_m
+        Gauss-Markov forecast-error model ``(east, north)`` (Eq. 1).
+    """
+
+    def __init__(
+        self, config: FilterConfig, aero: AeroModel, wind_sigma: FloatArray, wind_scale_m: FloatArray
+    ) -> None:
+        self.config = config
+        self.aero = aero
+        self.layout = st.StateLayout(config.aero_error)
+        self.n = self.layout.n
+        self.n_aero = 3 if config.aero_error else 0
+        self.wind_sigma = np.asarray(wind_sigma, dtype=float)
+        self.wind_scale_m = np.asarray(wind_scale_m, dtype=float)
+        self.gate = chi2_3_quantile(config.gate_probability)
+        self.R_v = np.eye(3) * config.sigma_v_meas**2
+        self.x = np.zeros(self.n)
+        self.P = np.eye(self.n)
+        self.F = np.eye(self.n)
+        self._rejected = np.zeros(2)  # seconds of consecutive rejection (velocity, force)
+        self.nis = np.full(2, np.nan)
+        self.innovation = np.full(6, np.nan)
+        self.quality = 0
+        self._I = np.eye(self.n)
+
+    # ------------------------------------------------------------------ set-up
+    def prior(self, v_ned: FloatArray, turb_sigma: float) -> tuple[FloatArray, FloatArray]:
+        """Initial state and covariance: V from the INS, zero errors, stationary priors."""
+        x = np.zeros(self.n)
+        x[st.VEL] = np.where(np.isfinite(v_ned), v_ned, 0.0)
+        P = np.zeros((self.n, self.n))
+        P[st.VEL, st.VEL] = np.eye(3) * self.config.sigma_v_meas**2
+        P[st.DELTA_E, st.DELTA_E] = self.wind_sigma[0] ** 2
+        P[st.DELTA_N, st.DELTA_N] = self.wind_sigma[1] ** 2
+        P[st.TURB, st.TURB] = dryden_stationary(turb_sigma)
+        P[st.TURB, st.TURB] += np.eye(5) * 1e-8  # keep PD where the intensity is zero
+        if self.n_aero:
+            P[st.AERO, st.AERO] = np.diag(np.asarray(self.config.sigma_aero_scale) ** 2)
+        return x, P
+
+    def initialize(self, x0: FloatArray, P0: FloatArray) -> None:
+        """Set the state and covariance."""
+        self.x = np.array(x0, dtype=float)
+        self.P = np.array(P0, dtype=float)
+        self._rejected[:] = 0.0
+
+    # ------------------------------------------------------------------ predict
+    def predict(self, dt: float, u: StepInput, turb_sigma: float) -> None:
+        """Propagate ``x`` and ``P`` over ``dt`` with the inputs ``u`` of the start sample."""
+        cfg = self.config
+        x, n = self.x, self.n
+        c_ref = self._c_ref(x, u)
+        a, A_v, _ = ned_acceleration(x, u, self.aero, self.n_aero, cfg.tas_min, c_ref)
+        F = np.eye(n)
+        F[st.VEL, :] += dt * A_v
+        phi_gm, q_gm = gauss_markov_transition(dt, u.v_down_meas, self.wind_sigma, self.wind_scale_m)
+        F[st.DELTA_E, st.DELTA_E] = phi_gm[0]
+        F[st.DELTA_N, st.DELTA_N] = phi_gm[1]
+        V = float(np.linalg.norm(tas_body(x, u.C_bn, u.wind_n, u.wind_e)))
+        Phi_t, Q_t = dryden_discrete(dt, max(V, cfg.tas_min), turb_sigma, cfg.turbulence_length_m)
+        F[st.TURB, st.TURB] = Phi_t
+        x_new = x.copy()
+        x_new[st.VEL] = x[st.VEL] + dt * a
+        x_new[st.WIND_ERR] = phi_gm * x[st.WIND_ERR]
+        x_new[st.TURB] = Phi_t @ x[st.TURB]
+        Q = np.zeros((n, n))
+        Q[st.VEL, st.VEL] = np.eye(3) * (cfg.accel_noise_psd * dt)
+        Q[st.DELTA_E, st.DELTA_E] = q_gm[0]
+        Q[st.DELTA_N, st.DELTA_N] = q_gm[1]
+        Q[st.TURB, st.TURB] = Q_t
+        if self.n_aero:
+            Q[st.AERO, st.AERO] = np.eye(3) * (cfg.aero_scale_rw**2 * dt)
+        P = F @ self.P @ F.T + Q
+        self.P = 0.5 * (P + P.T)
+        self.x = x_new
+        self.F = F
+
+    # ------------------------------------------------------------------ update
+    def _joseph(self, Hm: FloatArray, R: FloatArray, y: FloatArray, S_inv: FloatArray) -> None:
+        P = self.P
+        K = P @ Hm.T @ S_inv
+        if self.n_aero and self.config.aero_error_mode == "consider":
+            K[st.AERO, :] = 0.0
+        IKH = self._I - K @ Hm
+        P = IKH @ P @ IKH.T + K @ R @ K.T
+        self.P = 0.5 * (P + P.T)
+        self.x = self.x + K @ y
+
+    def _gate(self, g: int, nis: float, dt: float) -> tuple[bool, int]:
+        """NIS gate of group g (0 velocity, 1 force): (accept, quality bits)."""
+        self.nis[g] = nis
+        if nis <= self.gate:
+            self._rejected[g] = 0.0
+            return True, 0
+        self._rejected[g] += dt
+        if self._rejected[g] < self.config.gate_recovery_s:
+            return False, Q_GATE_V if g == 0 else Q_GATE_F
+        # Divergence: reopen the covariance of the error states and accept (documented recovery).
+        self._reopen()
+        self._rejected[g] = 0.0
+        return True, Q_DIVERGED
+
+    def _group(self, g: int, Hm: FloatArray, R: FloatArray, y: FloatArray, dt: float) -> int:
+        """Gate and apply one linear measurement group; returns quality bits."""
+        S_inv = np.linalg.inv(Hm @ self.P @ Hm.T + R)
+        accept, bits = self._gate(g, float(y @ S_inv @ y), dt)
+        if accept:
+            if bits:
+                S_inv = np.linalg.inv(Hm @ self.P @ Hm.T + R)
+            self._joseph(Hm, R, y, np.asarray(S_inv, dtype=float))
+        return bits
+
+    def _reopen(self) -> None:
+        cfg = self.config
+        P = self.P
+        P[st.DELTA_E, st.DELTA_E] += self.wind_sigma[0] ** 2
+        P[st.DELTA_N, st.DELTA_N] += self.wind_sigma[1] ** 2
+        P[st.VEL, st.VEL] += np.eye(3) * cfg.sigma_v_meas**2
+
+    def _c_ref(self, x: FloatArray, u: StepInput) -> FloatArray | None:
+        if not self.n_aero or self.config.aero_error_form == "scale":
+            return None
+        return np.abs(stability_coefficients(x, u, self.aero, self.config.tas_min))
+
+    def _force_update(self, u: StepInput, f_meas: FloatArray, dt: float) -> int:
+        """Specific-force group (Eq. 19), optionally iterated (Gauss-Newton on the MAP cost)."""
+        cfg = self.config
+        x_prior = self.x.copy()
+        c_ref = self._c_ref(x_prior, u)
+        f_pred, Hf = specific_force(x_prior, u, self.aero, self.n_aero, cfg.tas_min, c_ref=c_ref)
+        assert Hf is not None
+        R_f = np.eye(3) * (cfg.sigma_f_meas**2 + (cfg.f_model_rel * float(np.linalg.norm(f_pred))) ** 2)
+        y0 = f_meas - f_pred
+        self.innovation[st.MEAS_FORCE] = y0
+        accept, bits = self._gate(1, float(y0 @ np.linalg.solve(Hf @ self.P @ Hf.T + R_f, y0)), dt)
+        if not accept:
+            return bits
+        P_prior = self.P
+        xi = x_prior
+        y = y0
+        for it in range(max(1, cfg.force_iterations)):
+            if it > 0:
+                f_i, H_i = specific_force(xi, u, self.aero, self.n_aero, cfg.tas_min, c_ref=c_ref)
+                assert H_i is not None
+                Hf = H_i
+                y = f_meas - f_i - Hf @ (x_prior - xi)  # linearised about xi
+            K = np.linalg.solve(Hf @ P_prior @ Hf.T + R_f, Hf @ P_prior).T
+            if self.n_aero and cfg.aero_error_mode == "consider":
+                K[st.AERO, :] = 0.0  # Schmidt (consider) states: covariance carried, never updated
+            xi = x_prior + K @ y
+        IKH = self._I - K @ Hf
+        P = IKH @ P_prior @ IKH.T + K @ R_f @ K.T
+        self.P = 0.5 * (P + P.T)
+        self.x = xi
+        return bits
+
+    def update(self, u: StepInput, v_meas: FloatArray, f_meas: FloatArray, dt: float) -> int:
+        """Update with the INS velocity and the specific force (Eq. 19); returns quality."""
+        cfg = self.config
+        n = self.n
+        bits = 0
+        self.nis[:] = np.nan
+        self.innovation[:] = np.nan
+        if np.all(np.isfinite(v_meas)):
+            Hv = np.zeros((3, n))
+            Hv[0, 0] = Hv[1, 1] = Hv[2, 2] = 1.0
+            y = v_meas - self.x[st.VEL]
+            self.innovation[st.MEAS_VEL] = y
+            bits |= self._group(0, Hv, self.R_v, y, dt)
+        else:
+            bits |= Q_MISSING
+        if np.all(np.isfinite(f_meas)):
+            bits |= self._force_update(u, f_meas, dt)
+        else:
+            bits |= Q_MISSING
+        V = float(np.linalg.norm(tas_body(self.x, u.C_bn, u.wind_n, u.wind_e)))
+        if V < cfg.tas_min:
+            bits |= Q_LOW_TAS
+        self.quality = bits
+        return bits
+
+
+@dataclass
+class EkfRun:
+    """Stored forward pass (what the smoother and the output need)."""
+
+    x: FloatArray  # (N, n) filtered
+    P: FloatArray  # (N, n, n) filtered
+    x_pred: FloatArray  # (N, n) predicted (row 0: prior)
+    P_pred: FloatArray  # (N, n, n)
+    F: FloatArray  # (N, n, n): transition from k-1 to k (row 0: identity)
+    nis: FloatArray  # (N, 2) velocity, force
+    innovation: FloatArray  # (N, 6)
+    quality: NDArray[np.int32]  # (N,)
+
+
+def run_ekf(
+    ekf: VadEkf,
+    time: FloatArray,
+    inputs: list[StepInput],
+    v_meas: FloatArray,
+    f_meas: FloatArray,
+    turb_sigma: FloatArray,
+    store_for_smoother: bool = True,
+) -> EkfRun:
+    """Run the filter over a whole log.
+
+    Parameters
+    ----------
+    ekf
+        A constructed filter.
+    time
+        Sample times, s, strictly increasing, shape (N,).
+    inputs
+        Model inputs per sample.
+    v_meas, f_meas
+        INS velocity and specific force, (N, 3).
+    turb_sigma
+        Dryden intensity per sample, (N,).
+    store_for_smoother
+        Keep the predicted states, covariances and transitions.
+    """
+    N, n = time.shape[0], ekf.n
+    x_out = np.empty((N, n))
+    P_out = np.empty((N, n, n))
+    keep = store_for_smoother
+    x_pred = np.empty((N, n)) if keep else np.empty((0, n))
+    P_pred = np.empty((N, n, n)) if keep else np.empty((0, n, n))
+    F_out = np.empty((N, n, n)) if keep else np.empty((0, n, n))
+    nis = np.full((N, 2), np.nan)
+    innov = np.full((N, 6), np.nan)
+    quality = np.zeros(N, dtype=np.int32)
+    x0, P0 = ekf.prior(v_meas[0], float(turb_sigma[0]))
+    ekf.initialize(x0, P0)
+    dt_nominal = float(np.median(np.diff(time))) if N > 1 else 0.01
+    for k in range(N):
+        if k > 0:
+            dt = float(time[k] - time[k - 1])
+            ekf.predict(dt, inputs[k - 1], float(turb_sigma[k - 1]))
+        else:
+            dt = dt_nominal
+            ekf.F = np.eye(n)
+        if keep:
+            x_pred[k] = ekf.x
+            P_pred[k] = ekf.P
+            F_out[k] = ekf.F
+        quality[k] = ekf.update(inputs[k], v_meas[k], f_meas[k], dt)
+        x_out[k] = ekf.x
+        P_out[k] = ekf.P
+        nis[k] = ekf.nis
+        innov[k] = ekf.innovation
+    return EkfRun(x_out, P_out, x_pred, P_pred, F_out, nis, innov, quality)

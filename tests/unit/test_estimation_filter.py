@@ -1,0 +1,168 @@
+"""Filter mechanics on a synthetic drop with a toy aero model (no JSBSim, no forecast files)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from vairdata.errors import InputError
+from vairdata.estimation import FilterConfig, estimate, evaluate
+from vairdata.estimation import state as st
+from vairdata.estimation._synthetic import SyntheticForecast, ToyAero, forecast_wind, simulate_drop
+from vairdata.estimation.airdata import total_pressure
+from vairdata.estimation.inputs import prepare_inputs
+from vairdata.estimation.smoother import rts_smooth
+from vairdata.estimation.vad_ekf import Q_GATE_F, VadEkf, run_ekf
+from vairdata.frames import C_body_from_ned, air_data_from_tas_body
+
+BASE = {"coriolis": False, "turbulence_sigma": 1.0, "sigma_v_meas": 0.05, "sigma_f_meas": 0.03}
+
+
+@pytest.fixture(scope="module")
+def drop() -> tuple[xr.Dataset, xr.Dataset]:
+    return simulate_drop(ToyAero(), np.random.default_rng(7), duration=25.0)
+
+
+@pytest.fixture(scope="module")
+def drop_aero_error() -> tuple[xr.Dataset, xr.Dataset]:
+    return simulate_drop(ToyAero(scales=(1.08, 0.92, 0.93)), np.random.default_rng(8), duration=25.0)
+
+
+def test_ten_state_filter_is_consistent_with_exact_model(drop: tuple[xr.Dataset, xr.Dataset]) -> None:
+    flight, truth = drop
+    cfg = FilterConfig(aero_error=False, f_model_rel=0.0, **BASE)
+    est = estimate(flight, SyntheticForecast(), ToyAero(), "ekf", cfg)
+    res = evaluate(est, truth, t_start=8.0)
+    for q in ("alpha", "beta", "mach", "tas"):
+        assert res[q]["within_2sigma"] >= 0.85, (q, res[q])
+        assert res[q]["rms"] >= 0.5 * res[q]["sigma_rms"] * 0.5, (q, res[q])  # not wildly inflated
+    assert res["alpha"]["rms"] < np.radians(0.1)
+    # NIS of each 3-dof group averages about 3 on a consistent filter.
+    assert 2.0 < float(np.nanmean(est["nis_force"].values)) < 4.0
+    assert 1.5 < float(np.nanmean(est["nis_velocity"].values)) < 4.0
+
+
+def test_consider_aero_states_keep_bounds_honest(drop_aero_error: tuple[xr.Dataset, xr.Dataset]) -> None:
+    flight, truth = drop_aero_error
+    fc = SyntheticForecast()
+    honest = evaluate(estimate(flight, fc, ToyAero(), "ekf", FilterConfig(**BASE)), truth, 8.0)
+    naive = evaluate(
+        estimate(flight, SyntheticForecast(), ToyAero(), "ekf", FilterConfig(aero_error=False, **BASE)),
+        truth, 8.0,
+    )
+    for q in ("alpha", "mach", "tas"):
+        assert honest[q]["within_2sigma"] >= 0.85, (q, honest[q])
+    # Without the aero-error states the same filter is overconfident on this flight.
+    assert naive["alpha"]["within_2sigma"] < honest["alpha"]["within_2sigma"]
+
+
+def test_covariance_stays_symmetric_positive_definite(drop: tuple[xr.Dataset, xr.Dataset]) -> None:
+    flight, _ = drop
+    cfg = FilterConfig(**BASE)
+    inp = prepare_inputs(flight, SyntheticForecast(), ToyAero(), cfg)
+    ekf = VadEkf(cfg, ToyAero(), inp.wind_sigma, inp.wind_scale_m)
+    run = run_ekf(ekf, inp.time, inp.step_inputs(), inp.v_meas, inp.f_meas, inp.turb_sigma)
+    np.testing.assert_array_equal(run.P, np.swapaxes(run.P, 1, 2))
+    assert np.all(np.linalg.eigvalsh(run.P[::50]) > 0)
+    _, Ps = rts_smooth(run, st.AERO)
+    assert np.all(np.linalg.eigvalsh(Ps[::50]) > 0)
+    # The smoother never knows less than the filter.
+    assert np.all(np.trace(Ps, axis1=1, axis2=2) <= np.trace(run.P, axis1=1, axis2=2) * (1 + 1e-3))
+
+
+def test_smoother_improves_on_filter(drop: tuple[xr.Dataset, xr.Dataset]) -> None:
+    flight, truth = drop
+    cfg = FilterConfig(**BASE)
+    ekf = evaluate(estimate(flight, SyntheticForecast(), ToyAero(), "ekf", cfg), truth, 8.0)
+    rts = evaluate(estimate(flight, SyntheticForecast(), ToyAero(), "smoother", cfg), truth, 8.0)
+    assert rts["alpha"]["sigma_rms"] < ekf["alpha"]["sigma_rms"]
+    assert rts["beta"]["rms"] <= ekf["beta"]["rms"] * 1.05
+    assert rts["alpha"]["within_2sigma"] >= 0.85
+
+
+def test_nis_gate_flags_exactly_the_spikes(drop: tuple[xr.Dataset, xr.Dataset]) -> None:
+    flight, _ = drop
+    spiked = flight.copy(deep=True)
+    idx = [900, 1500, 2100]
+    fz = spiked["f_z"].values.copy()
+    fz[idx] += 30.0
+    spiked["f_z"] = ("time", fz, {"units": "m/s^2"})
+    est = estimate(spiked, SyntheticForecast(), ToyAero(), "ekf", FilterConfig(**BASE))
+    flagged = np.flatnonzero(est["quality"].values & Q_GATE_F)
+    np.testing.assert_array_equal(flagged, idx)
+    assert np.all(np.isfinite(est["alpha"].values))
+
+
+def test_basic_and_zero_wind_are_the_algebraic_compositions(drop: tuple[xr.Dataset, xr.Dataset]) -> None:
+    flight, _ = drop
+    fc = SyntheticForecast()
+    C = C_body_from_ned(flight["roll"].values, flight["pitch"].values, flight["yaw"].values)
+    v = np.stack([flight["v_n"].values, flight["v_e"].values, flight["v_d"].values], axis=1)
+    wn, we = forecast_wind(flight["alt"].values)
+    T = fc.sample(None, flight["lat"].values, flight["lon"].values, flight["alt"].values).temperature
+    for method, w in (("zero-wind", (0 * wn, 0 * we)), ("basic", (wn, we))):
+        tas_ned = v - np.stack([w[0], w[1], 0 * wn], axis=1)
+        tas, alpha, beta, mach = air_data_from_tas_body(np.einsum("kij,kj->ki", C, tas_ned), T)
+        est = estimate(flight, fc, ToyAero(), method, FilterConfig(**BASE))
+        assert est.attrs["method"] == method
+        np.testing.assert_allclose(est["alpha"].values, alpha, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(est["beta"].values, beta, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(est["mach"].values, mach, rtol=1e-12)
+        np.testing.assert_allclose(est["tas"].values, tas, rtol=1e-12)
+
+
+def test_output_has_the_contract_variables(drop: tuple[xr.Dataset, xr.Dataset]) -> None:
+    flight, _ = drop
+    est = estimate(flight, SyntheticForecast(), ToyAero(), "ekf", FilterConfig(**BASE))
+    for name in ("alpha", "beta", "mach", "tas", "wind_n", "wind_e"):
+        assert name in est and f"{name}_std" in est
+        assert np.all(np.isfinite(est[f"{name}_std"].values)) and np.all(est[f"{name}_std"].values > 0)
+    for name in ("temperature", "pressure", "total_pressure", "qbar", "pressure_altitude", "quality"):
+        assert name in est
+    assert est["alpha"].attrs["units"] == "rad"
+    np.testing.assert_allclose(est["qbar"].values, 0.7 * est["pressure"].values * est["mach"].values ** 2)
+
+
+def test_total_pressure_isentropic_and_rayleigh_pitot() -> None:
+    p = np.array([1e4, 1e4, 1e4, 1e4])
+    M = np.array([0.5, 1.0 - 1e-12, 1.0, 2.0])
+    p0 = total_pressure(p, M)
+    assert p0[0] == pytest.approx(1e4 * (1 + 0.2 * 0.25) ** 3.5)
+    assert p0[1] == pytest.approx(p0[2], rel=1e-9)  # continuous at Mach 1
+    assert p0[3] / 1e4 == pytest.approx(5.6404, rel=1e-4)  # NACA 1135 normal-shock tables, M = 2
+
+
+def test_evaluate_counts_and_rms() -> None:
+    t = np.arange(0.0, 30.0, 0.5)
+    truth = xr.Dataset({q: ("time", np.zeros_like(t)) for q in ("alpha", "beta", "mach", "tas")},
+                       coords={"time": t})
+    err = np.where(np.arange(t.size) % 2 == 0, 1.0, -3.0)
+    est = xr.Dataset({q: ("time", err) for q in ("alpha", "beta", "mach", "tas")}, coords={"time": t})
+    for q in ("alpha", "beta", "mach", "tas"):
+        est[f"{q}_std"] = ("time", np.full_like(t, 1.0))
+    res = evaluate(est, truth, t_start=15.0)
+    assert res["tas"]["n"] == 30
+    assert res["tas"]["rms"] == pytest.approx(np.sqrt(5.0))
+    assert res["tas"]["max"] == 3.0
+    assert res["tas"]["within_2sigma"] == pytest.approx(0.5)
+
+
+def test_config_from_toml(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    good = tmp_path / "f.toml"
+    good.write_text('[estimation]\naccel_noise_psd = 0.02\nsigma_aero_scale = [0.1, 0.2, 0.1]\n')
+    cfg = FilterConfig.from_toml(good)
+    assert cfg.accel_noise_psd == 0.02 and cfg.sigma_aero_scale == (0.1, 0.2, 0.1)
+    bad = tmp_path / "bad.toml"
+    bad.write_text("accel_noise = 1\n")
+    with pytest.raises(InputError, match="accel_noise"):
+        FilterConfig.from_toml(bad)
+    neg = tmp_path / "neg.toml"
+    neg.write_text("sigma_f_meas = -1\n")
+    with pytest.raises(InputError, match="sigma_f_meas"):
+        FilterConfig.from_toml(neg)
+
+
+def test_unknown_method_is_bad_input(drop: tuple[xr.Dataset, xr.Dataset]) -> None:
+    with pytest.raises(InputError):
+        estimate(drop[0], SyntheticForecast(), ToyAero(), "kalman")
