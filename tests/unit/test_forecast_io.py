@@ -316,3 +316,45 @@ def test_read_forecast_grid_attrs(tmp_path: Path, grid: xr.Dataset) -> None:
     g = read_forecast_grid(path)
     assert g.attrs["format"] == "grib2"
     np.testing.assert_array_equal(g.valid_time.values, TIMES[:2])
+
+
+@pytest.mark.parametrize("fmt", ["grib2", "nc"])
+def test_region_crop_of_a_global_file(tmp_path: Path, rng: np.random.Generator, fmt: str) -> None:
+    """A global 2-deg file read for a region across the 0 meridian: same values, fewer cells."""
+    lons = np.arange(0.0, 360.0, 2.0)
+    lats = np.arange(60.0, 19.0, -2.0)
+    levels = np.array([1000.0, 850.0, 500.0, 200.0, 50.0])
+    times = np.array(["2020-06-01T00"], dtype="datetime64[ns]")
+    shape = (1, levels.size, lats.size, lons.size)
+    t = 230.0 + rng.uniform(0, 20, shape)
+    from vairdata.atmosphere.forecast_field import hydrostatic_geopotential
+
+    dims = ("valid_time", "pressure_level", "latitude", "longitude")
+    grid = xr.Dataset(
+        {
+            "u": (dims, rng.normal(0, 10, shape)),
+            "v": (dims, rng.normal(0, 10, shape)),
+            "t": (dims, t),
+            "z": (dims, hydrostatic_geopotential(t, levels)),
+        },
+        coords={"valid_time": times, "pressure_level": levels, "latitude": lats, "longitude": lons},
+    )
+    path = tmp_path / f"global.{fmt}"
+    if fmt == "grib2":
+        write_grib(grid, path, bits_per_value=32)
+    else:
+        write_era5_netcdf(grid, path, dtype="float64")
+    full = open_forecast(path)
+    assert full.info()["global_in_longitude"]
+    region = (40.0, 45.0, -3.0, 3.0)
+    part = open_forecast(path, region=region)
+    shape_part = part.info()["shape"]
+    assert shape_part["longitude"] < 8 and shape_part["latitude"] < 6
+    n = 500
+    lat, lon = rng.uniform(40.0, 45.0, n), rng.uniform(-3.0, 3.0, n)
+    alt = rng.uniform(1000.0, 15000.0, n)
+    a, b = full.sample(np.repeat(times, n), lat, lon, alt), part.sample(np.repeat(times, n), lat, lon, alt)
+    np.testing.assert_allclose(b.wind_e, a.wind_e, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(b.pressure, a.pressure, rtol=1e-12)
+    with pytest.raises(InputError, match="longitude"):
+        part.sample(times, 42.0, 10.0, 5000.0)

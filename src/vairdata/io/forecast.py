@@ -373,7 +373,51 @@ def _grib_geometry(path: PathType) -> tuple[int, np.ndarray | None, np.ndarray |
     return edition, None, None
 
 
-def _read_grib(path: PathType) -> tuple[xr.Dataset, str]:
+Region = tuple[float, float, float, float]
+
+
+def _crop(ds: xr.Dataset, region: Region | None, path: PathType) -> xr.Dataset:
+    """Keep the grid cells covering ``region = (lat_min, lat_max, lon_min, lon_max)`` (lazy).
+
+    One grid step of margin is kept on each side so that every point of the region has
+    its interpolation cell; longitudes are compared on the circle (any convention).
+    """
+    if region is None:
+        return ds
+    lat_min, lat_max, lon_min, lon_max = (float(x) for x in region)
+    if not (lat_min <= lat_max):
+        raise InputError(f"region latitudes {lat_min}..{lat_max} are not in order", path, "region")
+    lat_name, lon_name = _find_coord(ds, "latitude"), _find_coord(ds, "longitude")
+    if lat_name is None or lon_name is None or ds[lat_name].ndim != 1 or ds[lon_name].ndim != 1:
+        return ds
+    lat = np.asarray(ds[lat_name].values, dtype=float)
+    lon = np.asarray(ds[lon_name].values, dtype=float)
+    sel: dict[str, np.ndarray] = {}
+    if lat.size > 1:
+        step = float(np.median(np.abs(np.diff(lat)))) * 1.0001
+        keep = np.flatnonzero((lat >= lat_min - step) & (lat <= lat_max + step))
+        if keep.size == 0:
+            raise InputError(
+                f"region latitudes {lat_min:g}..{lat_max:g} outside the file's {lat.min():g}..{lat.max():g}",
+                path,
+                "latitude",
+            )
+        sel[lat_name] = keep
+    if lon.size > 1:
+        step = float(np.median(np.abs(np.diff(np.sort(np.mod(lon, 360.0)))))) * 1.0001
+        width = (lon_max - lon_min) % 360.0 if lon_max - lon_min < 360.0 else 360.0
+        inside = np.mod(lon - (lon_min - step), 360.0) <= width + 2 * step
+        keep = np.flatnonzero(inside)
+        if keep.size == 0:
+            raise InputError(
+                f"region longitudes {lon_min:g}..{lon_max:g} outside the file", path, "longitude"
+            )
+        if keep.size < lon.size:
+            sel[lon_name] = keep
+    return ds.isel(sel) if sel else ds
+
+
+def _read_grib(path: PathType, region: Region | None = None) -> tuple[xr.Dataset, str]:
     import cfgrib
 
     try:
@@ -399,21 +443,18 @@ def _read_grib(path: PathType) -> tuple[xr.Dataset, str]:
             datasets = cfgrib.open_datasets(path, **kwargs)
         loaded = []
         for d in datasets:
-            loaded.append(d.load())
+            if d.sizes.get("latitude") == lats.size and d.sizes.get("longitude") == lons.size:
+                d = d.assign_coords(latitude=lats, longitude=lons)
+            loaded.append(_crop(d, region, path).load())
             d.close()
     except InputError:
         raise
     except Exception as exc:
         raise InputError(f"corrupted or unreadable GRIB ({_one_line(exc)})", path) from None
-    grids = []
-    for d in loaded:
-        if d.sizes.get("latitude") == lats.size and d.sizes.get("longitude") == lons.size:
-            d = d.assign_coords(latitude=lats, longitude=lons)
-        grids.append(d)
-    if len(grids) == 1:
-        merged = grids[0]
+    if len(loaded) == 1:
+        merged = loaded[0]
     else:
-        merged = _merge_partial(grids, path)
+        merged = _merge_partial(loaded, path)
     return merged, f"grib{edition}"
 
 
@@ -432,27 +473,32 @@ def _merge_partial(datasets: Sequence[xr.Dataset], path: PathType) -> xr.Dataset
     return xr.Dataset({a.name: a for a in arrays})
 
 
-def _read_netcdf(path: PathType) -> tuple[xr.Dataset, str]:
+def _read_netcdf(path: PathType, region: Region | None = None) -> tuple[xr.Dataset, str]:
     try:
         with xr.open_dataset(path, decode_timedelta=False) as d:
-            ds = d.load()
+            ds = _crop(d, region, path).load()
+    except InputError:
+        raise
     except Exception as exc:
         raise InputError(f"corrupted or unreadable NetCDF ({_one_line(exc)})", path) from None
     layout = "era5-cds" if "valid_time" in ds.dims or "pressure_level" in ds.dims else "era5-legacy"
     return ds, layout
 
 
-def read_forecast_grid(path: PathType) -> xr.Dataset:
+def read_forecast_grid(path: PathType, *, region: Region | None = None) -> xr.Dataset:
     """Read a GRIB, NetCDF or sounding file into the canonical grid.
 
-    ``attrs`` of the result: ``source``, ``format`` (``grib2``, ``grib1``, ``era5-cds``,
-    ``era5-legacy``, ``sounding``), ``variables`` (which file variables were used).
+    ``region = (lat_min, lat_max, lon_min, lon_max)`` (deg) reads only the grid cells
+    covering it (plus one cell of margin), before the data are loaded: use it with large
+    (e.g. global) files. ``attrs`` of the result: ``source``, ``format`` (``grib2``,
+    ``grib1``, ``era5-cds``, ``era5-legacy``, ``sounding``), ``variables`` (which file
+    variables were used).
     """
     fmt = detect_format(path)
     if fmt == "grib":
-        raw, kind = _read_grib(path)
+        raw, kind = _read_grib(path, region)
     elif fmt == "netcdf":
-        raw, kind = _read_netcdf(path)
+        raw, kind = _read_netcdf(path, region)
     else:
         from vairdata.io.sounding import read_sounding
 
@@ -472,6 +518,7 @@ def open_forecast(
     time_tolerance_s: float | None = None,
     vertical_margin_m: float = DEFAULT_VERTICAL_MARGIN_M,
     wind_error_model: Any = None,
+    region: Region | None = None,
 ) -> ForecastField:
     """Open a forecast to sample along a trajectory (the virtual sensor of Eq. 18).
 
@@ -490,6 +537,10 @@ def open_forecast(
     wind_error_model
         A :class:`~vairdata.atmosphere.forecast_error.GaussMarkovWindError` for this
         forecast, if known; ``None`` leaves the filter's default.
+    region
+        ``(lat_min, lat_max, lon_min, lon_max)``, deg: read only the grid cells covering
+        it (one cell of margin). Use it with large files (a global 0.25 deg GRIB takes
+        ~430 MB per valid time in memory); e.g. the trajectory's extent.
 
     Raises
     ------
@@ -503,7 +554,7 @@ def open_forecast(
         source = path.attrs.get("source")
         kind = "grid"
     else:
-        grid = read_forecast_grid(path)
+        grid = read_forecast_grid(path, region=region)
         source = str(path)
         kind = grid.attrs["format"]
     metadata = {k: v for k, v in grid.attrs.items() if k not in ("source", "format")}
