@@ -1,0 +1,377 @@
+"""True weather of a simulated mission: the issued forecast, its error, turbulence.
+
+Design (see ``docs/simulate.md``):
+
+- **Forecast.** An analytic profile (surface wind, a jet-stream-like maximum near the
+  tropopause, stratospheric wind above ~20 km; relative horizontal and time gradients)
+  on the ERA5 pressure levels, a regular latitude-longitude grid around the launch
+  point and hourly valid times. Its temperature is the standard atmosphere plus an
+  offset *minus* the true-temperature error below, and its geopotential ``z`` is
+  integrated hydrostatically from that temperature (``d ln p / dZ = -g0 / (R T)`` in
+  geopotential height Z), so the file is self-consistent.
+- **True wind** = forecast wind interpolated at the vehicle (linear in height between
+  levels, bilinear in latitude and longitude, linear in time) + a Gauss-Markov error
+  in altitude (Eq. 1, :class:`~vairdata.atmosphere.forecast_error.GaussMarkovWindError`,
+  one realisation drawn on a 10 m altitude grid) + Dryden turbulence (Eq. 4-7).
+- **Turbulence** is our own Dryden model
+  (:class:`~vairdata.atmosphere.turbulence.DrydenTurbulence`), not JSBSim's Milspec
+  (``atmosphere/turb-type`` 3): it is frozen in the air mass (Taylor's hypothesis) and
+  generated along the distance flown through the air, so ``tau = L / V`` of Eq. 7 holds
+  at every airspeed; it is scaled by ``sigma(h)`` at the vehicle's altitude, drawn from
+  our seeded generator (JSBSim's own random seed plays no part), and known exactly in
+  the truth. It is defined in body axes like the paper's ``Delta`` (added to the body
+  TAS, Eq. 16) and handed to JSBSim as an NED wind ``-C_ned_from_body Delta``.
+- **True temperature** = JSBSim's standard atmosphere shifted by ``atmosphere/delta-T``
+  (one constant for the whole column, so that JSBSim's pressure stays hydrostatic:
+  JSBSim 1.3.3 re-integrates the pressure with the shifted temperature, and a value
+  changed along the flight would make the pressure jump). The forecast temperature is
+  the truth minus a constant bias minus a Gauss-Markov profile in altitude, i.e.
+  ``T_true = T_forecast + bias + e_T(h)``.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+from datetime import UTC, datetime, timedelta
+from typing import Any
+
+import numpy as np
+import xarray as xr
+from numpy.typing import NDArray
+
+from vairdata.atmosphere.forecast_error import GaussMarkovWindError
+from vairdata.atmosphere.forecast_field import geopotential_to_height, height_to_geopotential
+from vairdata.atmosphere.standard import (
+    geometric_from_geopotential,
+    standard_atmosphere,
+)
+from vairdata.atmosphere.turbulence import DrydenTurbulence, dryden_sigma
+from vairdata.constants import G0, R_AIR
+
+FloatArray = NDArray[np.float64]
+
+#: ERA5 pressure levels (hPa) from 1000 up to 5 hPa (about 36 km).
+ERA5_LEVELS_HPA: tuple[float, ...] = (
+    1000, 975, 950, 925, 900, 875, 850, 825, 800, 775, 750, 700, 650, 600, 550, 500, 450, 400,
+    350, 300, 250, 225, 200, 175, 150, 125, 100, 70, 50, 30, 20, 10, 7, 5,
+)  # fmt: skip
+
+#: Altitude grid (geometric, m) on which the error profiles are drawn.
+PROFILE_STEP_M = 10.0
+PROFILE_ALT_M = np.arange(0.0, 40000.0 + 1.0, PROFILE_STEP_M)
+
+#: Earth radius of the US 1976 geopotential altitude (also JSBSim's), m.
+EARTH_RADIUS_US1976_M = 6356766.0
+
+#: Distance step (m) of the frozen turbulence field.
+TURBULENCE_STEP_M = 1.0
+
+
+def _smoothstep(x: FloatArray) -> FloatArray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+@dataclass(frozen=True)
+class ForecastProfile:
+    """The analytic forecast wind of a scenario (``[weather.forecast]``).
+
+    ``wind(Z, lat, lon, hours)`` in m/s (east, north), towards which the air moves;
+    ``Z`` geopotential height (m), ``hours`` since the launch time.
+    """
+
+    params: dict[str, Any]
+    lat0: float
+    lon0: float
+
+    def wind(
+        self, z_geop: FloatArray, lat: FloatArray, lon: FloatArray, hours: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        p = self.params
+        z = np.asarray(z_geop, dtype=float)
+        jet = np.exp(-(((z - p["jet_alt_m"]) / p["jet_width_m"]) ** 2))
+        direction = math.radians(p["jet_direction_deg"])
+        strat = _smoothstep((z - (p["stratosphere_alt_m"] - 5000.0)) / 5000.0)
+        surf = np.exp(-np.maximum(z, 0.0) / 3000.0)
+        east = (
+            p["surface_wind_east_m_s"] * surf
+            + p["jet_speed_m_s"] * math.sin(direction) * jet
+            + p["stratosphere_wind_east_m_s"] * strat
+        )
+        north = (
+            p["surface_wind_north_m_s"] * surf
+            + p["jet_speed_m_s"] * math.cos(direction) * jet
+            + p["stratosphere_wind_north_m_s"] * strat
+        )
+        factor = (
+            1.0
+            + p["wind_gradient_per_deg_lat"] * (np.asarray(lat) - self.lat0)
+            + p["wind_gradient_per_deg_lon"] * (np.asarray(lon) - self.lon0)
+            + p["wind_trend_per_h"] * np.asarray(hours)
+        )
+        return east * factor, north * factor
+
+
+def hydrostatic_levels(
+    temperature_of_z: Any, levels_hpa: FloatArray, p_surface: float
+) -> tuple[FloatArray, FloatArray]:
+    """Geopotential height of pressure levels from a temperature profile.
+
+    Integrates ``d ln p / dZ = -g0 / (R T(Z))`` (trapezoidal, 5 m steps) from
+    ``Z = 0`` where ``p = p_surface``; returns ``(Z_levels, T_levels)``.
+    """
+    zz = np.arange(-1000.0, 45000.0 + 1.0, 5.0)
+    tt = np.asarray(temperature_of_z(zz), dtype=float)
+    integrand = -G0 / (R_AIR * tt)
+    ln_p = np.concatenate([[0.0], np.cumsum(0.5 * (integrand[1:] + integrand[:-1]) * np.diff(zz))])
+    ln_p += math.log(p_surface) - np.interp(0.0, zz, ln_p)
+    target = np.log(np.asarray(levels_hpa, dtype=float) * 100.0)
+    # ln_p decreases with Z: interpolate on the reversed arrays.
+    z_levels = np.interp(target, ln_p[::-1], zz[::-1])
+    return z_levels, np.interp(z_levels, zz, tt)
+
+
+class GridSampler:
+    """Fast point sampling of a canonical forecast grid at the vehicle.
+
+    Linear in geopotential height between levels (the level heights are taken from the
+    grid's mean column), bilinear in latitude and longitude, linear in valid time;
+    outside the grid the end values hold.
+    """
+
+    def __init__(self, grid: xr.Dataset, origin: datetime) -> None:
+        lat = np.asarray(grid["latitude"].values, dtype=float)
+        lon = np.asarray(grid["longitude"].values, dtype=float)
+        lat_order = np.argsort(lat)
+        lon_order = np.argsort(lon)
+        phi = np.asarray(grid["z"].values, dtype=float)
+        h = geopotential_to_height(phi, lat[None, None, :, None])
+        levels_z = (EARTH_RADIUS_US1976_M * h / (EARTH_RADIUS_US1976_M + h)).mean(axis=(0, 2, 3))
+        level_order = np.argsort(levels_z)
+        self.z_levels = levels_z[level_order]
+        self.lat = lat[lat_order]
+        self.lon = lon[lon_order]
+        origin64 = np.datetime64(origin.replace(tzinfo=None), "ns")
+        vt = np.asarray(grid["valid_time"].values, dtype="datetime64[ns]")
+        self.hours = (vt - origin64) / np.timedelta64(1, "s") / 3600.0
+
+        def arrange(name: str) -> FloatArray:
+            a = np.asarray(grid[name].values, dtype=float)
+            return a[:, level_order][:, :, lat_order][:, :, :, lon_order]
+
+        # (time, level, lat, lon, 2) for (east, north)
+        self.uv = np.stack([arrange("u"), arrange("v")], axis=-1)
+        self.t = arrange("t").mean(axis=(0, 2, 3))
+
+        self._axes = [a.tolist() for a in (self.hours, self.z_levels, self.lat, self.lon)]
+        self._uv = self.uv.tolist()
+
+    @staticmethod
+    def _bracket(axis: list[float], x: float) -> tuple[int, int, float]:
+        """Indices ``i, j`` and weight ``w`` of ``x`` on ``axis`` (ends held)."""
+        n = len(axis)
+        if n == 1:
+            return 0, 0, 0.0
+        i = min(max(bisect.bisect_right(axis, x) - 1, 0), n - 2)
+        w = (x - axis[i]) / (axis[i + 1] - axis[i])
+        return i, i + 1, min(max(w, 0.0), 1.0)
+
+    def temperature(self, alt_m: FloatArray) -> FloatArray:
+        """Forecast temperature (mean column) at geometric altitudes, linear in Z between levels."""
+        h = np.asarray(alt_m, dtype=float)
+        z = EARTH_RADIUS_US1976_M * h / (EARTH_RADIUS_US1976_M + h)
+        return np.interp(z, self.z_levels, self.t)
+
+    def wind(self, hours: float, lat: float, lon: float, alt_m: float) -> tuple[float, float]:
+        """Forecast (east, north) wind at one point (geometric altitude ``alt_m``)."""
+        z = EARTH_RADIUS_US1976_M * alt_m / (EARTH_RADIUS_US1976_M + alt_m)
+        t_axis, z_axis, lat_axis, lon_axis = self._axes
+        # Pure-Python scalar arithmetic: called once per JSBSim step.
+        corners = []
+        for axis, x in ((t_axis, hours), (z_axis, z), (lat_axis, lat), (lon_axis, lon)):
+            i, j, w = self._bracket(axis, x)
+            corners.append(((i, 1.0 - w), (j, w)))
+        east = north = 0.0
+        uv = self._uv
+        for it, wt in corners[0]:
+            for ik, wk in corners[1]:
+                for iy, wy in corners[2]:
+                    for ix, wx in corners[3]:
+                        weight = wt * wk * wy * wx
+                        if weight:
+                            cell = uv[it][ik][iy][ix]
+                            east += weight * cell[0]
+                            north += weight * cell[1]
+        return east, north
+
+
+@dataclass
+class TrueWeather:
+    """Everything random about the weather of one run.
+
+    Attributes
+    ----------
+    grid
+        The issued forecast (canonical grid: ``u``, ``v``, ``t``, ``z`` on
+        ``valid_time``, ``pressure_level``, ``latitude``, ``longitude``).
+    sampler
+        Point sampler of ``grid``.
+    wind_error_east, wind_error_north
+        Gauss-Markov forecast-error profiles on :data:`PROFILE_ALT_M`, m/s.
+    temperature_error
+        Gauss-Markov true-minus-forecast temperature profile on :data:`PROFILE_ALT_M`, K.
+    delta_t_k
+        JSBSim's ``atmosphere/delta-T`` (true temperature minus standard), K.
+    sea_level_pressure_pa
+        JSBSim's and the forecast's sea-level pressure.
+    turbulence_unit
+        Unit-intensity frozen Dryden field ``(n, 3)`` on a :data:`TURBULENCE_STEP_M` grid
+        of air distance.
+    """
+
+    grid: xr.Dataset
+    sampler: GridSampler
+    wind_error_east: FloatArray
+    wind_error_north: FloatArray
+    temperature_error: FloatArray
+    temperature_bias_k: float
+    delta_t_k: float
+    sea_level_pressure_pa: float
+    turbulence_unit: FloatArray
+    turbulence: dict[str, Any]
+
+    def __post_init__(self) -> None:
+        self._profiles = (
+            self.wind_error_east.tolist(),
+            self.wind_error_north.tolist(),
+            self.turbulence_sigma(PROFILE_ALT_M).tolist(),
+        )
+        self._turbulence = self.turbulence_unit.tolist()
+
+    @staticmethod
+    def _on_profile(values: list[float], alt_m: float) -> float:
+        x = (alt_m - PROFILE_ALT_M[0]) / PROFILE_STEP_M
+        i = min(max(math.floor(x), 0), len(values) - 2)
+        w = min(max(x - i, 0.0), 1.0)
+        return (1.0 - w) * values[i] + w * values[i + 1]
+
+    def wind_error(self, alt_m: float) -> tuple[float, float]:
+        """Gauss-Markov error (east, north) at a geometric altitude, m/s (linear on the profile)."""
+        east, north, _sigma = self._profiles
+        return self._on_profile(east, alt_m), self._on_profile(north, alt_m)
+
+    def turbulence_sigma_at(self, alt_m: float) -> float:
+        """:meth:`turbulence_sigma` at one altitude (linear on the profile grid)."""
+        return self._on_profile(self._profiles[2], alt_m)
+
+    def turbulence_sigma(self, alt_m: FloatArray) -> FloatArray:
+        """RMS turbulence intensity at the vehicle, m/s."""
+        cfg = self.turbulence
+        if cfg["sigma_m_s"] >= 0.0:
+            return np.full_like(np.asarray(alt_m, dtype=float), cfg["sigma_m_s"])
+        sigma = dryden_sigma(alt_m, cfg["severity"])
+        return np.maximum(sigma, cfg["min_sigma_m_s"]) if cfg["severity"] != "none" else sigma
+
+    def turbulence_at(self, distance_m: float) -> list[float]:
+        """Unit-intensity body turbulence ``Delta / sigma`` after flying ``distance_m`` through the air."""
+        x = distance_m / TURBULENCE_STEP_M
+        i = min(int(x), len(self._turbulence) - 2)
+        w = x - i
+        a, b = self._turbulence[i], self._turbulence[i + 1]
+        return [(1.0 - w) * a[0] + w * b[0], (1.0 - w) * a[1] + w * b[1], (1.0 - w) * a[2] + w * b[2]]
+
+
+def _valid_times(launch: datetime, step_h: float, duration_s: float) -> list[datetime]:
+    step = timedelta(hours=step_h)
+    epoch = datetime(launch.year, launch.month, launch.day, tzinfo=UTC)
+    n_before = math.floor((launch - epoch) / step)
+    first = epoch + n_before * step
+    times = [first]
+    while times[-1] < launch + timedelta(seconds=duration_s):
+        times.append(times[-1] + step)
+    return times
+
+
+def build_weather(scenario: Any, launch_time: datetime, rng: np.random.Generator) -> TrueWeather:
+    """Draw the true weather of one run and build the issued forecast grid.
+
+    Random draws, in this order, from ``rng``: wind-error profile, temperature-error
+    profile, turbulence field.
+    """
+    fc = scenario["weather.forecast"]
+    we = scenario["weather.wind_error"]
+    te = scenario["weather.temperature_error"]
+    tu = scenario["weather.turbulence"]
+    lat0, lon0 = scenario["launch.lat_deg"], scenario["launch.lon_deg"]
+    profile = ForecastProfile(fc, lat0, lon0)
+
+    gm = GaussMarkovWindError(
+        we["sigma_east_m_s"], we["sigma_north_m_s"], we["scale_east_m"], we["scale_north_m"]
+    )
+    err_e, err_n = gm.sample_profile(PROFILE_ALT_M, rng)
+    t_gm = GaussMarkovWindError(te["sigma_k"], te["sigma_k"], te["scale_m"], te["scale_m"])
+    temp_err, _unused = t_gm.sample_profile(PROFILE_ALT_M, rng)
+
+    offset = fc["temperature_offset_k"]
+    bias = te["bias_k"]
+    delta_t = offset + bias
+
+    def forecast_temperature(z_geop: FloatArray) -> FloatArray:
+        h = geometric_from_geopotential(z_geop)
+        t_std = standard_atmosphere(np.clip(h, -4000.0, 80000.0)).temperature
+        return t_std + offset - np.interp(h, PROFILE_ALT_M, temp_err)
+
+    levels = np.array(ERA5_LEVELS_HPA, dtype=float)
+    z_lev, t_lev = hydrostatic_levels(forecast_temperature, levels, fc["sea_level_pressure_pa"])
+
+    half, res = fc["grid_half_width_deg"], fc["grid_resolution_deg"]
+    n_half = max(1, round(half / res))
+    lat = np.round(lat0 / res) * res + res * np.arange(n_half, -n_half - 1, -1)  # north to south
+    lon = np.round(lon0 / res) * res + res * np.arange(-n_half, n_half + 1)
+    times = _valid_times(launch_time, fc["step_h"], scenario["stop.max_time_s"])
+    hours = np.array([(t - launch_time).total_seconds() / 3600.0 for t in times])
+    H, Z, Y, X = np.meshgrid(hours, z_lev, lat, lon, indexing="ij")
+    u, v = profile.wind(Z, Y, X, H)
+    shape = u.shape
+    # Level geopotential in the forecast's convention (WGS84 gravity at each latitude,
+    # vairdata.atmosphere.forecast_field) at the level's geometric height: with zero
+    # errors, the forecast's pressure at a geometric height is JSBSim's (US 1976 Z).
+    h_lev = EARTH_RADIUS_US1976_M * z_lev / (EARTH_RADIUS_US1976_M - z_lev)
+    phi = height_to_geopotential(h_lev[:, None], lat[None, :])  # (level, lat)
+    valid = np.array([np.datetime64(t.replace(tzinfo=None), "ns") for t in times])
+    reference = (times[0] - timedelta(hours=fc["lead_time_h"])).strftime("%Y-%m-%dT%H:%M:%S")
+    dims = ("valid_time", "pressure_level", "latitude", "longitude")
+    grid = xr.Dataset(
+        {
+            "u": (dims, u, {"units": "m s**-1"}),
+            "v": (dims, v, {"units": "m s**-1"}),
+            "t": (dims, np.broadcast_to(t_lev[None, :, None, None], shape).copy(), {"units": "K"}),
+            "z": (dims, np.broadcast_to(phi[None, :, :, None], shape).copy(), {"units": "m**2 s**-2"}),
+        },
+        coords={
+            "valid_time": ("valid_time", valid),
+            "pressure_level": ("pressure_level", levels, {"units": "hPa"}),
+            "latitude": ("latitude", lat, {"units": "degrees_north"}),
+            "longitude": ("longitude", lon, {"units": "degrees_east"}),
+        },
+        attrs={"source": "vairdata simulate (analytic forecast profile)", "reference_time": reference},
+    )
+    sampler = GridSampler(grid, launch_time)
+
+    max_distance = 1000.0 * scenario["stop.max_time_s"] + 1000.0
+    n = int(max_distance / TURBULENCE_STEP_M) + 2
+    field = DrydenTurbulence(1.0, tu["length_m"]).simulate(n, TURBULENCE_STEP_M, 1.0, rng)
+    return TrueWeather(
+        grid=grid,
+        sampler=sampler,
+        wind_error_east=err_e,
+        wind_error_north=err_n,
+        temperature_error=temp_err,
+        temperature_bias_k=bias,
+        delta_t_k=delta_t,
+        sea_level_pressure_pa=fc["sea_level_pressure_pa"],
+        turbulence_unit=field,
+        turbulence=dict(tu),
+    )

@@ -1,0 +1,90 @@
+"""Guidance schedules and phases; the truth aircraft (FCS removed, aerodynamics scaled)."""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from vairdata.constants import FT_TO_M
+from vairdata.simulation.guidance import FlightState, Guidance, schedule_value
+from vairdata.simulation.jsbsim_flight import truth_aircraft_xml
+from vairdata.simulation.scenario import load_scenario
+
+
+def test_schedule_value() -> None:
+    assert schedule_value(3.0, 100.0) == 3.0
+    table = [[0.0, 1.0], [4.0, 9.0], [8.0, 1.0]]
+    assert schedule_value(table, 2.0) == pytest.approx(5.0)
+    assert schedule_value(table, 20.0) == pytest.approx(1.0)
+
+
+def _state(t: float, mach: float, alt: float = 15000.0) -> FlightState:
+    return FlightState(
+        t=t, alt=alt, mach=mach, qbar=8000.0, alpha=0.0, beta=0.0, roll=0.0, pitch=0.0, p=0.0, q=0.0, r=0.0
+    )
+
+
+def test_phases_advance_on_their_conditions() -> None:
+    cfg = load_scenario("dtft1")["guidance"]
+    g = Guidance(cfg, 0.01)
+    g.step(_state(0.0, 0.5))
+    assert g.phase_index == 0
+    g.step(_state(10.0, 0.95))
+    assert g.phase_index == 1 and g.phase_log[-1] == (10.0, cfg["phases"][1]["name"])
+
+
+def test_alpha_error_moves_the_elevator_nose_down() -> None:
+    cfg = load_scenario("dtft1")["guidance"]
+    g1, g2 = Guidance(cfg, 0.01), Guidance(cfg, 0.01)
+    low = FlightState(t=0, alt=15000, mach=0.8, qbar=9000, alpha=0.0, beta=0, roll=0, pitch=0, p=0, q=0, r=0)
+    high = FlightState(t=0, alt=15000, mach=0.8, qbar=9000, alpha=0.1, beta=0, roll=0, pitch=0, p=0, q=0, r=0)
+    for _ in range(50):
+        de_low = g1.step(low)["elevator"]
+        de_high = g2.step(high)["elevator"]
+    # X15: positive elevator (trailing edge down) pitches nose down (Cm_de < 0).
+    assert de_high > de_low
+
+
+def _lift_coefficient_force(xml: str, tmp: Path) -> tuple[float, float, Any]:
+    import jsbsim
+
+    os.environ.setdefault("JSBSIM_DEBUG", "0")
+    root = Path(jsbsim.get_default_root_dir())
+    (tmp / "X15").mkdir(parents=True, exist_ok=True)
+    (tmp / "X15" / "X15.xml").write_text(xml)
+    fdm = jsbsim.FGFDMExec(None)
+    fdm.set_debug_level(0)
+    fdm.set_aircraft_path(str(tmp))
+    fdm.set_engine_path(str(root / "engine"))
+    fdm.set_systems_path(str(root / "systems"))
+    assert fdm.load_model("X15")
+    fdm["ic/h-sl-ft"] = 15000.0 / FT_TO_M
+    fdm["ic/mach"] = 0.8
+    fdm["ic/alpha-deg"] = 4.0
+    fdm.run_ic()
+    return float(fdm["aero/coefficient/CLalpha"]), float(fdm["aero/coefficient/CDmin"]), fdm
+
+
+def test_truth_aircraft_scales_forces_and_drops_the_fcs(tmp_path: Path) -> None:
+    import jsbsim
+
+    source = (Path(jsbsim.get_default_root_dir()) / "aircraft" / "X15" / "X15.xml").read_text()
+    plain = truth_aircraft_xml(source, {}, 1.0)
+    scaled = truth_aircraft_xml(source, {"lift": 1.2, "drag": 0.9}, 1.1)
+    assert "<flight_control" not in plain and "<autopilot" not in plain
+    cl0, cd0, fdm0 = _lift_coefficient_force(plain, tmp_path / "a")
+    cl1, cd1, fdm1 = _lift_coefficient_force(scaled, tmp_path / "b")
+    assert cl1 == pytest.approx(1.2 * cl0, rel=1e-9)
+    assert cd1 == pytest.approx(0.9 * cd0, rel=1e-9)
+    m0, m1 = fdm0["inertia/mass-slugs"], fdm1["inertia/mass-slugs"]
+    assert m1 > m0 and math.isfinite(m1)
+    # Without the FCS, a surface position written stays (nothing overwrites it).
+    fdm0["fcs/elevator-pos-rad"] = 0.1
+    fdm0.run()
+    assert fdm0["fcs/elevator-pos-rad"] == pytest.approx(0.1)
+    assert np.isfinite(fdm0["aero/alpha-rad"])
