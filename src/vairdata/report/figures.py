@@ -433,18 +433,18 @@ def fig_vane_oscillation(
         ax.set_ylabel(_ylabel(name))
         _legend(ax)
     ax = axes[-1]
-    speed_sources: list[tuple[str, xr.Dataset | None, str]] = [
-        ("truth", truth, "tas"),
-        ("measured", flight, "tas_meas"),
+    speed_sources: list[tuple[str, xr.Dataset | None, str, dict[str, Any]]] = [
+        ("measured", flight, "tas_meas", {"color": MEASURED_COLOR, "lw": 1.0}),
     ]
     ref_tas = reference_estimate(estimates, "tas")
     if ref_tas is not None:
-        speed_sources.append((f"{ref_tas[0]} estimate", ref_tas[1], "tas"))
-    for label, ds, var in speed_sources:
+        style: dict[str, Any] = {"color": method_color(ref_tas[0], list(estimates)), "lw": 1.1}
+        speed_sources.append((f"{ref_tas[0]} estimate", ref_tas[1], "tas", style))
+    speed_sources.append(("truth", truth, "tas", TRUTH_STYLE))
+    for label, ds, var, style in speed_sources:
         if ds is not None and var in ds:
             t = _time(ds)
             sel_t = t <= t_end
-            style = TRUTH_STYLE if label == "truth" else {"lw": 1.0}
             ax.plot(t[sel_t], _values(ds, var)[sel_t], label=label, **style)
     ax.set_ylabel(_ylabel("tas"))
     _legend(ax)
