@@ -358,3 +358,61 @@ def test_region_crop_of_a_global_file(tmp_path: Path, rng: np.random.Generator, 
     np.testing.assert_allclose(b.pressure, a.pressure, rtol=1e-12)
     with pytest.raises(InputError, match="longitude"):
         part.sample(times, 42.0, 10.0, 5000.0)
+
+
+def test_grib_with_other_parameters_as_ecmwf_open_data(
+    tmp_path: Path, grid: xr.Dataset, rng: np.random.Generator
+) -> None:
+    """Extra isobaric parameters on other level sets and surface fields are ignored."""
+    path = tmp_path / "open_data.grib2"
+    write_grib(grid, path, geopotential="gh", bits_per_value=48)
+    lats, lons = grid.latitude.values, grid.longitude.values
+    extra = []
+    with open(path, "rb") as handle:
+        template = eccodes.codes_grib_new_from_file(handle)
+    try:
+        for param, levels in ((157, LEVELS_HPA[:9]), (135, LEVELS_HPA)):  # r on 9 levels, w on all
+            for level in levels:
+                h = eccodes.codes_clone(template)
+                eccodes.codes_set(h, "paramId", param)
+                eccodes.codes_set(h, "level", int(level))
+                eccodes.codes_set_values(h, rng.normal(size=lats.size * lons.size))
+                extra.append(eccodes.codes_get_message(h))
+                eccodes.codes_release(h)
+        h = eccodes.codes_clone(template)
+        eccodes.codes_set(h, "typeOfLevel", "heightAboveGround")
+        eccodes.codes_set(h, "level", 2)
+        eccodes.codes_set(h, "paramId", 167)  # 2 m temperature
+        eccodes.codes_set_values(h, np.full(lats.size * lons.size, 288.0))
+        extra.append(eccodes.codes_get_message(h))
+        eccodes.codes_release(h)
+    finally:
+        eccodes.codes_release(template)
+    with open(path, "ab") as handle:
+        handle.write(b"".join(extra))
+    field = open_forecast(path)
+    assert field.info()["shape"]["pressure_level"] == LEVELS_HPA.size
+    _check_against_analytic(path, rng)
+
+
+def test_grib_variables_on_different_levels(
+    tmp_path: Path, grid: xr.Dataset, rng: np.random.Generator
+) -> None:
+    """gh on more levels than u, v, t (cfgrib cannot build one hypercube): common levels used."""
+    path = tmp_path / "mixed.grib1"
+    write_grib(grid, path, edition=1, geopotential="gh", bits_per_value=48)
+    extra_levels = grid.interp(pressure_level=[875.0, 775.0]).pressure_level  # levels not in the grid
+    more = tmp_path / "more.grib1"
+    g2 = grid.isel(pressure_level=[0, 1]).assign_coords(pressure_level=extra_levels.values)
+    write_grib(g2, more, edition=1, geopotential="gh", bits_per_value=48)
+    gh_only = []
+    with open(more, "rb") as handle:
+        while (h := eccodes.codes_grib_new_from_file(handle)) is not None:
+            if eccodes.codes_get(h, "shortName") == "gh":
+                gh_only.append(eccodes.codes_get_message(h))
+            eccodes.codes_release(h)
+    with open(path, "ab") as handle:
+        handle.write(b"".join(gh_only))
+    field = open_forecast(path)
+    assert field.info()["shape"]["pressure_level"] == LEVELS_HPA.size
+    _check_against_analytic(path, rng)

@@ -428,29 +428,45 @@ def _read_grib(path: PathType, region: Region | None = None) -> tuple[xr.Dataset
         raise InputError(f"corrupted or unreadable GRIB ({_one_line(exc)})", path) from None
     if lats is None or lons is None:
         raise InputError("no isobaric (isobaricInhPa) GRIB messages", path, "typeOfLevel")
-    kwargs: dict[str, Any] = {
-        "backend_kwargs": {
-            "indexpath": "",
-            "filter_by_keys": {"typeOfLevel": "isobaricInhPa"},
-            "errors": "raise",
-        },
-        "values_dtype": np.dtype("float64"),
-    }
+
+    def open_params(param_ids: list[int]) -> xr.Dataset:
+        return xr.open_dataset(
+            path,
+            engine="cfgrib",
+            backend_kwargs={
+                "indexpath": "",  # no .idx beside the user's file
+                "filter_by_keys": {"typeOfLevel": "isobaricInhPa", "paramId": param_ids},
+                "errors": "raise",
+            },
+            values_dtype=np.dtype("float64"),
+        )
+
     try:
+        # only u, v, t, z/gh are read (ECMWF files also carry r, q, w, vo, d...)
         try:
-            datasets = [xr.open_dataset(path, engine="cfgrib", **kwargs)]
-        except cfgrib.dataset.DatasetBuildError:
-            datasets = cfgrib.open_datasets(path, **kwargs)
+            datasets = [open_params(sorted(GRIB_PARAM_IDS))]
+        except cfgrib.dataset.DatasetBuildError:  # variables on different levels or steps
+            datasets = []
+            for pid in sorted(GRIB_PARAM_IDS):
+                try:
+                    datasets.append(open_params([pid]))
+                except cfgrib.dataset.DatasetBuildError:
+                    raise
+                except Exception:  # parameter absent
+                    continue
         loaded = []
         for d in datasets:
-            if d.sizes.get("latitude") == lats.size and d.sizes.get("longitude") == lons.size:
-                d = d.assign_coords(latitude=lats, longitude=lons)
-            loaded.append(_crop(d, region, path).load())
+            if d.data_vars:
+                if d.sizes.get("latitude") == lats.size and d.sizes.get("longitude") == lons.size:
+                    d = d.assign_coords(latitude=lats, longitude=lons)
+                loaded.append(_crop(d, region, path).load())
             d.close()
     except InputError:
         raise
     except Exception as exc:
         raise InputError(f"corrupted or unreadable GRIB ({_one_line(exc)})", path) from None
+    if not loaded:
+        raise InputError("none of u, v, t, z, gh on isobaric levels", path, "u")
     if len(loaded) == 1:
         merged = loaded[0]
     else:
