@@ -185,3 +185,25 @@ def test_truth_statistics_falls_back_when_evaluate_refuses() -> None:
     assert set(stats) == {"alpha"}
     assert stats["alpha"].rms == pytest.approx(0.01)
     assert stats["alpha"].within == pytest.approx(1.0)
+
+
+def test_air_data_must_be_a_numeric_time_series(tmp_path: Path) -> None:
+    t = np.arange(3.0)
+    ds = xr.Dataset(
+        {"alpha": (("time", "k"), np.zeros((3, 2)))},
+        coords={"time": ("time", t, {"units": "seconds since 2007-02-24T10:00:00Z"})},
+        attrs={"method": "ekf"},
+    )
+    ds.to_netcdf(tmp_path / "estimate_ekf.nc")
+    with pytest.raises(InputError, match="time series") as info:
+        load_run(tmp_path)
+    assert info.value.field == "alpha"
+    ds = xr.Dataset(
+        {"alpha": ("time", np.zeros(3)), "mach": ("time", np.array(["a", "b", "c"]))},
+        coords={"time": ("time", t, {"units": "seconds since 2007-02-24T10:00:00Z"})},
+        attrs={"method": "ekf"},
+    )
+    ds.to_netcdf(tmp_path / "estimate_ekf.nc")
+    with pytest.raises(InputError, match="numeric") as info:
+        load_run(tmp_path)
+    assert info.value.field == "mach"

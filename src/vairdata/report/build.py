@@ -161,7 +161,9 @@ def _air_data_caption(name: str, run: RunData) -> str:
     paper = {
         "alpha": " Compare paper Figs. 6, 10 and 14.",
         "beta": " Compare paper Figs. 8, 11 and 15.",
-        "mach": " Compare paper Figs. 9, 13 and 16.",
+        "mach": " Compare paper Figs. 9, 13 and 16. The declared probe accuracy holds only where the probe "
+        "is calibrated (0.2 < M < 0.9 on DTFT1); in the transonic regime the measurement is less "
+        "reliable than the estimate (paper Sec. V).",
         "tas": "",
     }[name]
     return " ".join(parts) + "." + paper

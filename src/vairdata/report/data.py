@@ -139,7 +139,29 @@ def open_time_series(path: Path) -> tuple[xr.Dataset, pd.Timestamp | None]:
     if seconds.size > 1 and not np.all(np.diff(seconds) > 0):
         raise InputError("'time' is not strictly increasing", path, "time")
     ds = ds.assign_coords(time=("time", seconds, {"units": "s"}))
+    check_series(ds, path)
     return ds, origin
+
+
+_SERIES = (
+    *AIR_DATA, *(f"{n}_std" for n in AIR_DATA), *(f"{n}_meas" for n in AIR_DATA),
+    "wind_n", "wind_e", "wind_d", "wind_n_std", "wind_e_std", "forecast_wind_n", "forecast_wind_e",
+    "alt", "f_y", "pressure_altitude", "temperature", "pressure", "qbar", "quality", "nis",
+)  # fmt: skip
+"""Variables the report plots as time series: each must be numeric and along ``time`` only."""
+
+
+def check_series(ds: xr.Dataset, path: Path) -> None:
+    """Raise :class:`InputError` if a variable the report plots is not a numeric series along ``time``."""
+    for name in ds.data_vars:
+        key = str(name)
+        if key not in _SERIES and not key.startswith("nis_"):
+            continue
+        var = ds[name]
+        if var.dims != ("time",):
+            raise InputError(f"must be a time series, dimension ('time',), not {var.dims}", path, key)
+        if not (np.issubdtype(var.dtype, np.number) or np.issubdtype(var.dtype, np.bool_)):
+            raise InputError(f"must be numeric, not {var.dtype}", path, key)
 
 
 def _method_of(path: Path, ds: xr.Dataset) -> str:
