@@ -100,6 +100,7 @@ def write_adb(vehicle: Vehicle, path: str | Path, force: bool = False) -> Path:
     os.close(fd)
     try:
         ds.to_netcdf(tmp, engine="netcdf4")
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -143,15 +144,12 @@ def from_dataset(ds: xr.Dataset, path: str | Path = "<dataset>") -> Vehicle:
         grid = GridTable(bps, np.asarray(da.values, dtype=float))
         entry = TableEntry(inputs, grid, str(da.attrs.get("source", "")), names)
         if f"nn_{tid}_W1" in ds:
-            lo = np.array([b[0] for b in bps])
-            hi = np.array([b[-1] for b in bps])
             entry.net = TanhNet(
                 np.asarray(ds[f"nn_{tid}_W1"].values, dtype=float),
                 np.asarray(ds[f"nn_{tid}_b1"].values, dtype=float),
                 np.asarray(ds[f"nn_{tid}_w2"].values, dtype=float),
                 float(da.attrs["nn_b2"]),
-                lo,
-                hi,
+                bps,
                 float(da.attrs["nn_out_mean"]),
                 float(da.attrs["nn_out_scale"]),
             )

@@ -13,12 +13,13 @@ import contextlib
 import io
 import os
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from vairdata.aero.vehicle import AeroState, Vehicle
-from vairdata.constants import DEG_TO_RAD, FT_TO_M, LBF_TO_N, PSF_TO_PA
+from vairdata.constants import FT_TO_M, LBF_TO_N, PSF_TO_PA
 
 _CMD_PROPS = ("fcs/elevator-cmd-norm", "fcs/aileron-cmd-norm", "fcs/rudder-cmd-norm")
 
@@ -142,17 +143,30 @@ def compare_with_jsbsim(
     n: int = 200,
     seed: int = 1,
     representations: tuple[str, ...] = ("table",),
+    root_dir: str | None = None,
 ) -> dict[str, Any]:
     """Relative force error ``|F - F_jsbsim| / |F_jsbsim|`` at ``n`` random states per representation."""
     rng = np.random.default_rng(seed)
-    state, qbar, f_ref = jsbsim_samples(vehicle, aircraft, n, rng)
+    state, qbar, f_ref = jsbsim_samples(vehicle, aircraft, n, rng, root_dir=root_dir)
     norm = np.linalg.norm(f_ref, axis=1)
     out: dict[str, Any] = {"aircraft": aircraft, "states": n, "mach_range": default_envelope(vehicle)["mach"]}
     for rep in representations:
         f = vehicle.force_body_newton(state, qbar, representation=rep)
         rel = np.linalg.norm(f - f_ref, axis=1) / np.where(norm > 0, norm, 1.0)
         out[rep] = {"max_rel_error": float(np.max(rel)), "rms_rel_error": float(np.sqrt(np.mean(rel**2)))}
-    # Unused but handy for callers: check the controls actually moved.
+    # The largest deflection seen per control: the random states really moved them.
     out["controls_moved"] = {k: float(np.max(np.abs(v))) for k, v in state.controls.items()}
-    _ = DEG_TO_RAD
     return out
+
+
+def jsbsim_source(vehicle: Vehicle) -> tuple[str | None, str] | None:
+    """(root_dir or None for JSBSim's own, aircraft name) if the vehicle came from JSBSim XML."""
+    src = vehicle.source
+    if src.startswith("jsbsim:"):
+        return None, src[len("jsbsim:") :]
+    p = Path(src) if src else None
+    if p is None or p.suffix.lower() != ".xml" or not p.is_file():
+        return None
+    if p.parent.name == p.stem and p.parent.parent.name == "aircraft":
+        return str(p.parents[2]), p.stem
+    return None

@@ -503,7 +503,7 @@ class _Importer:
             "tables": tables,
             "controls": dict(sorted(controls.items())),
             "others": dict(sorted(others.items())),
-            "source": str(self.path),
+            "source": _source_name(self.path),
         }
 
 
@@ -511,6 +511,20 @@ def _walk_all(node: Node, functions: dict[str, Node]) -> list[Node]:
     from vairdata.aero.expr import walk
 
     return walk(node, functions)
+
+
+def _source_name(path: Path) -> str:
+    """``jsbsim:<name>`` for an aircraft bundled with JSBSim, else the absolute path."""
+    try:
+        import jsbsim
+
+        root = (Path(jsbsim.get_default_root_dir()) / "aircraft").resolve()
+        rp = path.resolve()
+        if rp.parent.parent == root and rp.parent.name == rp.stem:
+            return f"jsbsim:{rp.stem}"
+    except ImportError:  # pragma: no cover
+        pass
+    return str(path.resolve())
 
 
 def import_jsbsim(name_or_path: str | Path) -> dict[str, object]:

@@ -3,12 +3,13 @@
 Each table gets one network with one hidden layer of tanh neurons and a linear
 output::
 
-    c = w2 . tanh(W1 u + b1) + b2,     u = (clip(x, lo, hi) - centre) / half_range
+    c = w2 . tanh(W1 u + b1) + b2,     u_k = map_k(clip(x_k, lo_k, hi_k))
 
-with inputs ``x`` in SI and the output rescaled by the table's mean and range. The
+with inputs ``x`` in SI, ``map_k`` the monotone normalisation of input k onto [-1, 1]
+(see :class:`TanhNet`) and the output rescaled by the table's mean and range. The
 derivative with respect to input ``k`` is analytic (Eq. 28)::
 
-    dc/dx_k = out_scale * sum_h w2_h (1 - tanh^2(z_h)) W1[h, k] / half_range_k
+    dc/dx_k = out_scale * sum_h w2_h (1 - tanh^2(z_h)) W1[h, k] * map_k'(x_k)
 
 (zero outside the breakpoint range, where the input is clamped as JSBSim does).
 
@@ -24,8 +25,10 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from scipy.interpolate import PchipInterpolator
 from scipy.optimize import least_squares
 
 from vairdata.aero.tables import GridTable, grid_points, midpoints
@@ -35,14 +38,20 @@ Arr = np.ndarray
 
 @dataclass
 class TanhNet:
-    """Weights and normalisation of one surrogate."""
+    """Weights and input normalisation of one surrogate.
+
+    Input normalisation: each input is mapped to [-1, 1] by the monotone PCHIP curve
+    through (breakpoint_i, -1 + 2 i / (n - 1)), so that the table's breakpoints are
+    evenly spaced for the network (a transonic Mach cluster is as wide as a
+    supersonic decade). The map is C1 with an exact derivative, so Eq. 28 holds with
+    du/dx = map'(x).
+    """
 
     W1: Arr  # (H, d)
     b1: Arr  # (H,)
     w2: Arr  # (H,)
     b2: float
-    lo: Arr  # (d,) clamp limits = breakpoint range
-    hi: Arr
+    breakpoints: list[Arr]  # the table's breakpoints (clamp limits and normalisation)
     out_mean: float
     out_scale: float
 
@@ -51,22 +60,45 @@ class TanhNet:
         return int(self.W1.shape[0])
 
     def __post_init__(self) -> None:
-        self.centre = 0.5 * (self.lo + self.hi)
-        half = 0.5 * (self.hi - self.lo)
-        self.half = np.where(half > 0, half, 1.0)
+        self.lo = np.array([b[0] for b in self.breakpoints], dtype=float)
+        self.hi = np.array([b[-1] for b in self.breakpoints], dtype=float)
+        self._maps: list[tuple[Any, Any] | None] = []
+        for bp in self.breakpoints:
+            if bp.size < 2:
+                self._maps.append(None)
+                continue
+            target = np.linspace(-1.0, 1.0, bp.size)
+            m = PchipInterpolator(bp, target) if bp.size > 2 else None
+            self._maps.append((m, None if m is None else m.derivative()))
+
+    def normalise(self, xs: list[Arr]) -> tuple[Arr, Arr]:
+        """Normalised inputs u (N, d) and du/dx (N, d) (zero where an input is clamped)."""
+        n = xs[0].shape[0]
+        d = len(xs)
+        u = np.zeros((n, d))
+        du = np.zeros((n, d))
+        for k, (x, bp, mp) in enumerate(zip(xs, self.breakpoints, self._maps, strict=True)):
+            if mp is None:
+                continue
+            xc = np.clip(x, bp[0], bp[-1])
+            inside = (x > bp[0]) & (x < bp[-1])
+            if mp[0] is None:  # two breakpoints: linear
+                u[:, k] = -1.0 + 2.0 * (xc - bp[0]) / (bp[1] - bp[0])
+                du[:, k] = np.where(inside, 2.0 / (bp[1] - bp[0]), 0.0)
+            else:
+                u[:, k] = mp[0](xc)
+                du[:, k] = np.where(inside, mp[1](xc), 0.0)
+        return u, du
 
     def __call__(self, xs: list[Arr]) -> tuple[Arr, list[Arr]]:
         """Value (N,) and partial derivatives wrt each input (list of (N,))."""
-        x = np.stack(xs, axis=1)
-        xc = np.clip(x, self.lo, self.hi)
-        inside = (x > self.lo) & (x < self.hi)
-        u = (xc - self.centre) / self.half
+        u, du_dx = self.normalise(xs)
         h = np.tanh(u @ self.W1.T + self.b1)
         value = (h @ self.w2 + self.b2) * self.out_scale + self.out_mean
-        # d value / d u_k = sum_h w2_h (1 - h^2) W1[h, k]
+        # d value / d u_k = sum_h w2_h (1 - h^2) W1[h, k]  (Eq. 28)
         du = ((1.0 - h * h) * self.w2) @ self.W1
-        dx = du * (self.out_scale / self.half) * inside
-        return value, [dx[:, k] for k in range(x.shape[1])]
+        dx = du * du_dx * self.out_scale
+        return value, [dx[:, k] for k in range(len(xs))]
 
 
 @dataclass
@@ -96,29 +128,57 @@ def _unpack(theta: Arr, H: int, d: int) -> tuple[Arr, Arr, Arr, float]:
     return W1, b1, w2, float(theta[-1])
 
 
-def _fit_one(u: Arr, y: Arr, H: int, rng: np.random.Generator, max_nfev: int) -> tuple[Arr, float]:
+def _fit_one(
+    u: Arr,
+    y: Arr,
+    wts: Arr,
+    H: int,
+    rng: np.random.Generator,
+    max_nfev: int,
+    steepness: float,
+    warm: TanhNet | None = None,
+    ridge: float = 1e-7,
+) -> Arr:
     d = u.shape[1]
-    W1 = rng.normal(0.0, 2.0, size=(H, d))
-    b1 = rng.uniform(-2.0, 2.0, size=H)
+    # Data-driven initial hidden layer: each neuron is a tanh ramp centred on a random
+    # training point, along a random direction, with a random steepness between a
+    # gentle slope and the local breakpoint spacing (so that sharp features such as
+    # the transonic drag rise can be captured from the start). A warm start keeps the
+    # neurons of a smaller network and adds new ones.
+    direction = rng.normal(size=(H, d))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    steep = np.exp(rng.uniform(np.log(0.5), np.log(steepness), size=H))
+    W1 = direction * steep[:, None]
+    centres = u[rng.integers(0, u.shape[0], size=H)]
+    b1 = -np.sum(W1 * centres, axis=1)
+    if warm is not None:
+        k = warm.neurons
+        W1[:k], b1[:k] = warm.W1, warm.b1
     h = np.tanh(u @ W1.T + b1)
-    A = np.hstack([h, np.ones((u.shape[0], 1))])
-    sol, *_ = np.linalg.lstsq(A, y, rcond=None)
+    A = np.hstack([h, np.ones((u.shape[0], 1))]) * wts[:, None]
+    sol, *_ = np.linalg.lstsq(A, y * wts, rcond=None)
     theta0 = _pack(W1, b1, sol[:H], float(sol[H]))
+
+    # A small weight decay keeps the weights (and the network's slopes) moderate.
+    decay = np.sqrt(ridge)
 
     def residual(theta: Arr) -> Arr:
         W1_, b1_, w2_, b2_ = _unpack(theta, H, d)
-        return np.tanh(u @ W1_.T + b1_) @ w2_ + b2_ - y
+        r = (np.tanh(u @ W1_.T + b1_) @ w2_ + b2_ - y) * wts
+        return np.concatenate([r, decay * theta[:-1]])
 
     def jac(theta: Arr) -> Arr:
         W1_, b1_, w2_, _ = _unpack(theta, H, d)
         hh = np.tanh(u @ W1_.T + b1_)
         s = (1.0 - hh * hh) * w2_  # (M, H)
         dW1 = s[:, :, None] * u[:, None, :]  # (M, H, d)
-        return np.hstack([dW1.reshape(u.shape[0], H * d), s, hh, np.ones((u.shape[0], 1))])
+        J = np.hstack([dW1.reshape(u.shape[0], H * d), s, hh, np.ones((u.shape[0], 1))])
+        reg = np.hstack([decay * np.eye(theta.size - 1), np.zeros((theta.size - 1, 1))])
+        return np.vstack([J * wts[:, None], reg])
 
-    method = "lm" if u.shape[0] >= theta0.size else "trf"
+    method = "lm" if u.shape[0] + theta0.size - 1 >= theta0.size else "trf"
     res = least_squares(residual, theta0, jac=jac, method=method, max_nfev=max_nfev, x_scale="jac")
-    return res.x, float(np.sqrt(np.mean(res.fun**2)))
+    return np.asarray(res.x)
 
 
 def training_axes(table: GridTable, max_points: int = 6000) -> list[Arr]:
@@ -149,14 +209,22 @@ def evaluate_fit(net: TanhNet, table: GridTable, grew: bool = False) -> FitRepor
     return FitReport(net.neurons, out[0][0], out[1][0], out[0][1], out[1][1], grew)
 
 
+def dense_error(net: TanhNet, table: GridTable, n: int = 20000, seed: int = 0) -> tuple[float, float]:
+    """(RMS, max) error / range at ``n`` uniform random points inside the table (between the grids)."""
+    rng = np.random.default_rng(seed)
+    pts = [rng.uniform(b[0], b[-1], n) if b.size > 1 else np.full(n, b[0]) for b in table.breakpoints]
+    err = (net(pts)[0] - table.linear(pts)[0]) / (table.value_range or 1.0)
+    return float(np.sqrt(np.mean(err**2))), float(np.max(np.abs(err)))
+
+
 def train(
     table: GridTable,
     key: str,
     neurons: int = 8,
     target: float = 0.01,
     grow: tuple[int, ...] = (12, 16, 24, 32),
-    restarts: int = 3,
-    max_nfev: int = 400,
+    restarts: int = 4,
+    max_nfev: int = 1500,
 ) -> tuple[TanhNet, FitReport]:
     """Fit a deterministic tanh surrogate to ``table``.
 
@@ -173,28 +241,38 @@ def train(
     grow
         Neuron counts tried in turn if the target is not reached.
     """
-    lo = np.array([b[0] for b in table.breakpoints], dtype=float)
-    hi = np.array([b[-1] for b in table.breakpoints], dtype=float)
+    bps = [np.asarray(b, dtype=float) for b in table.breakpoints]
     mean = float(np.mean(table.values))
     scale = table.value_range
     d = table.ndim
     if scale == 0.0:
-        net = TanhNet(np.zeros((neurons, d)), np.zeros(neurons), np.zeros(neurons), 0.0, lo, hi, mean, 1.0)
+        net = TanhNet(np.zeros((neurons, d)), np.zeros(neurons), np.zeros(neurons), 0.0, bps, mean, 1.0)
         return net, evaluate_fit(net, table)
     axes = training_axes(table)
     pts = grid_points(axes)
     y_exact, _ = table.linear(pts)
-    probe = TanhNet(np.zeros((1, d)), np.zeros(1), np.zeros(1), 0.0, lo, hi, mean, scale)
-    u = (np.stack(pts, axis=1) - probe.centre) / probe.half
+    probe = TanhNet(np.zeros((1, d)), np.zeros(1), np.zeros(1), 0.0, bps, mean, scale)
+    u, _ = probe.normalise(pts)
     y = (y_exact - mean) / scale
+    # The error is measured at breakpoints and midpoints: weight those fully, the
+    # other refined points (which keep the network smooth in between) less.
+    on_grid = np.ones(u.shape[0], dtype=bool)
+    for k, b in enumerate(table.breakpoints):
+        if b.size > 1:
+            knots = np.concatenate([b, midpoints(b)])
+            on_grid &= np.isin(pts[k], knots)
+    wts = np.where(on_grid, 1.0, 0.4)
     seed = zlib.crc32(key.encode("utf-8"))
+    # steepest initial slope: one over the normalised breakpoint spacing
+    steepness = max(2.0, max(0.5 * (b.size - 1) for b in bps))
     best: tuple[TanhNet, FitReport] | None = None
     for H in (neurons, *[g for g in grow if g > neurons]):
         for k in range(restarts):
             rng = np.random.default_rng([seed, H, k])
-            theta, _ = _fit_one(u, y, H, rng, max_nfev)
+            warm = best[0] if (best is not None and k == 0 and best[0].neurons < H) else None
+            theta = _fit_one(u, y, wts, H, rng, max_nfev, steepness, warm)
             W1, b1, w2, b2 = _unpack(theta, H, d)
-            net = TanhNet(W1.copy(), b1.copy(), w2.copy(), b2, lo, hi, mean, scale)
+            net = TanhNet(W1.copy(), b1.copy(), w2.copy(), b2, bps, mean, scale)
             rep = evaluate_fit(net, table, grew=H > neurons)
             if best is None or rep.worst_rms < best[1].worst_rms:
                 best = (net, rep)

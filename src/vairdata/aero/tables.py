@@ -4,20 +4,19 @@ A table is a regular grid: one strictly increasing breakpoint vector per input a
 an n-D array of values. Both representations clamp the inputs to the breakpoint
 range (JSBSim never extrapolates), so their derivatives are zero outside it.
 
-The spline is a tensor product of 1-D piecewise-cubic Hermite interpolants (C1,
-local three-point slopes, see ``_slope_matrix``). Such an interpolant is linear in
-the data, so each axis is evaluated through its cardinal basis (the interpolant of
-the identity matrix): value = sum_jk B_j(x1) C_k(x2) Y_jk, and the exact partial
-derivative replaces one factor by its derivative basis.
+The spline is a tensor-product piecewise-cubic Hermite interpolant: at every grid
+node the value and, along each axis, the PCHIP slope of the grid line through it
+(Fritsch-Carlson: monotone data stay monotone, no overshoot along grid lines), with
+zero cross derivatives. It interpolates the table at the breakpoints, is C1, and its
+partial derivatives are exact (the derivatives of the Hermite basis).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline
+from scipy.interpolate import PchipInterpolator
 
 Arr = np.ndarray
 
@@ -42,9 +41,7 @@ class GridTable:
 
     breakpoints: list[Arr]
     values: Arr
-    _spline_basis: list[tuple[CubicHermiteSpline, Any] | None] | None = field(
-        default=None, init=False, repr=False
-    )
+    _slopes: list[Arr | None] | None = field(default=None, init=False, repr=False)
 
     @property
     def ndim(self) -> int:
@@ -108,66 +105,72 @@ class GridTable:
         return value, partials
 
     # --- spline -------------------------------------------------------------------------
-    def _basis(self) -> list[tuple[CubicHermiteSpline, Any] | None]:
-        if self._spline_basis is None:
-            basis: list[tuple[CubicHermiteSpline, Any] | None] = []
-            for bp in self.breakpoints:
-                if bp.size == 1:
-                    basis.append(None)
-                    continue
-                cs = CubicHermiteSpline(bp, np.eye(bp.size), _slope_matrix(bp), axis=0)
-                basis.append((cs, cs.derivative()))
-            self._spline_basis = basis
-        return self._spline_basis
+    def _node_slopes(self) -> list[Arr | None]:
+        if self._slopes is None:
+            self._slopes = [
+                None
+                if bp.size == 1
+                else np.asarray(PchipInterpolator(bp, self.values, axis=k).derivative()(bp))
+                if bp.size > 2
+                else np.repeat(np.diff(self.values, axis=k) / (bp[1] - bp[0]), 2, axis=k)
+                for k, bp in enumerate(self.breakpoints)
+            ]
+        return self._slopes
 
     def spline(self, xs: list[Arr]) -> tuple[Arr, list[Arr]]:
-        """Tensor-product cubic spline through the table values, and its exact partials."""
+        """Piecewise-cubic Hermite (PCHIP node slopes) interpolant and its exact partials."""
         n = xs[0].shape[0]
-        b_val, b_der = [], []
-        for x, bp, basis in zip(xs, self.breakpoints, self._basis(), strict=True):
-            if basis is None:
-                b_val.append(np.ones((n, 1)))
-                b_der.append(np.zeros((n, 1)))
+        d = self.ndim
+        slopes = self._node_slopes()
+        idx, hv, hd, dhv, dhd = [], [], [], [], []
+        for x, bp in zip(xs, self.breakpoints, strict=True):
+            if bp.size == 1:
+                z, o = np.zeros(n), np.ones(n)
+                idx.append(np.zeros(n, dtype=int))
+                hv.append((o, z))
+                hd.append((z, z))
+                dhv.append((z, z))
+                dhd.append((z, z))
                 continue
             xc, ins = _clamp(x, bp)
-            b_val.append(basis[0](xc))
-            b_der.append(basis[1](xc) * ins[:, None])
-        value = _contract(self.values, b_val)
-        partials = []
-        for k in range(self.ndim):
-            mats = list(b_val)
-            mats[k] = b_der[k]
-            partials.append(_contract(self.values, mats))
+            i = np.clip(np.searchsorted(bp, xc, side="right") - 1, 0, bp.size - 2)
+            h = bp[i + 1] - bp[i]
+            t = (xc - bp[i]) / h
+            t2, t3 = t * t, t * t * t
+            idx.append(i)
+            hv.append((2 * t3 - 3 * t2 + 1, -2 * t3 + 3 * t2))
+            hd.append((h * (t3 - 2 * t2 + t), h * (t3 - t2)))
+            m = ins / h  # d t / d x, zero where clamped
+            dhv.append(((6 * t2 - 6 * t) * m, (-6 * t2 + 6 * t) * m))
+            dhd.append((h * (3 * t2 - 4 * t + 1) * m, h * (3 * t2 - 2 * t) * m))
+        value = np.zeros(n)
+        partials = [np.zeros(n) for _ in range(d)]
+        for corner in range(1 << d):
+            bits = [(corner >> k) & 1 for k in range(d)]
+            index = tuple(idx[k] + (bits[k] if self.breakpoints[k].size > 1 else 0) for k in range(d))
+            if any(self.breakpoints[k].size == 1 and bits[k] for k in range(d)):
+                continue
+            f0 = self.values[index]
+            fk = [None if (sk := slopes[k]) is None else sk[index] for k in range(d)]
+            # terms: value basis on every axis (f0), or the slope of axis k on axis k
+            for m in range(-1, d):
+                if m >= 0 and fk[m] is None:
+                    continue
+                coef = f0 if m < 0 else fk[m]
+                assert coef is not None
+                bases = [hd[k][bits[k]] if k == m else hv[k][bits[k]] for k in range(d)]
+                dbases = [dhd[k][bits[k]] if k == m else dhv[k][bits[k]] for k in range(d)]
+                prod = np.ones(n)
+                for b in bases:
+                    prod = prod * b
+                value += coef * prod
+                for q in range(d):
+                    w = dbases[q]
+                    for k in range(d):
+                        if k != q:
+                            w = w * bases[k]
+                    partials[q] += coef * w
         return value, partials
-
-
-def _slope_matrix(bp: Arr) -> Arr:
-    """Node slopes as a linear map of the node values (three-point, non-uniform).
-
-    Interior: d_i = (h_i s_{i-1} + h_{i-1} s_i) / (h_{i-1} + h_i) with s the secant
-    slopes and h the intervals (exact for quadratics); ends: the end secant. Being
-    linear in the data, the Hermite cubic keeps the cardinal-basis evaluation; being
-    local, it does not ring across long table intervals as a global C2 spline does.
-    """
-    n = bp.size
-    h = np.diff(bp)
-    D = np.zeros((n, n))
-    S = np.zeros((n - 1, n))  # secant slopes
-    for i in range(n - 1):
-        S[i, i], S[i, i + 1] = -1.0 / h[i], 1.0 / h[i]
-    D[0] = S[0]
-    D[-1] = S[-1]
-    for i in range(1, n - 1):
-        D[i] = (h[i] * S[i - 1] + h[i - 1] * S[i]) / (h[i - 1] + h[i])
-    return D
-
-
-def _contract(values: Arr, mats: list[Arr]) -> Arr:
-    """sum over grid of values[j, k, ...] * mats[0][n, j] * mats[1][n, k] ..."""
-    out = np.einsum("nj,j...->n...", mats[0], values)
-    for m in mats[1:]:
-        out = np.einsum("nj,nj...->n...", m, out)
-    return out
 
 
 def midpoints(bp: Arr) -> Arr:
