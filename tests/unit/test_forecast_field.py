@@ -257,3 +257,19 @@ def test_standard_atmosphere_field() -> None:
 
 def test_analytic_levels_are_ecmwf_like() -> None:
     assert LEVELS_HPA[0] == 1000 and T0 > 0
+
+
+def test_fields_pickle(analytic: AnalyticForecast, rng: np.random.Generator) -> None:
+    """Fields travel to dask workers: a pickled field samples the same."""
+    import pickle
+
+    field = GridForecastField.from_grid(analytic.grid(), source="fc.grib2")
+    t, lat, lon, alt = random_trajectory(rng, 100)
+    again = pickle.loads(pickle.dumps(field))
+    np.testing.assert_array_equal(
+        again.sample(t, lat, lon, alt).pressure, field.sample(t, lat, lon, alt).pressure
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        none = pickle.loads(pickle.dumps(StandardAtmosphereField()))
+    assert none.kind == "none"

@@ -416,3 +416,22 @@ def test_grib_variables_on_different_levels(
     field = open_forecast(path)
     assert field.info()["shape"]["pressure_level"] == LEVELS_HPA.size
     _check_against_analytic(path, rng)
+
+
+def test_grib_as_analyses_like_era5(tmp_path: Path, grid: xr.Dataset, rng: np.random.Generator) -> None:
+    """Each valid time its own run at step 0 (ERA5 GRIB from the CDS)."""
+    path = tmp_path / "era5.grib1"
+    write_grib(grid, path, edition=1, reference_time="valid", bits_per_value=48)
+    with open(path, "rb") as handle:
+        dates = set()
+        while (h := eccodes.codes_grib_new_from_file(handle)) is not None:
+            dates.add((eccodes.codes_get(h, "dataTime"), eccodes.codes_get(h, "step")))
+            eccodes.codes_release(h)
+    assert dates == {(600, 0), (900, 0), (1200, 0)}
+    _check_against_analytic(path, rng)
+    path2 = tmp_path / "run.grib2"
+    write_grib(grid, path2, reference_time="2007-02-24T00:00:00Z")
+    with open(path2, "rb") as handle:
+        h = eccodes.codes_grib_new_from_file(handle)
+        assert (eccodes.codes_get(h, "dataTime"), eccodes.codes_get(h, "step")) == (0, 6)
+        eccodes.codes_release(h)

@@ -629,7 +629,7 @@ def write_grib(
     path: PathType,
     edition: int = 2,
     *,
-    reference_time: ArrayLike | None = None,
+    reference_time: ArrayLike | str | None = None,
     geopotential: str = "z",
     packing: str = "grid_simple",
     bits_per_value: int = 24,
@@ -655,7 +655,8 @@ def write_grib(
         2 or 1.
     reference_time
         Analysis (run) time; default ``grid.attrs["reference_time"]`` or the first valid
-        time. Steps are whole hours (or minutes / seconds when needed).
+        time. Steps are whole hours (or minutes / seconds when needed). ``"valid"``
+        writes each valid time as its own analysis, step 0 (as ERA5 GRIB comes).
     geopotential
         ``"z"`` (geopotential, m^2/s^2) or ``"gh"`` (geopotential height, gpm = z / g0).
     packing
@@ -697,16 +698,23 @@ def write_grib(
     times = np.asarray(g["valid_time"].values).astype("datetime64[s]")
     if reference_time is None:
         reference_time = grid.attrs.get("reference_time", times.min())
-    ref = np.datetime64(np.asarray(reference_time).astype("datetime64[s]").item(), "s")
-    offsets = (times - ref).astype(np.int64)
+    if isinstance(reference_time, str) and reference_time == "valid":
+        refs = times.copy()  # analyses (ERA5-like): each time its own run, step 0
+    else:
+        ref = _utc_seconds(reference_time)
+        refs = np.full(times.shape, ref)
+    offsets = (times - refs).astype(np.int64)
     if np.any(offsets < 0):
         raise InputError(f"{what}: valid time before the reference time", field="valid_time")
-    if ref.astype(np.int64) % 60:
+    if np.any(refs.astype(np.int64) % 60):
         raise InputError(f"{what}: reference time must be a whole minute", field="reference_time")
     step_unit, steps = _step_units(offsets, edition)
-    ref_str = str(ref)
-    data_date = int(ref_str[0:4] + ref_str[5:7] + ref_str[8:10])
-    data_time = int(ref_str[11:13] + ref_str[14:16])
+    data_date = np.empty(times.size, dtype=np.int64)
+    data_time = np.empty(times.size, dtype=np.int64)
+    for i, r in enumerate(refs):
+        text = str(r)
+        data_date[i] = int(text[0:4] + text[5:7] + text[8:10])
+        data_time[i] = int(text[11:13] + text[14:16])
     nj, ni = lats.size, lons.size
     if ni < 2 or nj < 2:
         raise InputError(f"{what}: at least 2 latitudes and 2 longitudes are needed", field="latitude")
@@ -733,8 +741,6 @@ def write_grib(
             "jScansPositively": 0,
             "jPointsAreConsecutive": 0,
             "typeOfLevel": "isobaricInhPa",
-            "dataDate": data_date,
-            "dataTime": data_time,
             "stepUnits": step_unit,
             "packingType": packing,
         }
@@ -752,6 +758,8 @@ def write_grib(
                     try:
                         eccodes.codes_set(h, "paramId", param_id)
                         eccodes.codes_set(h, "level", int(level))
+                        eccodes.codes_set(h, "dataDate", int(data_date[it]))
+                        eccodes.codes_set(h, "dataTime", int(data_time[it]))
                         eccodes.codes_set(h, "stepUnits", step_unit)
                         eccodes.codes_set(h, "step", int(steps[it]))
                         eccodes.codes_set_values(h, np.ascontiguousarray(arr[it, ik]).ravel())
@@ -765,6 +773,19 @@ def write_grib(
     finally:
         eccodes.codes_release(template)
     return write_bytes_atomic(b"".join(messages), path, force=force)
+
+
+def _utc_seconds(value: Any) -> np.datetime64:
+    """A time (string with or without ``Z``, datetime, datetime64) as naive UTC datetime64[s]."""
+    import pandas as pd
+
+    try:
+        ts = pd.Timestamp(value)
+    except (TypeError, ValueError):
+        raise InputError(f"not a time: {value!r}", field="reference_time") from None
+    if ts.tzinfo is not None:
+        ts = ts.tz_convert("UTC").tz_localize(None)
+    return np.datetime64(int(ts.value // 1_000_000_000), "s")
 
 
 def _lon_axis(lons: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
