@@ -181,3 +181,33 @@ def test_cli_simulate_and_its_errors(tmp_path: Path, capsys: pytest.CaptureFixtu
     rerun = tmp_path / "rerun"
     main(["simulate", "--scenario", str(out / "scenario.toml"), "--seed", "4", "--out", str(rerun)])
     assert _digest(rerun)["flight.nc"] == _digest(out)["flight.nc"]
+
+
+def test_truth_drawn_around_a_users_forecast_file(
+    dtft1: tuple[SimulationResult, Path], tmp_path: Path
+) -> None:
+    import shutil
+
+    from vairdata.io.forecast import open_forecast
+
+    shutil.copy(dtft1[1] / "forecast.grib2", tmp_path / "issued.grib2")
+    scenario = tmp_path / "mission.toml"
+    scenario.write_text(
+        'name = "own-forecast"\n[weather]\nforecast_file = "issued.grib2"\n'
+        "[stop]\nmax_time_s = 15.0\n[[guidance.phases]]\nalpha_deg = 2.0\n"
+    )
+    result = simulate(str(scenario), 2)
+    paths = write_result(result, tmp_path / "out", era5=True)
+    assert paths["forecast"].read_bytes() == (tmp_path / "issued.grib2").read_bytes()
+    truth = result.truth
+    field = open_forecast(paths["forecast"])
+    s = field.sample(absolute_time(truth), truth["lat"].values, truth["lon"].values, truth["alt"].values)
+    np.testing.assert_allclose(s.wind_e, truth["wind_forecast_e"].values, atol=0.2)
+    # JSBSim's pressure is pinned to the file's at the release altitude.
+    assert s.pressure[0] == pytest.approx(truth["pressure"].values[0], rel=1e-3)
+    era5 = open_forecast(paths["forecast_era5"])
+    s5 = era5.sample(absolute_time(truth), truth["lat"].values, truth["lon"].values, truth["alt"].values)
+    np.testing.assert_allclose(s5.wind_e, s.wind_e, atol=1e-3)
+    # The resolved scenario in the output folder points at the copy and reruns.
+    rerun = simulate(str(tmp_path / "out" / "scenario.toml"), 2)
+    np.testing.assert_array_equal(rerun.flight["alpha_meas"].values, result.flight["alpha_meas"].values)

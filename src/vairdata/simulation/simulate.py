@@ -91,6 +91,8 @@ class SimulationResult:
     scenario: Scenario
     seed: int
     realised: dict[str, Any] = field(default_factory=dict)
+    forecast_source: Path | None = None
+    """The user's forecast file the truth was drawn around, if any."""
 
 
 def _dataset(
@@ -219,6 +221,7 @@ def simulate(scenario: Scenario | str, seed: int | None = None) -> SimulationRes
         scenario=scenario,
         seed=seed,
         realised=realised,
+        forecast_source=weather.source_file,
     )
 
 
@@ -237,26 +240,35 @@ def write_result(
 
     out = Path(out_dir)
     want_era5 = bool(result.scenario["weather.era5_netcdf"] if era5 is None else era5)
+    source = result.forecast_source
+    forecast_name = "forecast.grib2" if source is None else "forecast" + "".join(source.suffixes[-1:])
     paths = {
         "flight": out / "flight.nc",
         "truth": out / "truth.nc",
-        "forecast": out / "forecast.grib2",
+        "forecast": out / forecast_name,
         "scenario": out / "scenario.toml",
     }
     if want_era5:
-        paths["forecast_era5"] = out / "forecast.nc"
+        era5_name = "forecast.nc" if forecast_name != "forecast.nc" else "forecast_era5.nc"
+        paths["forecast_era5"] = out / era5_name
     for path in paths.values():
         check_can_write(path, force)
     write_flight_log(result.flight, paths["flight"], force=force)
     write_netcdf_atomic(result.truth, paths["truth"], force=force)
-    _write_forecast(result.forecast_grid, paths["forecast"], force)
+    if source is None:
+        _write_forecast(result.forecast_grid, paths["forecast"], force)
+    else:  # the user's own forecast: copied byte for byte
+        write_bytes_atomic(source.read_bytes(), paths["forecast"], force=force)
     if want_era5:
         _write_era5(result.forecast_grid, paths["forecast_era5"], force)
     header = (
         f"# Resolved scenario written by vairdata simulate (seed {result.seed}).\n"
         f"# Rerun: vairdata simulate --scenario scenario.toml --seed {result.seed} --out DIR\n"
     )
-    write_bytes_atomic((header + result.scenario.to_toml()).encode("utf-8"), paths["scenario"], force=force)
+    resolved = result.scenario
+    if source is not None:  # rerunnable from the output folder: point at the copy
+        resolved = resolved.with_overrides({"weather.forecast_file": forecast_name})
+    write_bytes_atomic((header + resolved.to_toml()).encode("utf-8"), paths["scenario"], force=force)
     return paths
 
 

@@ -35,6 +35,7 @@ import bisect
 import math
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -49,6 +50,7 @@ from vairdata.atmosphere.standard import (
 )
 from vairdata.atmosphere.turbulence import DrydenTurbulence, dryden_sigma
 from vairdata.constants import G0, R_AIR
+from vairdata.errors import InputError
 
 FloatArray = NDArray[np.float64]
 
@@ -114,6 +116,19 @@ class ForecastProfile:
         return east * factor, north * factor
 
 
+def hydrostatic_column(temperature_of_z: Any, p_surface: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``(Z, T, ln p)`` on 5 m steps of geopotential height Z from -1 km to 45 km.
+
+    ``d ln p / dZ = -g0 / (R T(Z))`` integrated (trapezoidal) from ``p(0) = p_surface``.
+    """
+    zz = np.arange(-1000.0, 45000.0 + 1.0, 5.0)
+    tt = np.asarray(temperature_of_z(zz), dtype=float)
+    integrand = -G0 / (R_AIR * tt)
+    ln_p = np.concatenate([[0.0], np.cumsum(0.5 * (integrand[1:] + integrand[:-1]) * np.diff(zz))])
+    ln_p += math.log(p_surface) - np.interp(0.0, zz, ln_p)
+    return zz, tt, ln_p
+
+
 def hydrostatic_levels(
     temperature_of_z: Any, levels_hpa: FloatArray, p_surface: float
 ) -> tuple[FloatArray, FloatArray]:
@@ -122,11 +137,7 @@ def hydrostatic_levels(
     Integrates ``d ln p / dZ = -g0 / (R T(Z))`` (trapezoidal, 5 m steps) from
     ``Z = 0`` where ``p = p_surface``; returns ``(Z_levels, T_levels)``.
     """
-    zz = np.arange(-1000.0, 45000.0 + 1.0, 5.0)
-    tt = np.asarray(temperature_of_z(zz), dtype=float)
-    integrand = -G0 / (R_AIR * tt)
-    ln_p = np.concatenate([[0.0], np.cumsum(0.5 * (integrand[1:] + integrand[:-1]) * np.diff(zz))])
-    ln_p += math.log(p_surface) - np.interp(0.0, zz, ln_p)
+    zz, tt, ln_p = hydrostatic_column(temperature_of_z, p_surface)
     target = np.log(np.asarray(levels_hpa, dtype=float) * 100.0)
     # ln_p decreases with Z: interpolate on the reversed arrays.
     z_levels = np.interp(target, ln_p[::-1], zz[::-1])
@@ -241,6 +252,7 @@ class TrueWeather:
     sea_level_pressure_pa: float
     turbulence_unit: FloatArray
     turbulence: dict[str, Any]
+    source_file: Path | None = None
 
     def __post_init__(self) -> None:
         self._profiles = (
@@ -303,7 +315,6 @@ def build_weather(scenario: Any, launch_time: datetime, rng: np.random.Generator
     fc = scenario["weather.forecast"]
     we = scenario["weather.wind_error"]
     te = scenario["weather.temperature_error"]
-    tu = scenario["weather.turbulence"]
     lat0, lon0 = scenario["launch.lat_deg"], scenario["launch.lon_deg"]
     profile = ForecastProfile(fc, lat0, lon0)
 
@@ -313,6 +324,10 @@ def build_weather(scenario: Any, launch_time: datetime, rng: np.random.Generator
     err_e, err_n = gm.sample_profile(PROFILE_ALT_M, rng)
     t_gm = GaussMarkovWindError(te["sigma_k"], te["sigma_k"], te["scale_m"], te["scale_m"])
     temp_err, _unused = t_gm.sample_profile(PROFILE_ALT_M, rng)
+
+    field = _turbulence_field(scenario, rng)
+    if scenario["weather.forecast_file"]:
+        return _weather_around_file(scenario, launch_time, err_e, err_n, field)
 
     offset = fc["temperature_offset_k"]
     bias = te["bias_k"]
@@ -360,9 +375,6 @@ def build_weather(scenario: Any, launch_time: datetime, rng: np.random.Generator
     )
     sampler = GridSampler(grid, launch_time)
 
-    max_distance = 1000.0 * scenario["stop.max_time_s"] + 1000.0
-    n = int(max_distance / TURBULENCE_STEP_M) + 2
-    field = DrydenTurbulence(1.0, tu["length_m"]).simulate(n, TURBULENCE_STEP_M, 1.0, rng)
     return TrueWeather(
         grid=grid,
         sampler=sampler,
@@ -373,5 +385,76 @@ def build_weather(scenario: Any, launch_time: datetime, rng: np.random.Generator
         delta_t_k=delta_t,
         sea_level_pressure_pa=fc["sea_level_pressure_pa"],
         turbulence_unit=field,
-        turbulence=dict(tu),
+        turbulence=dict(scenario["weather.turbulence"]),
+    )
+
+
+def _turbulence_field(scenario: Any, rng: np.random.Generator) -> FloatArray:
+    """Unit frozen Dryden field along the air distance (long enough for 1 km/s)."""
+    max_distance = 1000.0 * scenario["stop.max_time_s"] + 1000.0
+    n = int(max_distance / TURBULENCE_STEP_M) + 2
+    length = scenario["weather.turbulence.length_m"]
+    return DrydenTurbulence(1.0, length).simulate(n, TURBULENCE_STEP_M, 1.0, rng)
+
+
+def forecast_file_path(scenario: Any) -> Path:
+    """The scenario's ``weather.forecast_file``, relative paths taken from the scenario's folder."""
+    path = Path(scenario["weather.forecast_file"])
+    source = Path(scenario.source)
+    if not path.is_absolute() and source.is_file():
+        path = source.parent / path
+    if not path.is_file():
+        raise InputError("no such forecast file", scenario.source, "weather.forecast_file")
+    return path
+
+
+def _weather_around_file(
+    scenario: Any, launch_time: datetime, err_e: FloatArray, err_n: FloatArray, field: FloatArray
+) -> TrueWeather:
+    """True weather drawn around a user's forecast file.
+
+    The wind is the file's, interpolated, plus the Gauss-Markov error and turbulence as
+    for the analytic forecast. JSBSim's atmosphere can only be the standard one shifted
+    by one constant: ``delta-T`` is the file's mean departure from the standard
+    temperature between the stop and release altitudes plus ``temperature_error.bias_k``,
+    and JSBSim's sea-level pressure is set so that its pressure at the release altitude
+    is the file's. The true-minus-forecast temperature is then that constant against
+    the file's profile (``temperature_error.sigma_k`` plays no part).
+    """
+    from vairdata.io.forecast import read_forecast_grid
+
+    path = forecast_file_path(scenario)
+    grid = read_forecast_grid(path)
+    sampler = GridSampler(grid, launch_time)
+    lo, hi = scenario["stop.min_alt_m"], scenario["launch.alt_m"]
+    h = np.linspace(lo, hi, 200)
+    t_std = standard_atmosphere(h).temperature
+    delta_t = float(np.mean(sampler.temperature(h) - t_std)) + scenario["weather.temperature_error.bias_k"]
+    z_launch = EARTH_RADIUS_US1976_M * hi / (EARTH_RADIUS_US1976_M + hi)
+    levels = np.asarray(grid["pressure_level"].values, dtype=float)
+    order = np.argsort(levels)[::-1]
+    ln_p_levels = np.log(levels[order] * 100.0)
+    ln_p_file = float(np.interp(z_launch, sampler.z_levels, ln_p_levels))
+
+    def shifted(z_geop: FloatArray) -> FloatArray:
+        return (
+            standard_atmosphere(np.clip(geometric_from_geopotential(z_geop), -4000.0, 80000.0)).temperature
+            + delta_t
+        )
+
+    zz, _tt, ln_p = hydrostatic_column(shifted, 101325.0)
+    p_sl = 101325.0 * math.exp(ln_p_file - float(np.interp(z_launch, zz, ln_p)))
+    zeros = np.zeros_like(PROFILE_ALT_M)
+    return TrueWeather(
+        grid=grid,
+        sampler=sampler,
+        wind_error_east=err_e,
+        wind_error_north=err_n,
+        temperature_error=zeros,
+        temperature_bias_k=scenario["weather.temperature_error.bias_k"],
+        delta_t_k=delta_t,
+        sea_level_pressure_pa=p_sl,
+        turbulence_unit=field,
+        turbulence=dict(scenario["weather.turbulence"]),
+        source_file=path,
     )
