@@ -1,0 +1,70 @@
+"""Tanh surrogates: determinism, accuracy on the X15 tables, exact derivatives."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vairdata.aero import bundled_adb_path, load_vehicle
+from vairdata.aero.surrogate import TanhNet, evaluate_fit, train
+from vairdata.aero.tables import GridTable
+
+
+def test_training_is_deterministic(rng: np.random.Generator) -> None:
+    bp = np.linspace(0, 3, 9)
+    t = GridTable([bp], np.tanh(3 * (bp - 1.2)) + 0.1 * bp)
+    a, ra = train(t, key="t", restarts=2, max_nfev=200)
+    b, rb = train(t, key="t", restarts=2, max_nfev=200)
+    np.testing.assert_array_equal(a.W1, b.W1)
+    np.testing.assert_array_equal(a.w2, b.w2)
+    assert ra == rb
+    assert ra.worst_rms < 0.01
+
+
+def test_neurons_grow_only_when_needed() -> None:
+    bp = np.linspace(-1, 1, 5)
+    smooth = GridTable([bp], 0.5 * bp)
+    _, rep = train(smooth, key="s", neurons=8)
+    assert rep.neurons == 8 and not rep.grew
+
+
+def test_network_derivative_is_exact(rng: np.random.Generator) -> None:
+    bps = [np.array([0.0, 0.5, 0.9, 3.0]), np.array([-1.0, 0.0, 2.0])]
+    net = TanhNet(rng.normal(size=(8, 2)), rng.normal(size=8), rng.normal(size=8), 0.3, bps, 0.1, 2.0)
+    xs = [rng.uniform(0.01, 2.99, 100), rng.uniform(-0.99, 1.99, 100)]
+    _, parts = net(xs)
+    for k in range(2):
+        h = 1e-7
+        xp = [x + (h if i == k else 0) for i, x in enumerate(xs)]
+        xm = [x - (h if i == k else 0) for i, x in enumerate(xs)]
+        fd = (net(xp)[0] - net(xm)[0]) / (2 * h)
+        np.testing.assert_allclose(parts[k], fd, rtol=1e-6, atol=1e-7)
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    if not bundled_adb_path("X15").is_file():
+        pytest.skip("shipped X15 ADB not built (scripts/build_default_adb.py)")
+    return load_vehicle("X15")
+
+
+def test_shipped_x15_surrogates_within_one_percent(shipped) -> None:
+    """Recomputed from the shipped weights, not read from the stored report."""
+    assert shipped.tables
+    for tid, e in shipped.tables.items():
+        assert e.net is not None, tid
+        rep = evaluate_fit(e.net, e.grid)
+        assert rep.rms_breakpoints <= 0.01 + 1e-9, (tid, rep)
+        assert rep.rms_midpoints <= 0.01 + 1e-9, (tid, rep)
+
+
+def test_shipped_tables_equal_a_fresh_import(shipped) -> None:
+    fresh = load_vehicle("X15", use_bundled=False)
+    assert set(fresh.tables) == set(shipped.tables)
+    for tid, e in fresh.tables.items():
+        s = shipped.tables[tid]
+        for a, b in zip(e.grid.breakpoints, s.grid.breakpoints, strict=True):
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(e.grid.values, s.grid.values)
+    assert fresh.terms == shipped.terms
+    assert fresh.mass_kg == shipped.mass_kg
