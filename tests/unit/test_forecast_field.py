@@ -273,3 +273,34 @@ def test_fields_pickle(analytic: AnalyticForecast, rng: np.random.Generator) -> 
         warnings.simplefilter("ignore")
         none = pickle.loads(pickle.dumps(StandardAtmosphereField()))
     assert none.kind == "none"
+
+
+def test_random_grids_return_their_nodes(rng: np.random.Generator) -> None:
+    """Any grid, sampled at a node (valid time, latitude, longitude, level height): the node's values."""
+    for _ in range(5):
+        nt, nk, nj, ni = rng.integers(1, 4), rng.integers(2, 12), rng.integers(2, 6), rng.integers(2, 6)
+        levels = np.sort(rng.choice(np.arange(10.0, 1001.0, 5.0), nk, replace=False))[::-1]
+        times = np.datetime64("2010-04-11T06:00", "ns") + np.arange(nt) * np.timedelta64(3, "h")
+        lats = np.sort(rng.uniform(-60, 60, nj))
+        lons = np.sort(rng.uniform(-170, 170, ni))
+        shape = (nt, nk, nj, ni)
+        t = rng.uniform(200.0, 300.0, shape)
+        z = hydrostatic_geopotential(t, levels, phi_bottom=rng.uniform(-500.0, 3000.0, (nt, nj, ni)))
+        u, v = rng.normal(0, 20, shape), rng.normal(0, 20, shape)
+        dims = ("valid_time", "pressure_level", "latitude", "longitude")
+        grid = xr.Dataset(
+            {"u": (dims, u), "v": (dims, v), "t": (dims, t), "z": (dims, z)},
+            coords={"valid_time": times, "pressure_level": levels, "latitude": lats, "longitude": lons},
+        )
+        field = GridForecastField.from_grid(grid)
+        it, k, j, i = (rng.integers(0, n, 50) for n in shape)
+        alt = geopotential_to_height(z[it, k, j, i], lats[j])
+        s = field.sample(times[it], lats[j], lons[i], alt)
+        np.testing.assert_allclose(s.wind_e, u[it, k, j, i], atol=1e-8)
+        np.testing.assert_allclose(s.wind_n, v[it, k, j, i], atol=1e-8)
+        np.testing.assert_allclose(s.temperature, t[it, k, j, i], atol=1e-8)
+        np.testing.assert_allclose(s.pressure, levels[k] * 100.0, rtol=1e-10)
+        # pressure decreases with height everywhere in the column
+        z_col = geopotential_to_height(z[0, :, 0, 0], lats[0])
+        col = field.sample(np.repeat(times[0], 200), lats[0], lons[0], np.linspace(z_col[0], z_col[-1], 200))
+        assert np.all(np.diff(col.pressure) <= 0) and np.all(col.dpressure_dalt < 0)

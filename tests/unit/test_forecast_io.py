@@ -435,3 +435,37 @@ def test_grib_as_analyses_like_era5(tmp_path: Path, grid: xr.Dataset, rng: np.ra
         h = eccodes.codes_grib_new_from_file(handle)
         assert (eccodes.codes_get(h, "dataTime"), eccodes.codes_get(h, "step")) == (0, 6)
         eccodes.codes_release(h)
+
+
+@pytest.mark.parametrize(("j_positive", "i_negative"), [(1, 0), (0, 1), (1, 1)])
+def test_grib_scanning_modes(
+    tmp_path: Path, grid: xr.Dataset, rng: np.random.Generator, j_positive: int, i_negative: int
+) -> None:
+    """South-to-north and east-to-west scanning (rewritten through ecCodes) read the same."""
+    src = tmp_path / "src.grib2"
+    write_grib(grid, src, bits_per_value=48)
+    out = []
+    with open(src, "rb") as handle:
+        while (h := eccodes.codes_grib_new_from_file(handle)) is not None:
+            ni, nj = eccodes.codes_get(h, "Ni"), eccodes.codes_get(h, "Nj")
+            values = eccodes.codes_get_values(h).reshape(nj, ni)
+            lat0, lat1 = (eccodes.codes_get(h, f"latitudeOf{k}GridPointInDegrees") for k in ("First", "Last"))
+            lon0, lon1 = (
+                eccodes.codes_get(h, f"longitudeOf{k}GridPointInDegrees") for k in ("First", "Last")
+            )
+            if j_positive:
+                values = values[::-1]
+                eccodes.codes_set(h, "jScansPositively", 1)
+                eccodes.codes_set(h, "latitudeOfFirstGridPointInDegrees", lat1)
+                eccodes.codes_set(h, "latitudeOfLastGridPointInDegrees", lat0)
+            if i_negative:
+                values = values[:, ::-1]
+                eccodes.codes_set(h, "iScansNegatively", 1)
+                eccodes.codes_set(h, "longitudeOfFirstGridPointInDegrees", lon1)
+                eccodes.codes_set(h, "longitudeOfLastGridPointInDegrees", lon0)
+            eccodes.codes_set_values(h, np.ascontiguousarray(values).ravel())
+            out.append(eccodes.codes_get_message(h))
+            eccodes.codes_release(h)
+    path = tmp_path / "scanned.grib2"
+    path.write_bytes(b"".join(out))
+    _check_against_analytic(path, rng)

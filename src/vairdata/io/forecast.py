@@ -361,12 +361,16 @@ def _grib_geometry(path: PathType) -> tuple[int, np.ndarray | None, np.ndarray |
                         path,
                         "gridType",
                     )
-                ni, nj = int(eccodes.codes_get(h, "Ni")), int(eccodes.codes_get(h, "Nj"))
+                ni = int(eccodes.codes_get(h, "Ni"))
                 lats = np.asarray(eccodes.codes_get_double_array(h, "latitudes"))
                 lons = np.asarray(eccodes.codes_get_double_array(h, "longitudes"))
-                # GRIB stores micro-degrees (GRIB1: milli-degrees): round off ecCodes' float noise
                 if eccodes.codes_get(h, "jPointsAreConsecutive"):
-                    return edition, np.round(lats[:nj], 6), np.round(lons[::nj], 6)
+                    raise InputError(
+                        "column-major scanning (jPointsAreConsecutive=1) not supported",
+                        path,
+                        "jPointsAreConsecutive",
+                    )
+                # GRIB stores micro-degrees (GRIB1: milli-degrees): round off ecCodes' float noise
                 return edition, np.round(lats[::ni], 6), np.round(lons[:ni], 6)
             finally:
                 eccodes.codes_release(h)
