@@ -176,3 +176,17 @@ def test_cli_help_as_a_subprocess() -> None:
     result = subprocess.run([*command, "report", "--help"], capture_output=True, text=True, timeout=60)
     assert result.returncode == 0
     assert "--force" in result.stdout and "Examples" in result.stdout
+
+
+def test_long_records_are_thinned_for_drawing_only(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from vairdata.report import build
+
+    run_dir = write_sample_run(tmp_path, duration=20.0, rate_hz=5.0, methods=("ekf",))  # 101 samples
+    monkeypatch.setattr(build, "MAX_PLOT_SAMPLES", 40)
+    thinned, stride = build.decimate(xr.open_dataset(run_dir / "truth.nc", decode_times=False))
+    assert stride == 3 and thinned.sizes["time"] == 34
+    html_path = write_report(run_dir, t_start=0.0)
+    html = html_path.read_text(encoding="utf-8")
+    assert "one sample in 3" in html
+    manifest = json.loads((html_path.parent / "report.json").read_text())
+    assert manifest["against_truth"]["ekf"]["alpha"]["n"] == 101  # statistics on every sample

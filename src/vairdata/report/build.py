@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import xarray as xr
 from matplotlib.figure import Figure
 
 from vairdata.errors import InputError, OutputExistsError
@@ -36,6 +37,8 @@ from vairdata.report.stats import TABLE1_BOUNDS, ErrorStats, measurement_statist
 REPORT_NAME = "report.html"
 MANIFEST_NAME = "report.json"
 DPI = 100
+MAX_PLOT_SAMPLES = 20000
+"""Most samples per file a figure draws (a 1000-pixel-wide panel shows no more)."""
 DEFAULT_T_START = 15.0
 """Seconds after the flight's first sample before which statistics ignore samples (paper Sec. V)."""
 
@@ -47,6 +50,19 @@ def _umask() -> int:
     mask = os.umask(0o022)
     os.umask(mask)
     return mask
+
+
+def decimate(ds: xr.Dataset, max_samples: int | None = None) -> tuple[xr.Dataset, int]:
+    """Every k-th sample of ``ds`` so that at most ``max_samples`` remain (for drawing only).
+
+    Returns the dataset (unchanged when short enough) and k. Files on one time axis keep
+    matching samples, since k depends only on the length.
+    """
+    limit = MAX_PLOT_SAMPLES if max_samples is None else max_samples
+    if ds.sizes.get("time", 0) <= limit:
+        return ds, 1
+    stride = -(-ds.sizes["time"] // limit)
+    return ds.isel(time=slice(None, None, stride)), stride
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
@@ -182,6 +198,12 @@ def build_page(
     t0 = first_time(run)
     t_from = t0 + t_start
     ests = run.estimates
+    # figures draw at most MAX_PLOT_SAMPLES samples per file (every k-th); statistics use all
+    p_flight, k_flight = (None, 1) if run.flight is None else decimate(run.flight)
+    p_truth, k_truth = (None, 1) if run.truth is None else decimate(run.truth)
+    decimated = {label: decimate(est) for label, est in ests.items()}
+    p_ests = {label: ds for label, (ds, _) in decimated.items()}
+    strides = [k for k in (k_flight, k_truth, *(k for _, k in decimated.values())) if k > 1]
     builder = _Builder()
     sections: list[Section] = []
     origin = run.time_origin or "an unknown origin"
@@ -192,7 +214,7 @@ def build_page(
         overview,
         "overview",
         "Altitude, Mach number and true airspeed",
-        figs.fig_overview(run.flight, run.truth, ests),
+        figs.fig_overview(p_flight, p_truth, p_ests),
         "Altitude of the flight log (H_meas) and the pressure altitude of each estimate; Mach number and "
         "true airspeed of each estimate, of the measurement when logged (red) and of the truth (dashed) "
         f"when there is one. Time in seconds since {origin}.",
@@ -256,14 +278,14 @@ def build_page(
             section,
             name,
             f"{titles[name]}: estimates against measurement and truth",
-            figs.fig_air_data(name, ests, run.flight, run.truth, TABLE1_BOUNDS.get(name)),
+            figs.fig_air_data(name, p_ests, p_flight, p_truth, TABLE1_BOUNDS.get(name)),
             _air_data_caption(name, run),
         )
         builder.add(
             section,
             f"error_{name}",
             f"{titles[name]}: error against truth with 2σ envelope",
-            figs.fig_error(name, ests, run.truth, t_from),
+            figs.fig_error(name, p_ests, p_truth, t_from),
             f"Estimate minus truth ({q.unit}) of each method, shaded ± 2 {name}_std (the estimate's "
             f"own 1σ); the dotted line marks the start of the statistics window (t = {t_from:g} s). "
             "The vertical scale shows the bulk of the curves after it.",
@@ -273,7 +295,7 @@ def build_page(
                 section,
                 "lateral_load_factor",
                 "Lateral load factor and sideslip",
-                figs.fig_lateral_load_factor(run.flight, run.truth, ests),
+                figs.fig_lateral_load_factor(p_flight, p_truth, p_ests),
                 "Lateral load factor n_y = f_y / g0 measured by the accelerometer (paper Fig. 12), "
                 "above the sideslip of the measurement, each method and the truth: through the "
                 "aerodynamic model a lateral force goes with a sideslip, which is how the EKF "
@@ -289,7 +311,7 @@ def build_page(
         wind,
         "wind",
         "Wind: estimated, forecast and true",
-        figs.fig_wind(ests, run.truth),
+        figs.fig_wind(p_ests, p_truth),
         "North and east wind (the direction the air moves towards) of each method with ± 2σ, "
         + (
             "the forecast wind at the vehicle (dotted, forecast_wind_n/e of the estimate that carries it)"
@@ -305,7 +327,7 @@ def build_page(
             wind,
             f"error_{comp}",
             f"{figs.quantity(comp).label.capitalize()}: error against truth",
-            figs.fig_error(comp, ests, run.truth, t_from),
+            figs.fig_error(comp, p_ests, p_truth, t_from),
             f"Estimated minus true {figs.quantity(comp).label} (m/s), shaded ± 2 {comp}_std.",
         )
     if wind.figures:
@@ -313,7 +335,7 @@ def build_page(
 
     # Vanes at low airspeed
     vane = Section("Vanes at low airspeed", anchor="vanes")
-    result = figs.fig_vane_oscillation(run.flight, run.truth, ests)
+    result = figs.fig_vane_oscillation(p_flight, p_truth, p_ests)
     if result is not None:
         fig, reference = result
         ref_text = (
@@ -335,13 +357,13 @@ def build_page(
 
     # Filter consistency
     consistency = Section("Filter consistency", anchor="consistency")
-    for label, est in ests.items():
+    for label in ests:
         safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in label)
         builder.add(
             consistency,
             f"innovations_{safe}",
             f"Innovations of the {label} estimate",
-            figs.fig_innovations(est, label),
+            figs.fig_innovations(p_ests[label], label),
             "Innovations (measurement minus prediction) of each measurement the filter uses, with "
             "± 2 predicted σ when the estimate carries it; about 95 % of the points should fall "
             f"inside. At most {figs.MAX_INNOVATION_ROWS} panels.",
@@ -362,7 +384,7 @@ def build_page(
         consistency,
         "nis",
         "Normalized innovation squared",
-        figs.fig_nis(ests),
+        figs.fig_nis(p_ests),
         "NIS of each estimate and measurement group that has it (nis, nis_<group>; single values as "
         "dots, 1-s running mean as line), with the 95 % χ² interval for the number of measurements "
         "(degrees of freedom from the variable's dof attribute, else the innovations shared equally "
@@ -375,7 +397,7 @@ def build_page(
         consistency,
         "quality",
         "Quality flags",
-        figs.fig_quality(ests),
+        figs.fig_quality(p_ests),
         "Quality bit flags of each estimate that has them, one row per bit, shaded where set. "
         + (f"What the bits mean, as the files say: {meaning_text}" if meaning_text else ""),
     )
@@ -385,6 +407,11 @@ def build_page(
         sections.append(consistency)
 
     notes = list(run.notes)
+    if strides:
+        notes.append(
+            f"Long records: the figures draw one sample in {max(strides)} (at most {MAX_PLOT_SAMPLES} "
+            "per file); the statistics use every sample."
+        )
     if not any(figs.nis_variables(e) or figs.innovation_series(e) for e in ests.values()):
         notes.append("No estimate has innovations or nis: no consistency figures.")
     try:
