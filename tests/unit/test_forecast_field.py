@@ -304,3 +304,19 @@ def test_random_grids_return_their_nodes(rng: np.random.Generator) -> None:
         z_col = geopotential_to_height(z[0, :, 0, 0], lats[0])
         col = field.sample(np.repeat(times[0], 200), lats[0], lons[0], np.linspace(z_col[0], z_col[-1], 200))
         assert np.all(np.diff(col.pressure) <= 0) and np.all(col.dpressure_dalt < 0)
+
+
+def test_time_inputs(analytic: AnalyticForecast) -> None:
+    """datetime64 of any unit, ISO strings with Z, tz-aware pandas times; numbers refused."""
+    import pandas as pd
+
+    field = GridForecastField.from_grid(analytic.grid())
+    ref = field.sample(np.array(["2007-02-24T10:00:00"], dtype="datetime64[ns]"), 40.0, 1.0, 5000.0).wind_e
+    for t in (
+        np.array(["2007-02-24T10:00"], dtype="datetime64[m]"),
+        np.array(["2007-02-24T10:00:00Z"]),
+        pd.DatetimeIndex(["2007-02-24T11:00:00+01:00"]),
+    ):
+        np.testing.assert_array_equal(field.sample(t, 40.0, 1.0, 5000.0).wind_e, ref)
+    with pytest.raises(InputError, match="datetime64"):
+        field.sample(np.array([3600.0]), 40.0, 1.0, 5000.0)

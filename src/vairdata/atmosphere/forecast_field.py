@@ -250,9 +250,14 @@ def _as_inputs(
     time_utc: ArrayLike, lat_deg: ArrayLike, lon_deg: ArrayLike, alt_m: ArrayLike
 ) -> tuple[NDArray[np.datetime64], FloatArray, FloatArray, FloatArray, tuple[int, ...]]:
     t = np.asarray(time_utc)
-    if t.dtype.kind != "M":
+    if t.dtype.kind in "biufc":
+        raise InputError("time must be numpy datetime64 (UTC), not numbers", field="time")
+    if t.dtype.kind != "M":  # strings (with or without 'Z'), tz-aware Timestamps...
+        import pandas as pd
+
         try:
-            t = t.astype("datetime64[ns]")
+            flat = pd.to_datetime(t.ravel(), utc=True).tz_convert(None)
+            t = np.asarray(flat.to_numpy(dtype="datetime64[ns]")).reshape(t.shape)
         except (TypeError, ValueError) as exc:
             raise InputError(f"time must be numpy datetime64 (UTC): {exc}", field="time") from None
     t = t.astype("datetime64[ns]")
