@@ -45,6 +45,7 @@ def test_writes_are_deterministic_and_never_overwrite(tmp_path: Path) -> None:
     write_flight_log(make_log(60), a, force=True)
     assert read_flight_log(a).sizes["time"] == 60
     assert not list(tmp_path.glob(".*.tmp"))
+    assert a.stat().st_mode & 0o044, "outputs readable by others as with a plain open (umask)"
 
 
 @pytest.mark.parametrize(

@@ -98,6 +98,13 @@ def encode_for_file(ds: xr.Dataset) -> xr.Dataset:
     return out
 
 
+def _umask_mode() -> int:
+    """File mode a normal ``open`` would give (mkstemp makes 0600 files)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def check_can_write(path: str | os.PathLike[str], force: bool = False) -> Path:
     """Raise :class:`OutputExistsError` if ``path`` exists and ``force`` is not set."""
     path = Path(path)
@@ -126,6 +133,7 @@ def write_netcdf_atomic(ds: xr.Dataset, path: str | os.PathLike[str], force: boo
     os.close(fd)
     try:
         encoded.to_netcdf(tmp, engine="netcdf4", format="NETCDF4")
+        os.chmod(tmp, _umask_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -140,6 +148,7 @@ def write_bytes_atomic(data: bytes, path: str | os.PathLike[str], force: bool = 
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
+        os.chmod(tmp, _umask_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
