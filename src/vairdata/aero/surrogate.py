@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
@@ -62,14 +61,18 @@ class TanhNet:
     def __post_init__(self) -> None:
         self.lo = np.array([b[0] for b in self.breakpoints], dtype=float)
         self.hi = np.array([b[-1] for b in self.breakpoints], dtype=float)
-        self._maps: list[tuple[Any, Any] | None] = []
+        # Each map as piecewise-cubic coefficients: u = c0 + t (c1 + t (c2 + t c3)), t = x - x_i
+        self._maps: list[tuple[Arr, Arr] | None] = []
         for bp in self.breakpoints:
             if bp.size < 2:
                 self._maps.append(None)
                 continue
             target = np.linspace(-1.0, 1.0, bp.size)
-            m = PchipInterpolator(bp, target) if bp.size > 2 else None
-            self._maps.append((m, None if m is None else m.derivative()))
+            if bp.size == 2:
+                c = np.array([[0.0], [0.0], [2.0 / (bp[1] - bp[0])], [-1.0]])
+            else:
+                c = np.asarray(PchipInterpolator(bp, target).c)  # (4, n-1), highest power first
+            self._maps.append((np.asarray(bp, dtype=float), c))
 
     def normalise(self, xs: list[Arr]) -> tuple[Arr, Arr]:
         """Normalised inputs u (N, d) and du/dx (N, d) (zero where an input is clamped)."""
@@ -77,17 +80,17 @@ class TanhNet:
         d = len(xs)
         u = np.zeros((n, d))
         du = np.zeros((n, d))
-        for k, (x, bp, mp) in enumerate(zip(xs, self.breakpoints, self._maps, strict=True)):
+        for k, (x, mp) in enumerate(zip(xs, self._maps, strict=True)):
             if mp is None:
                 continue
+            bp, c = mp
             xc = np.clip(x, bp[0], bp[-1])
-            inside = (x > bp[0]) & (x < bp[-1])
-            if mp[0] is None:  # two breakpoints: linear
-                u[:, k] = -1.0 + 2.0 * (xc - bp[0]) / (bp[1] - bp[0])
-                du[:, k] = np.where(inside, 2.0 / (bp[1] - bp[0]), 0.0)
-            else:
-                u[:, k] = mp[0](xc)
-                du[:, k] = np.where(inside, mp[1](xc), 0.0)
+            i = np.clip(np.searchsorted(bp, xc, side="right") - 1, 0, bp.size - 2)
+            t = xc - bp[i]
+            c3, c2, c1, c0 = c[0, i], c[1, i], c[2, i], c[3, i]
+            u[:, k] = c0 + t * (c1 + t * (c2 + t * c3))
+            slope = c1 + t * (2.0 * c2 + 3.0 * t * c3)
+            du[:, k] = np.where((x > bp[0]) & (x < bp[-1]), slope, 0.0)
         return u, du
 
     def __call__(self, xs: list[Arr]) -> tuple[Arr, list[Arr]]:
@@ -283,3 +286,77 @@ def train(
             break
     assert best is not None
     return best
+
+
+class SurrogateBank:
+    """All the surrogates of a vehicle evaluated together (one call per filter step).
+
+    The networks of the tables are stacked block-diagonally: the normalised inputs
+    of every (table, input) pair form one matrix U (N, M), the hidden layer is
+    ``tanh(U @ W + b)`` with a block-sparse W (M, sum H), and the outputs and their
+    partial derivatives (Eq. 28) follow from two more products. Same numbers as
+    evaluating each :class:`TanhNet` alone, with a fixed, small number of numpy calls.
+    """
+
+    def __init__(self, nets: dict[str, TanhNet]) -> None:
+        self.tables = list(nets)
+        pairs: list[tuple[int, int]] = []  # (table index, input index)
+        for t, net in enumerate(nets.values()):
+            pairs.extend((t, k) for k in range(net.W1.shape[1]))
+        self.pairs = pairs
+        M = len(pairs)
+        H = sum(n.neurons for n in nets.values())
+        T = len(nets)
+        K = max((b.size for n in nets.values() for b in n.breakpoints), default=2)
+        self.bp = np.full((M, K), np.inf)
+        self.lo = np.zeros(M)
+        self.hi = np.zeros(M)
+        self.coef = np.zeros((M, 4, max(K - 1, 1)))
+        self.active = np.zeros(M, dtype=bool)
+        self.W = np.zeros((M, H))
+        self.b = np.zeros(H)
+        self.W2 = np.zeros((H, T))
+        self.b2 = np.zeros(T)
+        self.scale = np.zeros(T)
+        self.mean = np.zeros(T)
+        h0 = 0
+        m = 0
+        for t, net in enumerate(nets.values()):
+            hn = net.neurons
+            for k, mp in enumerate(net._maps):
+                bp = net.breakpoints[k]
+                self.lo[m], self.hi[m] = bp[0], bp[-1]
+                if mp is not None:
+                    self.active[m] = True
+                    self.bp[m, : bp.size] = bp
+                    self.coef[m, :, : bp.size - 1] = mp[1]
+                self.W[m, h0 : h0 + hn] = net.W1[:, k]
+                m += 1
+            self.b[h0 : h0 + hn] = net.b1
+            self.W2[h0 : h0 + hn, t] = net.w2
+            self.b2[t] = net.b2
+            self.scale[t] = net.out_scale
+            self.mean[t] = net.out_mean
+            h0 += hn
+        self.nseg = np.array([max(int(np.sum(np.isfinite(r))) - 1, 1) for r in self.bp])
+        # d output_t / d u_m = sum_h G_nh W2_ht W_mh: precompute W2_ht W_mh (only its own block)
+        self.WW = np.einsum("ht,mh->hmt", self.W2, self.W)
+
+    def __call__(self, x: Arr) -> tuple[Arr, Arr]:
+        """x (N, M) inputs per pair -> values (N, T), partials (N, M) of each pair's own table."""
+        n = x.shape[0]
+        xc = np.clip(x, self.lo, self.hi)
+        i = np.sum(xc[:, :, None] >= self.bp[None, :, :], axis=2) - 1
+        i = np.clip(i, 0, self.nseg - 1)
+        rows = np.arange(x.shape[1])[None, :]
+        t = xc - self.bp[rows, i]
+        c3, c2, c1, c0 = (self.coef[rows, j, i] for j in range(4))
+        u = np.where(self.active, c0 + t * (c1 + t * (c2 + t * c3)), 0.0)
+        dudx = np.where(self.active & (x > self.lo) & (x < self.hi), c1 + t * (2.0 * c2 + 3.0 * t * c3), 0.0)
+        h = np.tanh(u @ self.W + self.b)
+        values = (h @ self.W2 + self.b2) * self.scale + self.mean
+        G = 1.0 - h * h
+        du = np.einsum("nh,hmt->nmt", G, self.WW)  # (N, M, T)
+        owner = np.array([p[0] for p in self.pairs])
+        part = du[np.arange(n)[:, None], np.arange(x.shape[1])[None, :], owner[None, :]]
+        return values, part * dudx * self.scale[owner]

@@ -26,8 +26,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from vairdata.aero.expr import GRAD_NAMES, Context, Leaf, Node, evaluate, from_json
-from vairdata.aero.surrogate import FitReport, TanhNet, train
+from vairdata.aero.expr import GRAD_NAMES, Context, Leaf, Node, evaluate, from_json, walk
+from vairdata.aero.surrogate import FitReport, SurrogateBank, TanhNet, train
 from vairdata.aero.tables import GridTable
 
 log = logging.getLogger(__name__)
@@ -137,7 +137,12 @@ class Vehicle:
         self.source = source
         self.mass_note = mass_note
         self._table_inputs = {k: t.inputs for k, t in tables.items()}
+        self._bank: tuple[SurrogateBank, list[str]] | None = None
         self._axis_terms = [[str(t["name"]) for t in terms if int(t["axis"]) == a] for a in range(3)]
+        used: set[str] = set()
+        for expr in [*functions.values(), *(i for t in tables.values() for i in t.inputs)]:
+            used |= {n.name for n in walk(expr) if isinstance(n, Leaf)}
+        self._used = frozenset(used)
         self._uses_clsq = any(
             isinstance(n, Leaf) and n.name == "clsq" for t in terms for n in _walk(str(t["name"]), functions)
         )
@@ -160,37 +165,36 @@ class Vehicle:
             g[:, k] = 1.0
             return g
 
-        ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
-        safe_v = np.where(tas != 0.0, tas, np.inf)
-        bi2vel = self.span_m / (2.0 * safe_v)
-        ci2vel = self.chord_m / (2.0 * safe_v)
-        g_bi = np.zeros((n, _NG))
-        g_bi[:, 3] = -bi2vel / safe_v
-        g_ci = np.zeros((n, _NG))
-        g_ci[:, 3] = -ci2vel / safe_v
-
-        def g_uvw(d_a: Arr, d_b: Arr, d_v: Arr) -> Arr:
-            g = np.zeros((n, _NG))
-            g[:, 0], g[:, 1], g[:, 3] = d_a, d_b, d_v
-            return g
-
-        zero = np.zeros(n)
+        used = self._used
         out: dict[str, tuple[Arr, Arr | None]] = {
             "alpha": (alpha, unit(0)),
             "beta": (beta, unit(1)),
             "mach": (mach, unit(2)),
             "tas": (tas, unit(3)),
-            "altitude": (np.asarray(s.altitude, dtype=float), None),
-            "p": (np.asarray(s.p, dtype=float), None),
-            "q": (np.asarray(s.q, dtype=float), None),
-            "r": (np.asarray(s.r, dtype=float), None),
-            "bi2vel": (bi2vel, g_bi),
-            "ci2vel": (ci2vel, g_ci),
-            "u_aero": (tas * ca * cb, g_uvw(-tas * sa * cb, -tas * ca * sb, ca * cb)),
-            "v_aero": (tas * sb, g_uvw(zero, tas * cb, sb)),
-            "w_aero": (tas * sa * cb, g_uvw(tas * ca * cb, -tas * sa * sb, sa * cb)),
             "qbar": (np.ones(n), None),
         }
+        for name in ("altitude", "p", "q", "r"):
+            if name in used:
+                out[name] = (np.asarray(getattr(s, name), dtype=float), None)
+        if "bi2vel" in used or "ci2vel" in used:
+            safe_v = np.where(tas != 0.0, tas, np.inf)
+            for name, length in (("bi2vel", self.span_m), ("ci2vel", self.chord_m)):
+                val = length / (2.0 * safe_v)  # JSBSim: b / (2 V), c / (2 V)
+                g = np.zeros((n, _NG))
+                g[:, 3] = -val / safe_v
+                out[name] = (val, g)
+        if used & {"u_aero", "v_aero", "w_aero"}:
+            ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
+            zero = np.zeros(n)
+
+            def g_uvw(d_a: Arr, d_b: Arr, d_v: Arr) -> Arr:
+                g = np.zeros((n, _NG))
+                g[:, 0], g[:, 1], g[:, 3] = d_a, d_b, d_v
+                return g
+
+            out["u_aero"] = (tas * ca * cb, g_uvw(-tas * sa * cb, -tas * ca * sb, ca * cb))
+            out["v_aero"] = (tas * sb, g_uvw(zero, tas * cb, sb))
+            out["w_aero"] = (tas * sa * cb, g_uvw(tas * ca * cb, -tas * sa * sb, sa * cb))
         for name in self.control_names:
             v = s.controls.get(name)
             out[f"ctrl:{name}"] = (
@@ -210,7 +214,7 @@ class Vehicle:
             )
         return out
 
-    def _table_eval(self, representation: str) -> Any:
+    def _table_eval(self, representation: str, cache: dict[str, tuple[Arr, list[Arr]]] | None = None) -> Any:
         tables = self.tables
         if representation == "table":
             return lambda tid, xs: tables[tid].grid.linear(xs)
@@ -220,8 +224,11 @@ class Vehicle:
             missing = [k for k, t in tables.items() if t.net is None]
             if missing:
                 self.train_surrogates()
+            cache = cache or {}
 
             def run(tid: str, xs: list[Arr]) -> tuple[Arr, list[Arr]]:
+                if tid in cache:
+                    return cache[tid]
                 net = tables[tid].net
                 assert net is not None
                 return net(xs)
@@ -229,14 +236,48 @@ class Vehicle:
             return run
         raise ValueError(f"representation must be one of {REPRESENTATIONS}, not {representation!r}")
 
+    def _fill_bank_cache(
+        self, variables: dict[str, tuple[Arr, Arr | None]], cache: dict[str, tuple[Arr, list[Arr]]]
+    ) -> None:
+        """Evaluate every surrogate with plain-variable inputs in one stacked call."""
+        if self._bank is None:
+            if any(t.net is None for t in self.tables.values()):
+                self.train_surrogates()
+            simple = {
+                tid: t
+                for tid, t in self.tables.items()
+                if t.net is not None and all(isinstance(i, Leaf) and i.scale == 1.0 for i in t.inputs)
+            }
+            nets = {tid: t.net for tid, t in simple.items() if t.net is not None}
+            cols = [t.inputs[k].name for t in simple.values() for k in range(len(t.inputs))]  # type: ignore[attr-defined]
+            self._bank = (SurrogateBank(nets), cols)
+        bank, cols = self._bank
+        if not bank.tables:
+            return
+        x = np.stack([variables[c][0] for c in cols], axis=1)
+        values, part = bank(x)
+        m = 0
+        for t, tid in enumerate(bank.tables):
+            k = len(self.tables[tid].inputs)
+            cache[tid] = (values[:, t], [part[:, m + j] for j in range(k)])
+            m += k
+
     def native_coefficients(
         self, state: AeroState, representation: str = "surrogate", with_grad: bool = True
     ) -> tuple[Arr, Arr]:
         """Coefficients on the native axes (N, 3) and their gradients (N, 3, 4)."""
         variables = self._variables(state)
         n = variables["alpha"][0].shape[0]
+        cache: dict[str, tuple[Arr, list[Arr]]] = {}  # local: evaluation stays thread-safe
+        if representation == "surrogate":
+            self._fill_bank_cache(variables, cache)
         ctx = Context(
-            variables, self.functions, self._table_inputs, self._table_eval(representation), n, with_grad
+            variables,
+            self.functions,
+            self._table_inputs,
+            self._table_eval(representation, cache),
+            n,
+            with_grad,
         )
         c = np.zeros((n, 3))
         g = np.zeros((n, 3, _NG))
@@ -268,12 +309,16 @@ class Vehicle:
             return AeroCoefficients(w, gw[:, :, 0], gw[:, :, 1], gw[:, :, 2], gw[:, :, 3], c)
         if frame == "stability":
             beta = np.zeros_like(alpha)
-        T, dT_da, dT_db = _body_from_wind(alpha, beta)
-        cb = np.einsum("nij,nj->ni", T, w)
-        d = np.einsum("nij,njk->nik", T, gw)
-        d_alpha = d[:, :, 0] + np.einsum("nij,nj->ni", dT_da, w)
-        d_beta = d[:, :, 1] + (0.0 if frame == "stability" else np.einsum("nij,nj->ni", dT_db, w))
-        return AeroCoefficients(cb, d_alpha, d_beta, d[:, :, 2], d[:, :, 3], c)
+        trig = (np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta))
+        # rotate the coefficients and their four gradient columns at once: (N, 3, 5)
+        stacked = np.concatenate([w[:, :, None], gw], axis=2)
+        rot, dcb_da, dcb_db = _rotate_body_from_wind(trig, stacked, derivatives=True)
+        assert dcb_da is not None and dcb_db is not None
+        cb = rot[:, :, 0]
+        d = [rot[:, :, 1 + k] for k in range(_NG)]
+        d_alpha = d[0] + dcb_da[:, :, 0]
+        d_beta = d[1] + (0.0 if frame == "stability" else dcb_db[:, :, 0])
+        return AeroCoefficients(cb, d_alpha, d_beta, d[2], d[3], c)
 
     def force_body_newton(self, state: AeroState, qbar: Arr, representation: str = "surrogate") -> Arr:
         """Aerodynamic force in body axes, N (N, 3): qbar * S * c_body (Eq. 13)."""
@@ -287,6 +332,7 @@ class Vehicle:
             if only_missing and entry.net is not None:
                 continue
             entry.net, entry.fit = train(entry.grid, key=f"{self.name}/{tid}", neurons=neurons, target=target)
+            self._bank = None
             if entry.fit.grew:
                 log.info("table %s needed %d neurons", tid, entry.fit.neurons)
 
@@ -344,35 +390,24 @@ def _walk(name: str, functions: Mapping[str, Node]) -> list[Node]:
     return walk(FuncRef(name), functions)
 
 
-def _body_from_wind(alpha: Arr, beta: Arr) -> tuple[Arr, Arr, Arr]:
-    """JSBSim's ``Tw2b`` (body from wind) and its derivatives wrt alpha and beta, (N, 3, 3)."""
-    ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
-    z = np.zeros_like(alpha)
-    T = np.stack(
-        [
-            np.stack([ca * cb, -ca * sb, -sa], -1),
-            np.stack([sb, cb, z], -1),
-            np.stack([sa * cb, -sa * sb, ca], -1),
-        ],
-        -2,
-    )
-    dA = np.stack(
-        [
-            np.stack([-sa * cb, sa * sb, -ca], -1),
-            np.stack([z, z, z], -1),
-            np.stack([ca * cb, -ca * sb, -sa], -1),
-        ],
-        -2,
-    )
-    dB = np.stack(
-        [
-            np.stack([-ca * sb, -ca * cb, z], -1),
-            np.stack([cb, -sb, z], -1),
-            np.stack([-sa * sb, -sa * cb, z], -1),
-        ],
-        -2,
-    )
-    return T, dA, dB
+def _rotate_body_from_wind(
+    trig: tuple[Arr, Arr, Arr, Arr], w: Arr, derivatives: bool = False
+) -> tuple[Arr, Arr | None, Arr | None]:
+    """``T_body_from_wind @ w`` for w (N, 3[, K]), and (optionally) its alpha and beta derivatives.
+
+    T_body_from_wind is JSBSim's ``Tw2b``: [[ca cb, -ca sb, -sa], [sb, cb, 0], [sa cb, -sa sb, ca]]
+    (the stability-to-body rotation of Eq. 11 after the sideslip rotation).
+    """
+    ca, sa, cb, sb = (t[:, None] for t in trig) if w.ndim == 3 else trig
+    x, y, z = w[:, 0], w[:, 1], w[:, 2]
+    h = cb * x - sb * y  # component along the stability x axis
+    out = np.stack([ca * h - sa * z, sb * x + cb * y, sa * h + ca * z], axis=1)
+    if not derivatives:
+        return out, None, None
+    d_a = np.stack([-sa * h - ca * z, np.zeros_like(x), ca * h - sa * z], axis=1)
+    dh = -sb * x - cb * y
+    d_b = np.stack([ca * dh, cb * x - sb * y, sa * dh], axis=1)
+    return out, d_a, d_b
 
 
 def vehicle_from_parts(parts: Mapping[str, Any], tables: dict[str, TableEntry]) -> Vehicle:
