@@ -144,13 +144,47 @@ def estimate(
             inp.temperature, inp.pressure, config.sigma_temperature, method, attrs=dict(inp.attrs),
             extra=extra,
         )
-    ekf = VadEkf(config, aero_model_of(vehicle, config), inp.wind_sigma, inp.wind_scale_m)
+    aero = aero_model_of(vehicle, config)
+    steps = inp.step_inputs()
+    consider = config.aero_error and config.aero_error_mode == "consider"
+    ekf = VadEkf(config, aero, inp.wind_sigma, inp.wind_scale_m)
     run = run_ekf(
-        ekf, inp.time, inp.step_inputs(), inp.v_meas, inp.f_meas, inp.turb_sigma,
-        store_for_smoother=(method == "smoother"),
+        ekf, inp.time, steps, inp.v_meas, inp.f_meas, inp.turb_sigma,
+        store_for_smoother=(method == "smoother" and not consider),
     )
+    if method == "smoother" and consider:
+        xs, Ps = _consider_smoother(inp, config, aero, steps, run)
+        return _filter_dataset(inp, config, run, xs, Ps, method)
     if method == "smoother":
-        consider = st.AERO if (config.aero_error and config.aero_error_mode == "consider") else None
-        xs, Ps = rts_smooth(run, consider)
+        xs, Ps = rts_smooth(run)
         return _filter_dataset(inp, config, run, xs, Ps, method)
     return _filter_dataset(inp, config, run, run.x, run.P, method)
+
+
+def _consider_smoother(
+    inp: FlightInputs, config: FilterConfig, aero: AeroModel, steps: list[Any], run13: EkfRun
+) -> tuple[FloatArray, FloatArray]:
+    """RTS smoother with the aero-error states as consider parameters.
+
+    The RTS recursion run directly over the consider (Schmidt) forward pass was found
+    unstable when the consider prior is large (10 %). Instead: the RTS smoother of the
+    10-state filter conditioned on the ADB gives the estimate, and the covariance adds,
+    per sample, the part of the forward consider filter's covariance due to the ADB
+    error (``P_13 - P_10`` on the base block, clipped to positive semi-definite).
+    """
+    cfg10 = config.replace(aero_error=False)
+    ekf10 = VadEkf(cfg10, aero, inp.wind_sigma, inp.wind_scale_m)
+    run10 = run_ekf(ekf10, inp.time, steps, inp.v_meas, inp.f_meas, inp.turb_sigma, store_for_smoother=True)
+    xs10, Ps10 = rts_smooth(run10)
+    nb = st.N_BASE
+    diff = run13.P[:, :nb, :nb] - run10.P
+    w, V = np.linalg.eigh(0.5 * (diff + np.swapaxes(diff, 1, 2)))
+    extra = np.einsum("kij,kj,klj->kil", V, np.clip(w, 0.0, None), V)
+    N, n = run13.x.shape
+    xs = np.zeros((N, n))
+    xs[:, :nb] = xs10
+    xs[:, nb:] = run13.x[:, nb:]
+    Ps = np.zeros((N, n, n))
+    Ps[:, :nb, :nb] = Ps10 + extra
+    Ps[:, nb:, nb:] = run13.P[:, nb:, nb:]
+    return xs, Ps

@@ -95,7 +95,9 @@ class FilterConfig:
     coriolis
         Include the Coriolis and transport-rate terms in the velocity dynamics.
     representation
-        Aerodynamic model representation passed to ``Vehicle.force_coefficients``.
+        Aerodynamic model representation passed to ``Vehicle.force_coefficients``
+        (``table``: the ADB's own tables with analytic derivatives, default;
+        ``surrogate``: the tanh networks of Sec. IV.B; ``spline``).
     """
 
     sigma_v_meas: float = 0.1
@@ -124,7 +126,7 @@ class FilterConfig:
     aero_error_form: str = "bias"
     aero_error_mode: str = "consider"
     coriolis: bool = True
-    representation: str = field(default="surrogate")
+    representation: str = field(default="table")
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -267,6 +267,7 @@ def specific_force(
     v_min: float,
     jacobian: bool = True,
     c_ref: FloatArray | None = None,
+    auto_ref: bool = False,
 ) -> tuple[FloatArray, FloatArray | None]:
     """Predicted body specific force (Eq. 12-14, 19) and its Jacobian ``(3, n)``.
 
@@ -290,6 +291,8 @@ def specific_force(
         differentiated; the filter passes ``|C_stab|`` at its prediction), which keeps
         the model nearly linear in ``(alpha, k)``. ``None``: the multiplicative form
         ``diag(1 + k) C_stab``.
+    auto_ref
+        Take ``c_ref = |C_stab|`` at this x (as an input: not differentiated).
     """
     n = x.shape[0]
     uvw = tas_body(x, u.C_bn, u.wind_n, u.wind_e)
@@ -302,6 +305,8 @@ def specific_force(
     if n_aero:
         M, dM = _stab(alpha)
         c_stab = M.T @ c
+        if auto_ref:
+            c_ref = np.abs(c_stab)
         if c_ref is None:
             scale = 1.0 + x[st.AERO]
             c_err = scale * c_stab
@@ -352,14 +357,20 @@ def skew(w: FloatArray) -> FloatArray:
 
 
 def ned_acceleration(
-    x: FloatArray, u: StepInput, aero: AeroModel, n_aero: int, v_min: float, c_ref: FloatArray | None = None
+    x: FloatArray,
+    u: StepInput,
+    aero: AeroModel,
+    n_aero: int,
+    v_min: float,
+    c_ref: FloatArray | None = None,
+    auto_ref: bool = False,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Velocity derivative of Eq. 8 and its Jacobian ``(3, n)``; also the specific force.
 
     ``dV/dt = C_ned_from_body f_body + (0, 0, g) - omega_c x V`` with
     ``omega_c = 2 w_ie + w_en`` (an input, computed from the measured trajectory).
     """
-    f, Hf = specific_force(x, u, aero, n_aero, v_min, jacobian=True, c_ref=c_ref)
+    f, Hf = specific_force(x, u, aero, n_aero, v_min, jacobian=True, c_ref=c_ref, auto_ref=auto_ref)
     assert Hf is not None
     C_nb = u.C_bn.T
     a = C_nb @ f

@@ -44,6 +44,7 @@ from vairdata.estimation.model import (
     dryden_stationary,
     gauss_markov_transition,
     ned_acceleration,
+    skew,
     specific_force,
     stability_coefficients,
     tas_body,
@@ -100,6 +101,10 @@ class VadEkf:
         self.innovation = np.full(6, np.nan)
         self.quality = 0
         self._I = np.eye(self.n)
+        self._bias_form = bool(self.n_aero) and config.aero_error_form == "bias"
+        self._cache_u: StepInput | None = None
+        self._cache_f: FloatArray | None = None
+        self._cache_H: FloatArray | None = None
 
     # ------------------------------------------------------------------ set-up
     def prior(self, v_ned: FloatArray, turb_sigma: float) -> tuple[FloatArray, FloatArray]:
@@ -117,7 +122,8 @@ class VadEkf:
         return x, P
 
     def initialize(self, x0: FloatArray, P0: FloatArray) -> None:
-        """Set the state and covariance."""
+        """Set the state and covariance (and forget any cached linearisation)."""
+        self._cache_u = None
         self.x = np.array(x0, dtype=float)
         self.P = np.array(P0, dtype=float)
         self._rejected[:] = 0.0
@@ -127,8 +133,19 @@ class VadEkf:
         """Propagate ``x`` and ``P`` over ``dt`` with the inputs ``u`` of the start sample."""
         cfg = self.config
         x, n = self.x, self.n
-        c_ref = self._c_ref(x, u)
-        a, A_v, _ = ned_acceleration(x, u, self.aero, self.n_aero, cfg.tas_min, c_ref)
+        if self._cache_u is u and self._cache_f is not None and self._cache_H is not None:
+            # Reuse the force linearisation of the update at this sample, moved to the
+            # posterior to first order: one ADB evaluation per sample.
+            C_nb = u.C_bn.T
+            a = C_nb @ self._cache_f
+            a[2] += u.g
+            a -= np.cross(u.omega_c, x[st.VEL])
+            A_v = C_nb @ self._cache_H
+            A_v[:, st.VEL] -= skew(u.omega_c)
+        else:
+            a, A_v, _ = ned_acceleration(
+                x, u, self.aero, self.n_aero, cfg.tas_min, auto_ref=self._bias_form
+            )
         F = np.eye(n)
         F[st.VEL, :] += dt * A_v
         phi_gm, q_gm = gauss_markov_transition(dt, u.v_down_meas, self.wind_sigma, self.wind_scale_m)
@@ -195,24 +212,23 @@ class VadEkf:
         P[st.DELTA_N, st.DELTA_N] += self.wind_sigma[1] ** 2
         P[st.VEL, st.VEL] += np.eye(3) * cfg.sigma_v_meas**2
 
-    def _c_ref(self, x: FloatArray, u: StepInput) -> FloatArray | None:
-        if not self.n_aero or self.config.aero_error_form == "scale":
-            return None
-        return np.abs(stability_coefficients(x, u, self.aero, self.config.tas_min))
-
     def _force_update(self, u: StepInput, f_meas: FloatArray, dt: float) -> int:
         """Specific-force group (Eq. 19), optionally iterated (Gauss-Newton on the MAP cost)."""
         cfg = self.config
         x_prior = self.x.copy()
-        c_ref = self._c_ref(x_prior, u)
-        f_pred, Hf = specific_force(x_prior, u, self.aero, self.n_aero, cfg.tas_min, c_ref=c_ref)
+        f_pred, Hf = specific_force(x_prior, u, self.aero, self.n_aero, cfg.tas_min, auto_ref=self._bias_form)
         assert Hf is not None
         R_f = np.eye(3) * (cfg.sigma_f_meas**2 + (cfg.f_model_rel * float(np.linalg.norm(f_pred))) ** 2)
         y0 = f_meas - f_pred
         self.innovation[st.MEAS_FORCE] = y0
         accept, bits = self._gate(1, float(y0 @ np.linalg.solve(Hf @ self.P @ Hf.T + R_f, y0)), dt)
+        self._cache_u, self._cache_f, self._cache_H = u, f_pred, Hf
         if not accept:
             return bits
+        # Reference |C_stab| of the prior, held through the iterations (bias form).
+        c_ref = None
+        if self._bias_form and cfg.force_iterations > 1:
+            c_ref = np.abs(stability_coefficients(x_prior, u, self.aero, cfg.tas_min))
         P_prior = self.P
         xi = x_prior
         y = y0
@@ -229,6 +245,9 @@ class VadEkf:
         IKH = self._I - K @ Hf
         P = IKH @ P_prior @ IKH.T + K @ R_f @ K.T
         self.P = 0.5 * (P + P.T)
+        # First-order force at the posterior, reused by the next prediction.
+        self._cache_f = f_pred + Hf @ (xi - x_prior)
+        self._cache_H = Hf
         self.x = xi
         return bits
 
