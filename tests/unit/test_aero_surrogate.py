@@ -68,3 +68,23 @@ def test_shipped_tables_equal_a_fresh_import(shipped) -> None:
         np.testing.assert_array_equal(e.grid.values, s.grid.values)
     assert fresh.terms == shipped.terms
     assert fresh.mass_kg == shipped.mass_kg
+
+
+def test_stacked_evaluation_equals_each_network(shipped, rng: np.random.Generator) -> None:
+    from vairdata.aero.surrogate import SurrogateBank
+
+    nets = {tid: e.net for tid, e in shipped.tables.items()}
+    bank = SurrogateBank(nets)
+    xs = {
+        tid: [rng.uniform(b[0] - 0.1, b[-1] + 0.1, 60) for b in e.grid.breakpoints]
+        for tid, e in shipped.tables.items()
+    }
+    x = np.stack([col for tid in bank.tables for col in xs[tid]], axis=1)
+    values, part = bank(x)
+    m = 0
+    for t, tid in enumerate(bank.tables):
+        v, parts = nets[tid](xs[tid])
+        np.testing.assert_allclose(values[:, t], v, rtol=1e-12, atol=1e-14)
+        for k, p in enumerate(parts):
+            np.testing.assert_allclose(part[:, m + k], p, rtol=1e-10, atol=1e-12)
+        m += len(parts)
