@@ -1,0 +1,78 @@
+"""``vairdata demo``: the whole job on the bundled default, no files needed."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import click
+
+QUANTITY_LABELS = (("alpha", "alpha [deg]"), ("beta", "beta [deg]"), ("mach", "Mach"), ("tas", "TAS [m/s]"))
+
+
+def accuracy_table(stats: dict[str, dict[str, Any]]) -> Any:
+    """A rich table of RMS error (and share within 2 sigma) per method and quantity."""
+    import math
+
+    from rich.table import Table
+
+    table = Table(title="Air-data error after the first 15 s: RMS (share of samples within 2 sigma)")
+    table.add_column("method")
+    for _, label in QUANTITY_LABELS:
+        table.add_column(label, justify="right")
+    for method, result in stats.items():
+        cells = []
+        for name, _ in QUANTITY_LABELS:
+            entry = result[name]
+            scale = 57.29577951308232 if name in ("alpha", "beta") else 1.0
+            within = entry.get("within_2sigma", float("nan"))
+            share = "" if within is None or math.isnan(within) else f" ({100 * within:.0f} %)"
+            cells.append(f"{entry['rms'] * scale:.4g}{share}")
+        table.add_row(method, *cells)
+    return table
+
+
+@click.command("demo")
+@click.option(
+    "--out",
+    "out_dir",
+    default="vairdata-demo",
+    show_default=True,
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Run directory for every file the demo writes.",
+)
+@click.option("--seed", default=1, show_default=True, type=click.IntRange(min=0), help="Seed of the mission.")
+@click.option("--scenario", default="dtft1", show_default=True, metavar="NAME|FILE", help="Scenario to fly.")
+@click.option("--force", is_flag=True, help="Replace the outputs of an earlier demo in the same directory.")
+@click.pass_context
+def demo(ctx: click.Context, out_dir: Path, seed: int, scenario: str, force: bool) -> None:
+    """Simulate a DTFT1-like drop on JSBSim, estimate its air data four ways, report.
+
+    Writes flight.nc, truth.nc, forecast.grib2, scenario.toml, estimate_<method>.nc for
+    zero-wind, basic VAD, EKF (advanced VAD) and smoother, evaluation.json and
+    report/report.html into DIR, then prints the accuracy table.
+
+    \b
+    Examples:
+      vairdata demo
+      vairdata demo --out demo-run --seed 3
+      vairdata demo --scenario dtft2 --out dtft2-run --force
+    """
+    from rich.console import Console
+
+    from vairdata.pipeline import run_mission
+
+    quiet = bool(ctx.obj.get("quiet")) if ctx.obj else False
+    console = Console(quiet=quiet, width=max(110, Console().width))
+    start = time.perf_counter()
+    with console.status("starting", spinner="dots") as status:
+
+        def on_step(text: str) -> None:
+            console.log(text)
+            status.update(text)
+
+        result = run_mission(out_dir, scenario=scenario, seed=seed, force=force, on_step=on_step)
+    console.print(accuracy_table(result.stats))
+    console.print(f"Report: {result.report}")
+    console.print(f"Files in {result.out_dir} ({time.perf_counter() - start:.0f} s)")
