@@ -80,3 +80,18 @@ def test_cl_squared_chain_rule(x15: Vehicle, rng: np.random.Generator) -> None:
     # with C_L^2 frozen as an input, the drag derivative misses exactly the chain term
     cdi_factor = g[:, 0, 0] - g2[:, 0, 0]
     assert np.all(np.abs(cdi_factor) > 0)
+
+
+def test_scalars_broadcast_like_arrays(x15: Vehicle) -> None:
+    one = x15.force_coefficients(
+        AeroState(0.05, 0.01, 1.5, 450.0, 12000.0, 0.0, 0.1, 0.0, {"delta_elevator": 0.02})
+    )
+    arr = x15.force_coefficients(
+        AeroState(
+            *(np.full(3, v) for v in (0.05, 0.01, 1.5, 450.0, 12000.0, 0.0, 0.1, 0.0)),
+            controls={"delta_elevator": np.full(3, 0.02)},
+        )
+    )
+    assert one.c_body.shape == (1, 3)
+    np.testing.assert_allclose(arr.c_body, np.repeat(one.c_body, 3, axis=0), rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(arr.d_mach, np.repeat(one.d_mach, 3, axis=0), rtol=1e-10, atol=1e-14)

@@ -266,7 +266,7 @@ class Vehicle:
         self, state: AeroState, representation: str = "surrogate", with_grad: bool = True
     ) -> tuple[Arr, Arr]:
         """Coefficients on the native axes (N, 3) and their gradients (N, 3, 4)."""
-        variables = self._variables(state)
+        variables = self._variables(_as_arrays(state))
         n = variables["alpha"][0].shape[0]
         cache: dict[str, tuple[Arr, list[Arr]]] = {}  # local: evaluation stays thread-safe
         if representation == "surrogate":
@@ -296,9 +296,9 @@ class Vehicle:
 
     def force_coefficients(self, state: AeroState, representation: str = "surrogate") -> AeroCoefficients:
         """Body-axis force coefficients and analytic derivatives (Eq. 13, 26-28)."""
+        state = _as_arrays(state)
         c, g = self.native_coefficients(state, representation)
-        alpha = np.asarray(state.alpha, dtype=float)
-        beta = np.asarray(state.beta, dtype=float)
+        alpha, beta = state.alpha, state.beta
         frame = self.force_frame
         if frame == "body":
             return AeroCoefficients(c, g[:, :, 0], g[:, :, 1], g[:, :, 2], g[:, :, 3], c)
@@ -388,6 +388,33 @@ def _walk(name: str, functions: Mapping[str, Node]) -> list[Node]:
     from vairdata.aero.expr import FuncRef, walk
 
     return walk(FuncRef(name), functions)
+
+
+_STATE_FIELDS = ("alpha", "beta", "mach", "tas", "altitude", "p", "q", "r")
+
+
+def _as_arrays(s: AeroState) -> AeroState:
+    """The state with every field a 1-D float array of one common length (scalars broadcast)."""
+    fields = [getattr(s, f) for f in _STATE_FIELDS]
+    extra = [*s.controls.values(), *(s.others or {}).values()]
+    first = fields[0]
+    if isinstance(first, np.ndarray) and first.ndim == 1:
+        shape = first.shape
+        if all(isinstance(f, np.ndarray) and f.shape == shape for f in [*fields, *extra]):
+            return s  # the common case (the filter): nothing to do
+
+    def arr(v: Any) -> Arr:
+        return np.atleast_1d(np.asarray(v, dtype=float))
+
+    n = max(arr(f).shape[0] for f in [*fields, *extra])
+    try:
+        arrs = [np.broadcast_to(arr(f), (n,)) for f in fields]
+        controls = {k: np.broadcast_to(arr(v), (n,)) for k, v in s.controls.items()}
+        others = None if s.others is None else {k: np.broadcast_to(arr(v), (n,)) for k, v in s.others.items()}
+    except ValueError as exc:
+        raise ValueError(f"AeroState fields must be scalars or arrays of one length: {exc}") from exc
+    a = dict(zip(_STATE_FIELDS, arrs, strict=True))
+    return AeroState(**a, controls=controls, others=others)
 
 
 def _rotate_body_from_wind(
