@@ -19,7 +19,12 @@ log = logging.getLogger(__name__)
     metavar="NAME|FILE",
     help="Built-in scenario (dtft1, dtft2) or a scenario TOML file.",
 )
-@click.option("--seed", type=click.IntRange(min=0), default=None, help="Seed of every random draw.")
+@click.option(
+    "--seed",
+    type=click.IntRange(min=0),
+    default=None,
+    help="Seed of every random draw (default: the scenario's).",
+)
 @click.option(
     "--out",
     "out_dir",

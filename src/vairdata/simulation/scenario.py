@@ -153,7 +153,7 @@ SCHEMA: dict[str, Any] = {
         "elevator_per_alpha": Param(-0.75, F, _within(-5.0, 5.0), "trim slope Cm_alpha / -Cm_de (X15)"),
         "alpha_gain": Param(2.0, F, _ge(0.0), "elevator per alpha error, rad/rad"),
         "alpha_integral_gain": Param(0.5, F, _ge(0.0), "elevator per integrated alpha error, 1/s"),
-        "pitch_rate_gain": Param(0.3, F, _ge(0.0), "elevator per pitch rate, s"),
+        "pitch_rate_gain": Param(0.8, F, _ge(0.0), "elevator per pitch rate, s"),
         "bank_gain": Param(1.0, F, _ge(0.0), "aileron per bank error, rad/rad"),
         "roll_rate_gain": Param(0.3, F, _ge(0.0), "aileron per roll rate, s"),
         "yaw_rate_gain": Param(0.3, F, _ge(0.0), "rudder per yaw rate, s"),
