@@ -114,3 +114,19 @@ def test_bad_files(tmp_path: Path) -> None:
     ds = ds.drop_vars("table_CDmin")
     with pytest.raises(InputError, match="table_CDmin"):
         from_dataset(ds, "x.nc")
+
+
+def test_round_trip_of_an_untrained_adb_with_other_inputs(tmp_path: Path, rng: np.random.Generator) -> None:
+    """f16: property-named table inputs (aero/h_b-mac-ft) become NetCDF-safe dimensions."""
+    v = load_vehicle("f16", use_bundled=False)
+    assert "aero/h_b-mac-ft" in v.other_inputs
+    w = load_vehicle(write_adb(v, tmp_path / "f16.nc"))
+    s = _state(rng)
+    s.controls = {c: rng.uniform(-0.1, 0.1, s.alpha.size) for c in v.control_names}
+    s.others = {"aero/h_b-mac-ft": rng.uniform(0.0, 1.5, s.alpha.size)}
+    for rep in ("table", "spline"):
+        np.testing.assert_array_equal(
+            v.force_coefficients(s, rep).c_body, w.force_coefficients(s, rep).c_body
+        )
+    assert w.other_inputs == v.other_inputs
+    assert w.control_properties == v.control_properties

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -44,7 +45,7 @@ def to_dataset(vehicle: Vehicle) -> xr.Dataset:
     for tid, e in vehicle.tables.items():
         dims = []
         for k, name in enumerate(e.input_names):
-            d = f"{tid}__{name}"
+            d = f"{tid}__{re.sub(r'[^A-Za-z0-9_]', '_', name)}"  # NetCDF-safe dimension names
             dims.append(d if d not in dims else f"{d}_{k}")
         coords = {d: (d, bp) for d, bp in zip(dims, e.grid.breakpoints, strict=True)}
         attrs: dict[str, Any] = {
