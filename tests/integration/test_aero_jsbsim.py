@@ -46,3 +46,10 @@ def test_self_consistent_cl_squared_matches_a_converged_jsbsim_state() -> None:
     f = vehicle.force_body_newton(state, qbar, representation="table")
     rel = np.linalg.norm(f - forces, axis=1) / np.linalg.norm(forces, axis=1)
     assert np.max(rel) < 1e-6
+
+
+@pytest.mark.parametrize("aircraft", ["737", "A320", "T38", "c310", "pc7", "f22", "x24b", "paraglider"])
+def test_more_bundled_aircraft(aircraft: str) -> None:
+    vehicle = load_vehicle(aircraft, use_bundled=False)
+    result = compare_with_jsbsim(vehicle, aircraft, n=40, seed=5, representations=("table",))
+    assert result["table"]["max_rel_error"] < 1e-6, result

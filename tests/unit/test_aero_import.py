@@ -162,3 +162,9 @@ def test_other_inputs_get_documented_defaults(tmp_path: Path) -> None:
     v = load_vehicle(_write(tmp_path, body))
     assert v.other_inputs == {"fcs/flap-pos-deg": 0.0, "gear/gear-pos-norm": 0.0}
     assert v.control_names == ()
+
+
+def test_reference_to_an_undefined_function_is_a_missing_table(tmp_path: Path) -> None:
+    path = _write(tmp_path, "<property>aero/function/kCLge</property>")
+    with pytest.raises(InputError, match=r"reads 'aero/function/kCLge', which no function defines"):
+        load_vehicle(path)

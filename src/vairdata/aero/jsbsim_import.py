@@ -156,6 +156,9 @@ class _Importer:
         self.others: dict[str, float] = {}
         self.declared: dict[str, float] = {}
         self.defined_names: set[str] = set()
+        self.defined_anywhere = {
+            el.attrib["name"] for el in self.root.iter("function") if el.attrib.get("name")
+        }
 
     # --- metrics & mass -----------------------------------------------------------------
     def read_metrics(self) -> None:
@@ -240,7 +243,7 @@ class _Importer:
             return Op("abs", (Leaf("beta", scale),))
         if prop == "aero/alpha-wing-rad":
             return Op("sum", (Leaf("alpha"), Const(self.metrics_ft.get("metrics/iw-rad", 0.0))))
-        if prop.startswith("metrics/"):
+        if prop.startswith("metrics/") and prop not in self.declared:
             raise el.error(f"metric property {prop!r} is not defined in <metrics>")
         if prop.startswith("fcs/") and prop.endswith("-rad"):
             base = prop
@@ -251,6 +254,9 @@ class _Importer:
             self.controls.setdefault(name, base)
             node: Node = Leaf(f"ctrl:{name}")
             return Op("abs", (node,)) if mag else node
+        if prop.startswith(("aero/function/", "aero/coefficient/")) and prop not in self.declared:
+            if prop not in self.defined_anywhere:
+                raise el.error(f"reads {prop!r}, which no function defines (a missing table or function?)")
         default = self.declared.get(prop, OTHER_DEFAULTS.get(prop, 0.0))
         self.others.setdefault(prop, default)
         return Leaf(f"other:{prop}")
