@@ -469,3 +469,27 @@ def test_grib_scanning_modes(
     path = tmp_path / "scanned.grib2"
     path.write_bytes(b"".join(out))
     _check_against_analytic(path, rng)
+
+
+def test_sounding_pressure_only_and_bad_tables(tmp_path: Path) -> None:
+    p_hpa = np.array([1000.0, 850.0, 700.0, 500.0, 400.0, 300.0])  # troposphere: T linear in Phi
+    atm = Atmosphere.from_pressure(p_hpa * 100.0)
+    path = tmp_path / "pres.csv"
+    rows = ["pres;temp;u;v"] + [
+        f"{p};{t - 273.15};3.0;4.0" for p, t in zip(p_hpa, atm.temperature, strict=True)
+    ]
+    path.write_text("\n".join(rows) + "\n")
+    with pytest.warns(UserWarning, match="without heights"):
+        field = open_forecast(path)
+    z = np.asarray(atm.h)[[2, 5]]  # geometric heights of 700 and 300 hPa in US 1976
+    s = field.sample(np.array(["2020-01-01", "2020-01-01"], dtype="datetime64[ns]"), 45.0, 0.0, z)
+    np.testing.assert_allclose(s.pressure, [70000.0, 30000.0], rtol=2e-4)  # US 1976 vs WGS84 gravity
+    np.testing.assert_allclose(s.wind_e, 3.0) and np.testing.assert_allclose(s.wind_n, 4.0)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("height,temperature,u,v\n0,288,1,1\n1000,x,1,1\n2000,275,1,1\n")
+    with pytest.raises(InputError, match="row 2"):
+        open_forecast(bad)
+    nowind = tmp_path / "nowind.csv"
+    nowind.write_text("height,temperature\n0,288\n1000,281\n2000,275\n")
+    with pytest.raises(InputError, match="wind"):
+        open_forecast(nowind)
