@@ -41,6 +41,7 @@ from numpy.typing import ArrayLike
 from vairdata.atmosphere.forecast_field import (
     DEFAULT_VERTICAL_MARGIN_M,
     ForecastField,
+    ForecastSample,
     GridForecastField,
     StandardAtmosphereField,
     height_to_geopotential,
@@ -54,6 +55,10 @@ __all__ = [
     "ERA5_LEVELS_HPA",
     "IFS_OPEN_DATA_LEVELS_HPA",
     "VARIABLE_ALIASES",
+    "ForecastField",
+    "ForecastSample",
+    "GridForecastField",
+    "StandardAtmosphereField",
     "canonical_grid",
     "detect_format",
     "grid_from_profiles",
