@@ -214,11 +214,17 @@ def _args(node: Op, ctx: Context) -> list[Val]:
 
 
 def _product(node: Op, ctx: Context) -> Val:
-    vals = _args(node, ctx)
-    v, g = vals[0]
-    for w, h in vals[1:]:
+    args = node.args
+    scalar = 1.0
+    if isinstance(args[0], Const) and len(args) > 1:  # simplify() puts the constant first
+        scalar, args = args[0].value, args[1:]
+    v, g = evaluate(args[0], ctx)
+    for a in args[1:]:
+        w, h = evaluate(a, ctx)
         g = _add(_scale(g, w), _scale(h, v)) if ctx.with_grad else None
         v = v * w
+    if scalar != 1.0:
+        return v * scalar, _scale(g, scalar)
     return v, g
 
 
@@ -423,6 +429,34 @@ def _atan2(node: Op, ctx: Context) -> Val:
 
 
 _OPS["atan2"] = _atan2
+
+
+def simplify(node: Node, unit_leaves: frozenset[str] = frozenset()) -> Node:
+    """An equivalent, cheaper expression: leaves in ``unit_leaves`` become 1, the constants
+    of a product are folded into one leading factor, nested products are flattened."""
+    if isinstance(node, Leaf) and node.name in unit_leaves:
+        return Const(node.scale)
+    if not isinstance(node, Op):
+        return node
+    args = tuple(simplify(a, unit_leaves) for a in node.args)
+    if node.op == "product":
+        flat: list[Node] = []
+        for a in args:
+            if isinstance(a, Op) and a.op == "product":
+                flat.extend(a.args)
+            else:
+                flat.append(a)
+        c = 1.0
+        rest = []
+        for a in flat:
+            if isinstance(a, Const):
+                c *= a.value
+            else:
+                rest.append(a)
+        if not rest or c == 0.0:
+            return Const(c)
+        return Op("product", (Const(c), *rest)) if c != 1.0 else Op("product", tuple(rest))
+    return Op(node.op, args)
 
 
 def qbar_degree(node: Node, functions: Mapping[str, Node], qbar_leaves: frozenset[str]) -> int:

@@ -339,12 +339,12 @@ class SurrogateBank:
             self.mean[t] = net.out_mean
             h0 += hn
         self.nseg = np.array([max(int(np.sum(np.isfinite(r))) - 1, 1) for r in self.bp])
-        # d output_t / d u_m = sum_h G_nh W2_ht W_mh: precompute W2_ht W_mh (only its own block)
-        self.WW = np.einsum("ht,mh->hmt", self.W2, self.W)
+        # d output_owner(m) / d u_m = sum_h G_nh W2[h, owner(m)] W[m, h] = (G @ WW)[n, m]
+        self.owner = np.array([p[0] for p in pairs], dtype=int)
+        self.WW = self.W2[:, self.owner] * self.W.T  # (H, M)
 
     def __call__(self, x: Arr) -> tuple[Arr, Arr]:
         """x (N, M) inputs per pair -> values (N, T), partials (N, M) of each pair's own table."""
-        n = x.shape[0]
         xc = np.clip(x, self.lo, self.hi)
         i = np.sum(xc[:, :, None] >= self.bp[None, :, :], axis=2) - 1
         i = np.clip(i, 0, self.nseg - 1)
@@ -355,8 +355,5 @@ class SurrogateBank:
         dudx = np.where(self.active & (x > self.lo) & (x < self.hi), c1 + t * (2.0 * c2 + 3.0 * t * c3), 0.0)
         h = np.tanh(u @ self.W + self.b)
         values = (h @ self.W2 + self.b2) * self.scale + self.mean
-        G = 1.0 - h * h
-        du = np.einsum("nh,hmt->nmt", G, self.WW)  # (N, M, T)
-        owner = np.array([p[0] for p in self.pairs])
-        part = du[np.arange(n)[:, None], np.arange(x.shape[1])[None, :], owner[None, :]]
-        return values, part * dudx * self.scale[owner]
+        du = (1.0 - h * h) @ self.WW  # (N, M): each pair's own table only
+        return values, du * dudx * self.scale[self.owner]

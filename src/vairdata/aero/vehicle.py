@@ -26,7 +26,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from vairdata.aero.expr import GRAD_NAMES, Context, Leaf, Node, evaluate, from_json, walk
+from vairdata.aero.expr import GRAD_NAMES, Context, FuncRef, Leaf, Node, evaluate, from_json, simplify, walk
 from vairdata.aero.surrogate import FitReport, SurrogateBank, TanhNet, train
 from vairdata.aero.tables import GridTable
 
@@ -136,6 +136,9 @@ class Vehicle:
         self.other_inputs = dict(others)
         self.source = source
         self.mass_note = mass_note
+        # Evaluation copy of the functions: qbar = 1 (coefficients), constants folded.
+        self._eval_functions = {k: simplify(v, frozenset({"qbar"})) for k, v in functions.items()}
+        self._refs = {str(t["name"]): FuncRef(str(t["name"])) for t in terms}
         self._table_inputs = {k: t.inputs for k, t in tables.items()}
         self._bank: tuple[SurrogateBank, list[str]] | None = None
         self._axis_terms = [[str(t["name"]) for t in terms if int(t["axis"]) == a] for a in range(3)]
@@ -197,6 +200,9 @@ class Vehicle:
             out["w_aero"] = (tas * sa * cb, g_uvw(tas * ca * cb, -tas * sa * sb, sa * cb))
         for name in self.control_names:
             v = s.controls.get(name)
+            if isinstance(v, np.ndarray) and v.shape == (n,):
+                out[f"ctrl:{name}"] = (v, None)
+                continue
             out[f"ctrl:{name}"] = (
                 np.zeros(n) if v is None else np.broadcast_to(np.asarray(v, float), (n,)),
                 None,
@@ -284,7 +290,7 @@ class Vehicle:
         order = (2, 0, 1)  # LIFT first: aero/cl-squared needs the total lift coefficient
         for axis in order:
             for name in self._axis_terms[axis]:
-                v, gr = evaluate(_ref(name), ctx)
+                v, gr = evaluate(self._refs[name], ctx)
                 c[:, axis] += v
                 if gr is not None:
                     g[:, axis, :] += gr
@@ -376,12 +382,6 @@ class Vehicle:
             "source": self.source,
             "mass_note": self.mass_note,
         }
-
-
-def _ref(name: str) -> Node:
-    from vairdata.aero.expr import FuncRef
-
-    return FuncRef(name)
 
 
 def _walk(name: str, functions: Mapping[str, Node]) -> list[Node]:
