@@ -152,8 +152,15 @@ def compare_with_jsbsim(
     out: dict[str, Any] = {"aircraft": aircraft, "states": n, "mach_range": default_envelope(vehicle)["mach"]}
     for rep in representations:
         f = vehicle.force_body_newton(state, qbar, representation=rep)
-        rel = np.linalg.norm(f - f_ref, axis=1) / np.where(norm > 0, norm, 1.0)
-        out[rep] = {"max_rel_error": float(np.max(rel)), "rms_rel_error": float(np.sqrt(np.mean(rel**2)))}
+        err = np.linalg.norm(f - f_ref, axis=1)
+        rel = err / np.where(norm > 0, norm, 1.0)
+        dc = err / (qbar * vehicle.reference_area_m2)  # |delta c_body|, coefficient units
+        out[rep] = {
+            "max_rel_error": float(np.max(rel)),
+            "rms_rel_error": float(np.sqrt(np.mean(rel**2))),
+            "max_coefficient_error": float(np.max(dc)),
+            "rms_coefficient_error": float(np.sqrt(np.mean(dc**2))),
+        }
     # The largest deflection seen per control: the random states really moved them.
     out["controls_moved"] = {k: float(np.max(np.abs(v))) for k, v in state.controls.items()}
     return out

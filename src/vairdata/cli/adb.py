@@ -143,7 +143,14 @@ def check(adb_file: Path, as_json: bool, states: int, target: float) -> None:
         click.echo(_row_text(r))
     if "jsbsim" in result:
         j = result["jsbsim"]
-        click.echo(f"agreement with JSBSim forces at {j['states']} random states (|dF|/|F|):")
+        click.echo(
+            f"agreement with JSBSim forces at {j['states']} random states "
+            "(|dF|/|F|, and |dc| = |dF|/(qbar S) in coefficient units):"
+        )
         for rep in ("table", "spline", "surrogate"):
             if rep in j:
-                click.echo(f"  {rep:<9} max {j[rep]['max_rel_error']:.3g}  RMS {j[rep]['rms_rel_error']:.3g}")
+                r = j[rep]
+                click.echo(
+                    f"  {rep:<9} |dF|/|F| max {r['max_rel_error']:.3g} RMS {r['rms_rel_error']:.3g};  "
+                    f"|dc| max {r['max_coefficient_error']:.3g} RMS {r['rms_coefficient_error']:.3g}"
+                )
