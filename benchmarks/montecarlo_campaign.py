@@ -69,6 +69,9 @@ def measure(runs: int, workers: int, methods: list[str], scenario: str, seed: in
         "runs": runs,
         "wall_s": wall,
         "run_mean_s": timing["run_time_mean_s"],
+        "run_cpu_mean_s": timing["run_cpu_mean_s"],
+        # share of the time the workers were busy with runs (the engine's own efficiency)
+        "utilisation": timing["run_time_total_s"] / (workers * wall),
         "failed": len(outcome.failed),
     }
 
@@ -93,7 +96,10 @@ def main() -> None:
         "wall_1_worker_s": round(one["wall_s"], 2),
         "wall_2_workers_s": round(two["wall_s"], 2),
         "efficiency_1_to_2": round(one["wall_s"] / (2.0 * two["wall_s"]), 3),
-        "run_mean_s": round(two["run_mean_s"] or float("nan"), 2),
+        "run_mean_s_1_worker": round(one["run_mean_s"], 2),
+        "run_mean_s_2_workers": round(two["run_mean_s"], 2),
+        "run_cpu_mean_s_2_workers": round(two["run_cpu_mean_s"], 2),
+        "worker_utilisation": [round(one["utilisation"], 3), round(two["utilisation"], 3)],
         "projected_200_runs_2_workers_s": round(200.0 / args.runs * two["wall_s"], 1),
         "failed": [one["failed"], two["failed"]],
         "machine": {

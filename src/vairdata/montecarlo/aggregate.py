@@ -311,10 +311,12 @@ def aggregate_campaign(
     records = load_records(out, runs)
     ds, summary = build_campaign(records, name)
     elapsed = [float(r["elapsed_s"]) for r in records if r and r.get("status") == "ok" and "elapsed_s" in r]
+    cpu = [float(r["cpu_s"]) for r in records if r and r.get("status") == "ok" and "cpu_s" in r]
     summary["timing"] = {
         "wall_time_s": wall_time_s,
         "run_time_mean_s": float(np.mean(elapsed)) if elapsed else None,
         "run_time_total_s": float(np.sum(elapsed)) if elapsed else None,
+        "run_cpu_mean_s": float(np.mean(cpu)) if cpu else None,
     }
     write_netcdf_atomic(ds, out / "campaign.nc", force=True)
     from vairdata.montecarlo.campaign import _jsonable

@@ -188,6 +188,7 @@ def execute_run(
     disp_seed, sim_seed = run_seeds(campaign_seed, index)
     record: dict[str, Any] = {"run": index, "seed": sim_seed, "campaign_seed": campaign_seed}
     t0 = time.perf_counter()
+    c0 = time.process_time()
     try:
         disps = parse_dispersions(dispersions, source)
         dispersed, drawn = apply_dispersions(scenario, disps, disp_seed, source)
@@ -201,6 +202,7 @@ def execute_run(
         record["error"] = f"{type(exc).__name__}: {exc}"
         record["traceback"] = traceback.format_exc()
     record["elapsed_s"] = time.perf_counter() - t0
+    record["cpu_s"] = time.process_time() - c0
     record["host"] = os.uname().nodename
     record["worker"] = _worker_address()
     return record
