@@ -95,3 +95,16 @@ def test_scalars_broadcast_like_arrays(x15: Vehicle) -> None:
     assert one.c_body.shape == (1, 3)
     np.testing.assert_allclose(arr.c_body, np.repeat(one.c_body, 3, axis=0), rtol=1e-10, atol=1e-14)
     np.testing.assert_allclose(arr.d_mach, np.repeat(one.d_mach, 3, axis=0), rtol=1e-10, atol=1e-14)
+
+
+def test_stability_axes_of_eq_11(x15: Vehicle, rng: np.random.Generator) -> None:
+    """c_body = M_s2b(alpha) c_stability; for wind axes at beta = 0, c_stability = (-C_D, 0, -C_L)."""
+    s = _states(x15, rng, 30, (0.5, 3.0))
+    s.beta = np.zeros_like(s.alpha)
+    c = x15.force_coefficients(s, "table")
+    assert c.c_stability is not None
+    np.testing.assert_allclose(c.c_stability[:, 0], -c.c_native[:, 0], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(c.c_stability[:, 2], -c.c_native[:, 2], rtol=1e-12, atol=1e-15)
+    ca, sa = np.cos(s.alpha), np.sin(s.alpha)
+    m_s2b = np.array([[ca, 0 * ca, -sa], [0 * ca, 1 + 0 * ca, 0 * ca], [sa, 0 * ca, ca]]).transpose(2, 0, 1)
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", m_s2b, c.c_stability), c.c_body, atol=1e-14)

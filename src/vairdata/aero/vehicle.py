@@ -71,6 +71,7 @@ class AeroCoefficients:
     d_mach: Arr
     d_tas: Arr
     c_native: Arr  # the coefficients of the native axes (e.g. C_D, C_Y, C_L), (N, 3)
+    c_stability: Arr | None = None  # stability axes (Eq. 11, 13): c_body = M_s2b(alpha) c_stability
 
 
 @dataclass
@@ -302,6 +303,14 @@ class Vehicle:
 
     def force_coefficients(self, state: AeroState, representation: str = "surrogate") -> AeroCoefficients:
         """Body-axis force coefficients and analytic derivatives (Eq. 13, 26-28)."""
+        out = self._force_coefficients(state, representation)
+        alpha = np.asarray(state.alpha, dtype=float).reshape(-1)
+        ca, sa = np.cos(alpha), np.sin(alpha)
+        x, y, z = out.c_body[:, 0], out.c_body[:, 1], out.c_body[:, 2]
+        out.c_stability = np.stack([ca * x + sa * z, y, -sa * x + ca * z], axis=1)  # M_s2b^T c_body
+        return out
+
+    def _force_coefficients(self, state: AeroState, representation: str) -> AeroCoefficients:
         state = _as_arrays(state)
         c, g = self.native_coefficients(state, representation)
         alpha, beta = state.alpha, state.beta
