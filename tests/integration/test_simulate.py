@@ -211,3 +211,35 @@ def test_truth_drawn_around_a_users_forecast_file(
     # The resolved scenario in the output folder points at the copy and reruns.
     rerun = simulate(str(tmp_path / "out" / "scenario.toml"), 2)
     np.testing.assert_array_equal(rerun.flight["alpha_meas"].values, result.flight["alpha_meas"].values)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("draw", range(6))
+def test_missions_keep_their_shape_under_dispersions(draw: int) -> None:
+    """Aerodynamic scales 5 %, mass 2 %, release altitude 100 m, pitch 2 deg, heading 5 deg."""
+    from vairdata.simulation.scenario import load_scenario
+
+    rng = np.random.default_rng(1000 + draw)
+    for name in ("dtft1", "dtft2"):
+        base = load_scenario(name)
+        overrides: dict[str, object] = {
+            f"vehicle.aero_scale.{k}": float(np.clip(rng.normal(1.0, 0.05), 0.8, 1.2))
+            for k in ("lift", "drag", "side", "roll", "pitch", "yaw")
+        }
+        overrides["vehicle.mass_scale"] = float(rng.normal(1.0, 0.02))
+        overrides["launch.alt_m"] = base["launch.alt_m"] + float(rng.normal(0.0, 100.0))
+        overrides["launch.pitch_deg"] = base["launch.pitch_deg"] + float(rng.normal(0.0, 2.0))
+        overrides["launch.heading_deg"] = base["launch.heading_deg"] + float(rng.normal(0.0, 5.0))
+        truth = simulate(base.with_overrides(overrides), 200 + draw).truth
+        assert truth["alt"].values[-1] > 5000.0
+        if name == "dtft1":
+            assert truth["mach"].max() >= 1.05
+            continue
+        names = truth.attrs["phase_names"].split(", ")
+        sweep = truth["phase"].values == names.index("alpha sweep")
+        alpha = np.degrees(truth["alpha"].values[sweep])
+        mach = truth["mach"].values[sweep]
+        assert alpha.max() - alpha.min() >= 6.0
+        assert mach.max() - mach.min() <= 0.1
+        roll = np.degrees(truth["roll"].values[truth["time"].values > 40])
+        assert roll.max() >= 25.0 and roll.min() <= -25.0
