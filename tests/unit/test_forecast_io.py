@@ -493,3 +493,34 @@ def test_sounding_pressure_only_and_bad_tables(tmp_path: Path) -> None:
     nowind.write_text("height,temperature\n0,288\n1000,281\n2000,275\n")
     with pytest.raises(InputError, match="wind"):
         open_forecast(nowind)
+
+
+def test_sounding_university_of_wyoming_listing(tmp_path: Path) -> None:
+    """The UWyo text listing: fixed-width, units line, missing values at the ends."""
+    atm = Atmosphere.from_pressure(np.array([1000.0, 925.0, 850.0, 700.0, 500.0, 300.0, 250.0, 200.0]) * 100)
+    rows = []
+    for k, (p, h, t) in enumerate(zip(atm.pressure / 100, atm.H, atm.temperature - 273.15, strict=True)):
+        if k == 0:  # below ground: pressure and height only
+            rows.append(f"{p:7.1f}{h:7.0f}")
+        else:
+            rows.append(f"{p:7.1f}{h:7.0f}{t:7.1f}{t - 5:7.1f}{50:7d}{1.0:7.2f}{270:7d}{20:7d}")
+    text = "\n".join(
+        [
+            "<PRE>",
+            "-" * 56,
+            "   PRES   HGHT   TEMP   DWPT   RELH   MIXR   DRCT   SKNT",
+            "    hPa     m      C      C      %    g/kg    deg   knot",
+            "-" * 56,
+            *rows,
+            "</PRE><H3>Station information and sounding indices</H3>",
+        ]
+    )
+    path = tmp_path / "16560.txt"
+    path.write_text(text + "\n")
+    field = open_forecast(path)
+    assert field.info()["shape"]["pressure_level"] == 7
+    z = np.asarray(Atmosphere.geop2geom_height(atm.H[3]))  # 700 hPa
+    s = field.sample(np.array(["2007-02-24T06:00"], dtype="datetime64[ns]"), 45.0, 0.0, np.array([z]))
+    np.testing.assert_allclose(s.pressure, 70000.0, rtol=2e-4)
+    np.testing.assert_allclose(s.wind_e, 20 * 1852 / 3600, rtol=1e-9)  # from the west, 20 kt
+    np.testing.assert_allclose(s.wind_n, 0.0, atol=1e-9)

@@ -14,7 +14,9 @@ wind                   ``u`` / ``wind_e`` and ``v`` / ``wind_n`` (m/s, towards),
                        the direction the wind blows *from*, clockwise from north)
 =====================  =============================================================
 
-Lines starting with ``#`` are comments; ``# latitude: 41.8`` and ``# longitude: 12.3``
+The University of Wyoming text listing (``PRES HGHT TEMP DWPT ... DRCT SKNT`` between
+dashed lines; ``HGHT`` is geopotential height) is read as well. Lines starting with
+``#`` are comments; ``# latitude: 41.8`` and ``# longitude: 12.3``
 give the launch site (used to convert heights to geopotential; default 45 deg N).
 
 With both height and pressure the table is used as is. With height only, pressure is
@@ -26,6 +28,7 @@ latitude, longitude and time.
 
 from __future__ import annotations
 
+import io
 import logging
 import re
 import warnings
@@ -49,9 +52,8 @@ SOUNDING_COLUMNS: dict[str, tuple[tuple[str, float, float], ...]] = {
         ("alt", 1.0, 0.0),
         ("altitude", 1.0, 0.0),
         ("height_m", 1.0, 0.0),
-        ("hght", 1.0, 0.0),
     ),
-    "gh": (("geopotential_height", 1.0, 0.0), ("gh", 1.0, 0.0), ("gph", 1.0, 0.0)),
+    "gh": (("geopotential_height", 1.0, 0.0), ("gh", 1.0, 0.0), ("gph", 1.0, 0.0), ("hght", 1.0, 0.0)),
     "pressure": (
         ("pressure", 1.0, 0.0),
         ("p", 1.0, 0.0),
@@ -111,6 +113,35 @@ def _metadata(path: Path) -> dict[str, float]:
     return meta
 
 
+def _read_uwyo(path: Path) -> pd.DataFrame | None:
+    """The University of Wyoming text listing (``PRES HGHT TEMP ... DRCT SKNT``), or None.
+
+    Fixed-width columns of 7 characters between dashed lines, a units line under the
+    header; levels missing temperature or wind (below ground, above the balloon's
+    wind-finding) are dropped.
+    """
+    lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
+    for i, line in enumerate(lines[:-2]):
+        names = line.split()
+        if "PRES" in names and "HGHT" in names and "hPa" in lines[i + 1]:
+            start = i + 2
+            while start < len(lines) and set(lines[start].strip()) <= {"-"} and lines[start].strip():
+                start += 1
+            data = []
+            for row in lines[start:]:
+                if not row.strip() or not re.match(r"^\s*[-+0-9.]", row):
+                    break
+                data.append(row)
+            widths = [7] * len(names)
+            table = pd.read_fwf(io.StringIO("\n".join(data)), widths=widths, names=names, header=None)
+            needed = [c for c in ("PRES", "HGHT", "TEMP", "DRCT", "SKNT") if c in table.columns]
+            kept = table.dropna(subset=needed)
+            if kept.shape[0] < table.shape[0]:
+                log.info("%s: %d levels without %s dropped", path, table.shape[0] - kept.shape[0], needed)
+            return kept.reset_index(drop=True)
+    return None
+
+
 def read_sounding(path: str | PathLike[str]) -> xr.Dataset:
     """Read a sounding table into a canonical grid (1 time, K levels, 1 latitude, 1 longitude).
 
@@ -121,7 +152,11 @@ def read_sounding(path: str | PathLike[str]) -> xr.Dataset:
     """
     p = Path(path)
     try:
-        table = pd.read_csv(p, sep=None, engine="python", comment="#", skipinitialspace=True)
+        table = _read_uwyo(p)
+        if table is None:
+            table = pd.read_csv(p, sep=None, engine="python", comment="#", skipinitialspace=True)
+    except InputError:
+        raise
     except Exception as exc:
         raise InputError(
             f"not a readable sounding table ({type(exc).__name__}: {' '.join(str(exc).split())})", p
