@@ -88,3 +88,14 @@ def test_truth_aircraft_scales_forces_and_drops_the_fcs(tmp_path: Path) -> None:
     fdm0.run()
     assert fdm0["fcs/elevator-pos-rad"] == pytest.approx(0.1)
     assert np.isfinite(fdm0["aero/alpha-rad"])
+
+
+def test_scalar_rotation_matches_frames(rng: np.random.Generator) -> None:
+    from vairdata.frames import C_ned_from_body
+    from vairdata.simulation.jsbsim_flight import _ned_from_body
+
+    for _ in range(20):
+        roll, pitch, yaw = rng.uniform(-3.0, 3.0), rng.uniform(-1.5, 1.5), rng.uniform(0.0, 6.3)
+        v = rng.normal(size=3)
+        expected = C_ned_from_body(roll, pitch, yaw) @ v
+        np.testing.assert_allclose(_ned_from_body(roll, pitch, yaw, *v), expected)
