@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 from pathlib import Path
 from typing import Any
@@ -177,6 +178,13 @@ def montecarlo(
         source=camp.source,
     )
     quiet = _quiet(ctx)
+    verbose = int(ctx.obj.get("verbose", 0)) if isinstance(ctx.obj, dict) else 0
+    if verbose < 2:  # dask's own INFO chatter (cluster start, connections) only with -vv
+        import distributed  # noqa: F401  (creates its loggers, with their own levels)
+
+        for name in list(logging.root.manager.loggerDict):
+            if name == "distributed" or name.startswith("distributed."):
+                logging.getLogger(name).setLevel(logging.WARNING)
     outcome = run_campaign(
         spec, out_dir, scheduler=scheduler, workers=workers, retry_failed=retry_failed, progress=not quiet
     )

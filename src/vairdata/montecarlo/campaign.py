@@ -287,7 +287,8 @@ def open_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     """A dask.distributed ``Client``: to ``scheduler`` if given, else on a new LocalCluster.
 
     The LocalCluster runs ``workers`` single-threaded worker processes (default: the
-    number of CPUs) with the scheduler on 127.0.0.1 and no dashboard.
+    number of CPUs) with the scheduler on 127.0.0.1 (its HTTP server on a random
+    loopback port).
     """
     from distributed import Client, LocalCluster
 
@@ -309,7 +310,9 @@ def open_client(scheduler: str | None = None, workers: int | None = None) -> Ite
         threads_per_worker=1,
         processes=True,
         host="127.0.0.1",
-        dashboard_address=None,
+        # distributed always serves HTTP (health, metrics); a random loopback port keeps
+        # two campaigns on one machine from contending for :8787
+        dashboard_address="127.0.0.1:0",
         silence_logs=logging.ERROR,
     )
     client = Client(cluster)
