@@ -37,6 +37,7 @@ from numpy.typing import NDArray
 
 from vairdata.atmosphere.standard import standard_atmosphere
 from vairdata.constants import FT_TO_M, G0, GAMMA_AIR, LBF_TO_N, PSF_TO_PA, R_AIR, RANKINE_TO_K, SLUG_TO_KG
+from vairdata.errors import VairdataError
 from vairdata.frames import C_body_from_ned, tas_body_from_air_data
 from vairdata.simulation.guidance import X15_SURFACES, FlightState, Guidance
 from vairdata.simulation.weather import TrueWeather
@@ -252,6 +253,10 @@ def fly(scenario: Any, weather: TrueWeather, launch_time: datetime) -> RawFlight
             out_lists[key].append(value)
         distance[k] = air_distance
         n = k + 1
+        if not (math.isfinite(values["alt"]) and math.isfinite(values["tas_jsbsim"])):
+            raise VairdataError(
+                f"the JSBSim flight diverged at t = {values['t']:.2f} s (check the guidance phases)"
+            )
         if (
             k == max_steps
             or values["alt"] <= min_alt
