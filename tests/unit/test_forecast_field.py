@@ -320,3 +320,31 @@ def test_time_inputs(analytic: AnalyticForecast) -> None:
         np.testing.assert_array_equal(field.sample(t, 40.0, 1.0, 5000.0).wind_e, ref)
     with pytest.raises(InputError, match="datetime64"):
         field.sample(np.array([3600.0]), 40.0, 1.0, 5000.0)
+
+
+def test_single_latitude_is_uniform_and_shapes_broadcast() -> None:
+    levels = np.array([1000.0, 500.0, 100.0])
+    times = np.array(["2020-01-01T00", "2020-01-01T06"], dtype="datetime64[ns]")
+    shape = (2, 3, 1, 2)
+    t = np.full(shape, 250.0)
+    u = np.zeros(shape)
+    u[..., 1] = 10.0
+    u[1] += 2.0
+    dims = ("valid_time", "pressure_level", "latitude", "longitude")
+    grid = xr.Dataset(
+        {
+            "u": (dims, u),
+            "v": (dims, 0 * u),
+            "t": (dims, t),
+            "z": (dims, hydrostatic_geopotential(t, levels)),
+        },
+        coords={"valid_time": times, "pressure_level": levels, "latitude": [45.0], "longitude": [0.0, 1.0]},
+    )
+    field = GridForecastField.from_grid(grid)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no FutureWarning from broadcast inputs
+        s = field.sample(
+            np.array(["2020-01-01T03"], dtype="datetime64[ns]"), 80.0, np.array([[0.25, 0.5]]), 5e3
+        )
+    assert s.wind_e.shape == (1, 2)
+    np.testing.assert_allclose(s.wind_e, [[1.0 + 2.5, 1.0 + 5.0]], atol=1e-12)

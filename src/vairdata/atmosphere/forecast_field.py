@@ -256,8 +256,8 @@ def _as_inputs(
         import pandas as pd
 
         try:
-            flat = pd.to_datetime(t.ravel(), utc=True).tz_convert(None)
-            t = np.asarray(flat.to_numpy(dtype="datetime64[ns]")).reshape(t.shape)
+            parsed = pd.to_datetime(t.ravel(), utc=True).tz_convert(None)
+            t = np.asarray(parsed.to_numpy(dtype="datetime64[ns]")).reshape(t.shape)
         except (TypeError, ValueError) as exc:
             raise InputError(f"time must be numpy datetime64 (UTC): {exc}", field="time") from None
     t = t.astype("datetime64[ns]")
@@ -265,13 +265,17 @@ def _as_inputs(
     lon = np.asarray(lon_deg, dtype=float)
     alt = np.asarray(alt_m, dtype=float)
     try:
-        t, lat, lon, alt = np.broadcast_arrays(t, lat, lon, alt)
+        shape = np.broadcast_shapes(t.shape, lat.shape, lon.shape, alt.shape)
     except ValueError:
         raise InputError(
             f"time, lat, lon, alt have incompatible shapes {t.shape}, {lat.shape}, {lon.shape}, {alt.shape}"
         ) from None
-    shape = t.shape
-    return t.ravel(), lat.ravel(), lon.ravel(), alt.ravel(), shape
+
+    def flat1d(a: Any) -> Any:
+        # contiguous 1-D, copied only when broadcast (numba wants writeable contiguous arrays)
+        return np.ascontiguousarray((a if a.shape == shape else np.broadcast_to(a, shape).copy()).ravel())
+
+    return flat1d(t), flat1d(lat), flat1d(lon), flat1d(alt), shape
 
 
 class ForecastField(ABC):
