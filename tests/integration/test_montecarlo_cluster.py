@@ -45,7 +45,12 @@ fail_runs = [5]
 
 def _env() -> dict[str, str]:
     env = dict(os.environ)
-    env.update(OMP_NUM_THREADS="1", PYTHONUNBUFFERED="1", DASK_DISTRIBUTED__WORKER__DAEMON="False")
+    env.update(
+        OMP_NUM_THREADS="1",
+        PYTHONUNBUFFERED="1",
+        # a task whose worker dies is not retried on another worker: it fails at once
+        DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="0",
+    )
     return env
 
 
@@ -200,3 +205,24 @@ def test_tune_recovers_the_intensity_and_brings_nees_inside(scheduler: str, tmp_
     after = campaign("mc1", tuned.accel_noise_psd)
     assert after["inside"], after
     assert np.isfinite(after["mean"])
+
+
+def test_a_run_that_kills_its_worker_is_recorded_as_failed(scheduler: str, tmp_path: Path) -> None:
+    from distributed import Client
+
+    from vairdata.montecarlo.campaign import CampaignSpec, run_campaign
+
+    spec = CampaignSpec(
+        scenario={"synthetic": {"n_steps": 200, "crash_runs": [1]}},
+        runs=3,
+        seed=3,
+        options={"t_start": 0.5},
+        run_function="vairdata.montecarlo.synthetic:run_one",
+    )
+    out = run_campaign(spec, tmp_path / "mc", scheduler=scheduler)  # allowed-failures = 0 (fixture)
+    assert out.failed == [1]
+    (failure,) = out.summary["failures"]
+    assert "KilledWorker" in failure["error"] and failure["seed"] > 0
+    assert out.summary["campaign"]["completed"] == 2
+    with Client(scheduler, timeout="30s") as client:  # the nanny restarts the worker
+        client.wait_for_workers(2, timeout=30)

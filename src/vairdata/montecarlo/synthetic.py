@@ -10,8 +10,9 @@
     (exact discretisation). Its zero-frequency PSD is ``2 sigma^2 tau``.
 ``sigma_v_meas`` (0.1 m/s)
     White noise of the velocity measurement at every step.
-``sleep_s`` (0), ``fail_runs`` ([])
-    Wall time spent per run, and run indices that raise (to exercise the engine).
+``sleep_s`` (0), ``fail_runs`` ([]), ``crash_runs`` ([])
+    Wall time spent per run, run indices that raise, and run indices that kill their
+    worker process (to exercise the engine).
 
 The truth velocity integrates the error; a Kalman filter per axis models the velocity
 as a random walk driven by white noise of intensity ``accel_noise_psd`` of
@@ -25,6 +26,7 @@ white).
 
 from __future__ import annotations
 
+import os
 import time
 from typing import Any
 
@@ -40,6 +42,7 @@ DEFAULTS: dict[str, Any] = {
     "sigma_v_meas": 0.1,
     "sleep_s": 0.0,
     "fail_runs": [],
+    "crash_runs": [],
 }
 
 
@@ -48,6 +51,8 @@ def run_one(scenario: dict[str, Any], run_index: int, seed: int, options: dict[s
     p = {**DEFAULTS, **(scenario.get("synthetic") or {})}
     if run_index in p["fail_runs"]:
         raise RuntimeError(f"synthetic failure of run {run_index}")
+    if run_index in p["crash_runs"]:
+        os._exit(3)  # the worker process dies (as on a segfault): the engine must record it
     if p["sleep_s"] > 0:
         time.sleep(float(p["sleep_s"]))
     rng = np.random.default_rng(seed)
