@@ -73,12 +73,18 @@ def test_covariance_stays_symmetric_positive_definite(drop: tuple[xr.Dataset, xr
 
 def test_smoother_improves_on_filter(drop: tuple[xr.Dataset, xr.Dataset]) -> None:
     flight, truth = drop
+    fc = SyntheticForecast()
     cfg = FilterConfig(**BASE)
-    ekf = evaluate(estimate(flight, SyntheticForecast(), ToyAero(), "ekf", cfg), truth, 8.0)
-    rts = evaluate(estimate(flight, SyntheticForecast(), ToyAero(), "smoother", cfg), truth, 8.0)
-    assert rts["alpha"]["sigma_rms"] < ekf["alpha"]["sigma_rms"]
+    ekf = evaluate(estimate(flight, fc, ToyAero(), "ekf", cfg), truth, 8.0)
+    rts = evaluate(estimate(flight, fc, ToyAero(), "smoother", cfg), truth, 8.0)
     assert rts["beta"]["rms"] <= ekf["beta"]["rms"] * 1.05
-    assert rts["alpha"]["within_2sigma"] >= 0.85
+    assert rts["alpha"]["within_2sigma"] >= 0.85 and rts["beta"]["within_2sigma"] >= 0.85
+    # Without consider states the plain RTS smoother knows more than its filter.
+    cfg = FilterConfig(aero_error=False, **BASE)
+    ekf = evaluate(estimate(flight, fc, ToyAero(), "ekf", cfg), truth, 8.0)
+    rts = evaluate(estimate(flight, fc, ToyAero(), "smoother", cfg), truth, 8.0)
+    assert rts["alpha"]["sigma_rms"] < ekf["alpha"]["sigma_rms"]
+    assert rts["alpha"]["rms"] <= ekf["alpha"]["rms"] * 1.05
 
 
 def test_nis_gate_flags_exactly_the_spikes(drop: tuple[xr.Dataset, xr.Dataset]) -> None:

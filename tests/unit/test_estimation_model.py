@@ -20,7 +20,7 @@ from vairdata.frames import C_body_from_ned
 
 
 def _random_case(rng: np.random.Generator, n_aero: int) -> tuple[np.ndarray, StepInput]:
-    n = st.N_BASE + n_aero
+    n = st.N_CORE + n_aero
     x = np.zeros(n)
     x[st.VEL] = rng.normal([60.0, -40.0, 150.0], 30.0)
     x[st.WIND_ERR] = rng.normal(0.0, 2.5, 2)

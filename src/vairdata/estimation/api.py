@@ -74,8 +74,8 @@ def _filter_dataset(
     }
     names = st.StateLayout(config.aero_error).names
     for i, name in enumerate(names):
-        if name.startswith(("delta_", "k_")):
-            units = "1" if name.startswith("k_") else "m/s"
+        if name.startswith(("delta_", "k_", "e_", "b_")):
+            units = {"k": "1", "b": "m/s^2"}.get(name[0], "m/s")
             extra[f"state_{name}"] = (("time",), x[:, i], {"units": units, "long_name": f"state {name}"})
             extra[f"state_{name}_std"] = (
                 ("time",), std[:, i], {"units": units, "long_name": f"1-sigma {name}"}
@@ -167,24 +167,20 @@ def _consider_smoother(
     """RTS smoother with the aero-error states as consider parameters.
 
     The RTS recursion run directly over the consider (Schmidt) forward pass was found
-    unstable when the consider prior is large (10 %). Instead: the RTS smoother of the
-    10-state filter conditioned on the ADB gives the estimate, and the covariance adds,
-    per sample, the part of the forward consider filter's covariance due to the ADB
-    error (``P_13 - P_10`` on the base block, clipped to positive semi-definite).
+    unstable when the consider prior is large (10 %), and the smoother of the filter
+    without aero-error states inherits its overconfidence in the ADB. So: the forward
+    consider filter gives the estimate and the covariance; the smoother of the filter
+    conditioned on the ADB (same model, no aero-error states) gives the *correction*
+    the rest of the flight brings, ``x_s10 - x_f10``; the covariance stays the consider
+    filter's (no reduction is claimed: under an ADB error the correction itself is
+    biased).
     """
     cfg10 = config.replace(aero_error=False)
     ekf10 = VadEkf(cfg10, aero, inp.wind_sigma, inp.wind_scale_m)
     run10 = run_ekf(ekf10, inp.time, steps, inp.v_meas, inp.f_meas, inp.turb_sigma, store_for_smoother=True)
-    xs10, Ps10 = rts_smooth(run10)
-    nb = st.N_BASE
-    diff = run13.P[:, :nb, :nb] - run10.P
-    w, V = np.linalg.eigh(0.5 * (diff + np.swapaxes(diff, 1, 2)))
-    extra = np.einsum("kij,kj,klj->kil", V, np.clip(w, 0.0, None), V)
-    N, n = run13.x.shape
-    xs = np.zeros((N, n))
-    xs[:, :nb] = xs10
-    xs[:, nb:] = run13.x[:, nb:]
-    Ps = np.zeros((N, n, n))
-    Ps[:, :nb, :nb] = Ps10 + extra
-    Ps[:, nb:, nb:] = run13.P[:, nb:, nb:]
+    xs10, _ = rts_smooth(run10)
+    nb = st.N_CORE
+    xs = run13.x.copy()
+    xs[:, :nb] += xs10 - run10.x
+    Ps = run13.P.copy()
     return xs, Ps

@@ -40,6 +40,14 @@ class FilterConfig:
         Relative error of the aerodynamic force model not carried by the scale-factor
         states (surrogate fit, unmodelled terms), as a fraction of |f| predicted; added in
         quadrature to ``sigma_f_meas``.
+    sigma_accel_bias
+        Prior 1-sigma of each accelerometer bias, m/s^2 (the INS velocity drifts by
+        its integral).
+    sigma_ins_v0
+        Prior 1-sigma of the INS velocity error at the first sample, m/s.
+    ins_velocity_rw, accel_bias_rw
+        Random-walk intensities of the INS velocity error (m/s/sqrt(s)) and of the
+        accelerometer bias (m/s^2/sqrt(s)).
     accel_noise_psd
         White-noise intensity of the NED acceleration (Q' of w_a_NED, Eq. 8), m^2/s^3.
     aero_error
@@ -103,6 +111,10 @@ class FilterConfig:
     sigma_v_meas: float = 0.1
     sigma_f_meas: float = 0.05
     f_model_rel: float = 0.01
+    sigma_accel_bias: float = 0.015
+    sigma_ins_v0: float = 0.05
+    ins_velocity_rw: float = 0.005
+    accel_bias_rw: float = 1e-4
     accel_noise_psd: float = 0.05
     aero_error: bool = True
     sigma_aero_scale: tuple[float, float, float] = (0.1, 0.15, 0.1)

@@ -10,15 +10,20 @@ idx   name         meaning
 4     delta_n      north forecast-wind error, m/s
 5-7   du dv dw     Dryden turbulence, body axes, m/s (Eq. 16, 30-31)
 8-9   dv1 dw1      auxiliary states of the second-order v, w shaping filters (Eq. 31)
-10    k_x          relative error of the stability-axis x force coefficient (drag side)
-11    k_y          relative error of the side-force coefficient
-12    k_z          relative error of the stability-axis z force coefficient (lift side)
+10-12 e_n e_e e_d  INS velocity error, m/s: ``V_meas = V_NED + e``
+13-15 b_x b_y b_z  accelerometer bias, body, m/s^2: ``f_meas = f_aero + b``, ``de/dt = C_nb b``
+16    k_x          relative error of the stability-axis x force coefficient (drag side)
+17    k_y          relative error of the side-force coefficient
+18    k_z          relative error of the stability-axis z force coefficient (lift side)
 ====  ===========  =====================================================================
 
-The aerodynamic-error states are beyond the paper: the force in stability axes is
-``F_stab = qbar S diag(1 + k) C_stab^ADB`` (Eq. 13 with scale factors). They keep the
-filter honest when the ADB is wrong by several per cent; without them the filter reads a
-drag error as dynamic pressure (see docs/estimation.md).
+States 10-18 are beyond the paper. The INS states carry the velocity drift of an INS
+integrating biased accelerometers (the DTFT vehicles had no GPS, Sec. V): without them
+the filter trusts a velocity that drifts by metres per second over a two-minute flight.
+The aerodynamic-error states: the force in stability axes is
+``F_stab = qbar S (C_stab^ADB + k |C_stab^ADB|)`` (Eq. 13 with relative errors). They keep
+the filter honest when the ADB is wrong by several per cent; without them the filter
+reads a drag error as dynamic pressure (see docs/estimation.md).
 
 Everything else (filter, smoother, output) indexes the state through these names.
 """
@@ -38,20 +43,32 @@ DV: Final = 6
 DW: Final = 7
 DV1: Final = 8
 DW1: Final = 9
-K_X: Final = 10
-K_Y: Final = 11
-K_Z: Final = 12
+E_N: Final = 10
+E_E: Final = 11
+E_D: Final = 12
+B_X: Final = 13
+B_Y: Final = 14
+B_Z: Final = 15
+K_X: Final = 16
+K_Y: Final = 17
+K_Z: Final = 18
 
 #: Slices of the blocks.
 VEL: Final = slice(0, 3)
 WIND_ERR: Final = slice(3, 5)
 TURB: Final = slice(5, 10)
 TURB_BODY: Final = slice(5, 8)
-AERO: Final = slice(10, 13)
+INS_ERR: Final = slice(10, 13)
+ACC_BIAS: Final = slice(13, 16)
+AERO: Final = slice(16, 19)
 
 BASE_NAMES: Final = ("v_n", "v_e", "v_d", "delta_e", "delta_n", "du", "dv", "dw", "dv1", "dw1")
+INS_NAMES: Final = ("e_n", "e_e", "e_d", "b_x", "b_y", "b_z")
 AERO_NAMES: Final = ("k_x", "k_y", "k_z")
 N_BASE: Final = len(BASE_NAMES)
+"""The 10 states of Eq. 8."""
+N_CORE: Final = N_BASE + len(INS_NAMES)
+"""States always carried (Eq. 8 and the INS errors)."""
 
 #: Measurement layout (Eq. 19): INS velocity then body specific force.
 MEAS_NAMES: Final = ("v_n", "v_e", "v_d", "f_x", "f_y", "f_z")
@@ -74,11 +91,11 @@ class StateLayout:
     @property
     def names(self) -> tuple[str, ...]:
         """State names in order."""
-        return BASE_NAMES + (AERO_NAMES if self.aero_error else ())
+        return BASE_NAMES + INS_NAMES + (AERO_NAMES if self.aero_error else ())
 
     @property
     def n(self) -> int:
-        """Number of states (10 or 13)."""
+        """Number of states (16 or 19)."""
         return len(self.names)
 
     def index(self, name: str) -> int:

@@ -117,6 +117,8 @@ class VadEkf:
         P[st.DELTA_N, st.DELTA_N] = self.wind_sigma[1] ** 2
         P[st.TURB, st.TURB] = dryden_stationary(turb_sigma)
         P[st.TURB, st.TURB] += np.eye(5) * 1e-8  # keep PD where the intensity is zero
+        P[st.INS_ERR, st.INS_ERR] = np.eye(3) * self.config.sigma_ins_v0**2
+        P[st.ACC_BIAS, st.ACC_BIAS] = np.eye(3) * self.config.sigma_accel_bias**2
         if self.n_aero:
             P[st.AERO, st.AERO] = np.diag(np.asarray(self.config.sigma_aero_scale) ** 2)
         return x, P
@@ -158,11 +160,16 @@ class VadEkf:
         x_new[st.VEL] = x[st.VEL] + dt * a
         x_new[st.WIND_ERR] = phi_gm * x[st.WIND_ERR]
         x_new[st.TURB] = Phi_t @ x[st.TURB]
+        # INS error driven by the accelerometer bias: de/dt = C_ned_from_body b
+        F[st.INS_ERR, st.ACC_BIAS] = dt * u.C_bn.T
+        x_new[st.INS_ERR] = x[st.INS_ERR] + dt * (u.C_bn.T @ x[st.ACC_BIAS])
         Q = np.zeros((n, n))
         Q[st.VEL, st.VEL] = np.eye(3) * (cfg.accel_noise_psd * dt)
         Q[st.DELTA_E, st.DELTA_E] = q_gm[0]
         Q[st.DELTA_N, st.DELTA_N] = q_gm[1]
         Q[st.TURB, st.TURB] = Q_t
+        Q[st.INS_ERR, st.INS_ERR] = np.eye(3) * (cfg.ins_velocity_rw**2 * dt)
+        Q[st.ACC_BIAS, st.ACC_BIAS] = np.eye(3) * (cfg.accel_bias_rw**2 * dt)
         if self.n_aero:
             Q[st.AERO, st.AERO] = np.eye(3) * (cfg.aero_scale_rw**2 * dt)
         P = F @ self.P @ F.T + Q
@@ -216,13 +223,19 @@ class VadEkf:
         """Specific-force group (Eq. 19), optionally iterated (Gauss-Newton on the MAP cost)."""
         cfg = self.config
         x_prior = self.x.copy()
-        f_pred, Hf = specific_force(x_prior, u, self.aero, self.n_aero, cfg.tas_min, auto_ref=self._bias_form)
-        assert Hf is not None
+        f_aero, H_aero = specific_force(
+            x_prior, u, self.aero, self.n_aero, cfg.tas_min, auto_ref=self._bias_form
+        )
+        assert H_aero is not None
+        # The accelerometers read the aerodynamic specific force plus their bias.
+        f_pred = f_aero + x_prior[st.ACC_BIAS]
+        Hf = H_aero.copy()
+        Hf[:, st.ACC_BIAS] = np.eye(3)
         R_f = np.eye(3) * (cfg.sigma_f_meas**2 + (cfg.f_model_rel * float(np.linalg.norm(f_pred))) ** 2)
         y0 = f_meas - f_pred
         self.innovation[st.MEAS_FORCE] = y0
         accept, bits = self._gate(1, float(y0 @ np.linalg.solve(Hf @ self.P @ Hf.T + R_f, y0)), dt)
-        self._cache_u, self._cache_f, self._cache_H = u, f_pred, Hf
+        self._cache_u, self._cache_f, self._cache_H = u, f_aero, H_aero
         if not accept:
             return bits
         # Reference |C_stab| of the prior, held through the iterations (bias form).
@@ -236,7 +249,9 @@ class VadEkf:
             if it > 0:
                 f_i, H_i = specific_force(xi, u, self.aero, self.n_aero, cfg.tas_min, c_ref=c_ref)
                 assert H_i is not None
-                Hf = H_i
+                Hf = H_i.copy()
+                Hf[:, st.ACC_BIAS] = np.eye(3)
+                f_i = f_i + xi[st.ACC_BIAS]
                 y = f_meas - f_i - Hf @ (x_prior - xi)  # linearised about xi
             K = np.linalg.solve(Hf @ P_prior @ Hf.T + R_f, Hf @ P_prior).T
             if self.n_aero and cfg.aero_error_mode == "consider":
@@ -246,8 +261,8 @@ class VadEkf:
         P = IKH @ P_prior @ IKH.T + K @ R_f @ K.T
         self.P = 0.5 * (P + P.T)
         # First-order force at the posterior, reused by the next prediction.
-        self._cache_f = f_pred + Hf @ (xi - x_prior)
-        self._cache_H = Hf
+        self._cache_f = f_aero + H_aero @ (xi - x_prior)
+        self._cache_H = H_aero
         self.x = xi
         return bits
 
@@ -260,8 +275,9 @@ class VadEkf:
         self.innovation[:] = np.nan
         if np.all(np.isfinite(v_meas)):
             Hv = np.zeros((3, n))
-            Hv[0, 0] = Hv[1, 1] = Hv[2, 2] = 1.0
-            y = v_meas - self.x[st.VEL]
+            Hv[:, st.VEL] = np.eye(3)
+            Hv[:, st.INS_ERR] = np.eye(3)
+            y = v_meas - self.x[st.VEL] - self.x[st.INS_ERR]
             self.innovation[st.MEAS_VEL] = y
             bits |= self._group(0, Hv, self.R_v, y, dt)
         else:
