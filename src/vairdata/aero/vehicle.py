@@ -280,7 +280,7 @@ class Vehicle:
             self._fill_bank_cache(variables, cache)
         ctx = Context(
             variables,
-            self.functions,
+            self._eval_functions,
             self._table_inputs,
             self._table_eval(representation, cache),
             n,
@@ -303,15 +303,15 @@ class Vehicle:
 
     def force_coefficients(self, state: AeroState, representation: str = "surrogate") -> AeroCoefficients:
         """Body-axis force coefficients and analytic derivatives (Eq. 13, 26-28)."""
+        state = _as_arrays(state)
         out = self._force_coefficients(state, representation)
-        alpha = np.asarray(state.alpha, dtype=float).reshape(-1)
+        alpha = state.alpha
         ca, sa = np.cos(alpha), np.sin(alpha)
         x, y, z = out.c_body[:, 0], out.c_body[:, 1], out.c_body[:, 2]
         out.c_stability = np.stack([ca * x + sa * z, y, -sa * x + ca * z], axis=1)  # M_s2b^T c_body
         return out
 
     def _force_coefficients(self, state: AeroState, representation: str) -> AeroCoefficients:
-        state = _as_arrays(state)
         c, g = self.native_coefficients(state, representation)
         alpha, beta = state.alpha, state.beta
         frame = self.force_frame
