@@ -12,8 +12,6 @@ Every output path is checked before the first file is written, so a refused run
 
 from __future__ import annotations
 
-import json
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,14 +34,6 @@ class MissionResult:
 def estimate_path(out_dir: Path, method: str) -> Path:
     """File name of a method's estimate in a run directory (``estimate_<method>.nc``)."""
     return out_dir / f"estimate_{method}.nc"
-
-
-def _json_safe(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 def run_mission(
@@ -79,7 +69,7 @@ def run_mission(
     from vairdata.errors import InputError
     from vairdata.estimation import estimate, evaluate
     from vairdata.io.forecast import open_forecast
-    from vairdata.io.netcdf import check_can_write, write_bytes_atomic, write_netcdf_atomic
+    from vairdata.io.netcdf import check_can_write, write_json_atomic, write_netcdf_atomic
     from vairdata.simulation.scenario import load_scenario
     from vairdata.simulation.simulate import simulate, write_result
 
@@ -113,8 +103,7 @@ def run_mission(
         ds = estimate(sim.flight, forecast, vehicle, method=method)
         result.files[f"estimate_{method}"] = write_netcdf_atomic(ds, estimate_path(out, method), force=force)
         result.stats[method] = evaluate(ds, sim.truth)
-    evaluation = json.dumps(_json_safe(result.stats), indent=2).encode()
-    result.files["evaluation"] = write_bytes_atomic(evaluation, out / "evaluation.json", force=force)
+    result.files["evaluation"] = write_json_atomic(result.stats, out / "evaluation.json", force=force)
     if report:
         from vairdata.report.build import write_report
 

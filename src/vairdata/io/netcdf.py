@@ -11,9 +11,11 @@ replaced when ``force`` is given.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -127,30 +129,48 @@ def write_netcdf_atomic(ds: xr.Dataset, path: str | os.PathLike[str], force: boo
     force
         Replace an existing file.
     """
-    path = check_can_write(path, force)
     encoded = encode_for_file(ds)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    return write_atomic(path, lambda tmp: encoded.to_netcdf(tmp, engine="netcdf4", format="NETCDF4"), force)
+
+
+def write_atomic(path: str | os.PathLike[str], write: Callable[[Path], object], force: bool = False) -> Path:
+    """Run ``write(tmp)`` on a temporary file beside ``path``, then rename it into place.
+
+    The temporary file is removed if ``write`` fails; ``path`` is never half-written and
+    an existing ``path`` is only replaced with ``force``. The file gets the mode a plain
+    ``open`` would give (``mkstemp`` makes 0600 files).
+    """
+    path = check_can_write(path, force)
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
+    tmp = Path(name)
     try:
-        encoded.to_netcdf(tmp, engine="netcdf4", format="NETCDF4")
+        write(tmp)
         os.chmod(tmp, _umask_mode())
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
     return path
 
 
 def write_bytes_atomic(data: bytes, path: str | os.PathLike[str], force: bool = False) -> Path:
-    """Write raw bytes atomically (same rules as :func:`write_netcdf_atomic`)."""
-    path = check_can_write(path, force)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-        os.chmod(tmp, _umask_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    """Write raw bytes atomically (same rules as :func:`write_atomic`)."""
+    return write_atomic(path, lambda tmp: tmp.write_bytes(data), force)
+
+
+def json_safe(obj: object) -> object:
+    """``obj`` with non-finite floats replaced by ``None`` (strict JSON has no NaN)."""
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    return obj
+
+
+def write_json_atomic(obj: object, path: str | os.PathLike[str], force: bool = False) -> Path:
+    """Write ``obj`` as indented strict JSON, atomically."""
+    text = json.dumps(json_safe(obj), indent=2, allow_nan=False) + "\n"
+    return write_atomic(path, lambda tmp: tmp.write_text(text), force)
