@@ -57,9 +57,17 @@ def _states_to_tas(inp: FlightInputs, x: FloatArray, P: FloatArray) -> tuple[Flo
 
 
 def _filter_dataset(
-    inp: FlightInputs, config: FilterConfig, run: EkfRun, x: FloatArray, P: FloatArray, method: str
+    inp: FlightInputs,
+    config: FilterConfig,
+    run: EkfRun,
+    x: FloatArray,
+    P: FloatArray,
+    method: str,
+    tas_shift: FloatArray | None = None,
 ) -> xr.Dataset:
     tas_b, P_tas = _states_to_tas(inp, x, P)
+    if tas_shift is not None:
+        tas_b = tas_b + tas_shift
     wind_n = inp.wind_n + x[:, st.DELTA_N]
     wind_e = inp.wind_e + x[:, st.DELTA_E]
     std = np.sqrt(np.clip(np.diagonal(P, axis1=1, axis2=2), 0.0, None))
@@ -153,8 +161,8 @@ def estimate(
         store_for_smoother=(method == "smoother" and not consider),
     )
     if method == "smoother" and consider:
-        xs, Ps = _consider_smoother(inp, config, aero, steps, run)
-        return _filter_dataset(inp, config, run, xs, Ps, method)
+        shift = _consider_smoother(inp, config, aero, steps, run)
+        return _filter_dataset(inp, config, run, run.x, run.P, method, tas_shift=shift)
     if method == "smoother":
         xs, Ps = rts_smooth(run)
         return _filter_dataset(inp, config, run, xs, Ps, method)
@@ -163,24 +171,25 @@ def estimate(
 
 def _consider_smoother(
     inp: FlightInputs, config: FilterConfig, aero: AeroModel, steps: list[Any], run13: EkfRun
-) -> tuple[FloatArray, FloatArray]:
-    """RTS smoother with the aero-error states as consider parameters.
+) -> FloatArray:
+    """Smoothing correction of the body TAS vector for a filter with consider aero states.
 
-    The RTS recursion run directly over the consider (Schmidt) forward pass was found
-    unstable when the consider prior is large (10 %), and the smoother of the filter
-    without aero-error states inherits its overconfidence in the ADB. So: the forward
-    consider filter gives the estimate and the covariance; the smoother of the filter
-    conditioned on the ADB (same model, no aero-error states) gives the *correction*
-    the rest of the flight brings, ``x_s10 - x_f10``; the covariance stays the consider
-    filter's (no reduction is claimed: under an ADB error the correction itself is
-    biased).
+    An RTS pass straight over the consider (Schmidt) forward pass was found unstable with
+    a 10 % consider prior, and the RTS smoother of the filter without aero-error states is
+    as overconfident in the ADB as that filter: with a drag error it moves the airspeed
+    to the dynamic pressure the wrong drag implies. What the rest of the flight does tell
+    without leaning on the ADB's level is the direction of the airflow: so the smoother
+    takes the consider EKF's output and adds the RTS correction (of the ADB-conditioned
+    filter, same model, no aero-error states) to the lateral and normal body TAS
+    components ``v, w`` only; the along-axis component, hence TAS and Mach, and all
+    stated sigmas stay the consider filter's. Returns the (N, 3) shift of ``tas_body``.
     """
     cfg10 = config.replace(aero_error=False)
     ekf10 = VadEkf(cfg10, aero, inp.wind_sigma, inp.wind_scale_m)
     run10 = run_ekf(ekf10, inp.time, steps, inp.v_meas, inp.f_meas, inp.turb_sigma, store_for_smoother=True)
-    xs10, _ = rts_smooth(run10)
-    nb = st.N_CORE
-    xs = run13.x.copy()
-    xs[:, :nb] += xs10 - run10.x
-    Ps = run13.P.copy()
-    return xs, Ps
+    xs10, Ps10 = rts_smooth(run10)
+    tas_s, _ = _states_to_tas(inp, xs10, Ps10)
+    tas_f, _ = _states_to_tas(inp, run10.x, run10.P)
+    shift = tas_s - tas_f
+    shift[:, 0] = 0.0
+    return shift
