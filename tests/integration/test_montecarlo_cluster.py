@@ -50,6 +50,8 @@ def _env() -> dict[str, str]:
         PYTHONUNBUFFERED="1",
         # a task whose worker dies is not retried on another worker: it fails at once
         DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="0",
+        # one task at a time per worker: no other run is queued on a worker that dies
+        DASK_DISTRIBUTED__SCHEDULER__WORKER_SATURATION="1.0",
     )
     return env
 
@@ -220,9 +222,25 @@ def test_a_run_that_kills_its_worker_is_recorded_as_failed(scheduler: str, tmp_p
         run_function="vairdata.montecarlo.synthetic:run_one",
     )
     out = run_campaign(spec, tmp_path / "mc", scheduler=scheduler)  # allowed-failures = 0 (fixture)
-    assert out.failed == [1]
-    (failure,) = out.summary["failures"]
-    assert "KilledWorker" in failure["error"] and failure["seed"] > 0
-    assert out.summary["campaign"]["completed"] == 2
+    # Run 1 kills its worker. With allowed-failures = 0 a run that happened to be handed to
+    # the same worker at that moment fails with it; each failure is recorded, none dropped.
+    assert 1 in out.failed
+    failures = {f["run"]: f for f in out.summary["failures"]}
+    assert set(failures) == set(out.failed)
+    assert all("KilledWorker" in f["error"] and f["seed"] > 0 for f in failures.values())
+    assert out.summary["campaign"]["completed"] == 3 - len(out.failed)
     with Client(scheduler, timeout="30s") as client:  # the nanny restarts the worker
         client.wait_for_workers(2, timeout=30)
+
+
+def test_a_run_function_the_workers_cannot_import_is_bad_input(
+    scheduler: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from vairdata.errors import InputError
+    from vairdata.montecarlo.campaign import CampaignSpec, run_campaign
+
+    (tmp_path / "only_here.py").write_text("def run(scenario, index, seed, options):\n    return {}\n")
+    monkeypatch.syspath_prepend(str(tmp_path))  # importable by this process, not by the workers
+    spec = CampaignSpec(scenario={}, runs=2, run_function="only_here:run")
+    with pytest.raises(InputError, match="cannot run the campaign"):
+        run_campaign(spec, tmp_path / "mc", scheduler=scheduler)

@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from vairdata.errors import InputError
+from vairdata.errors import InputError, VairdataError
 from vairdata.io.netcdf import write_bytes_atomic
 from vairdata.montecarlo.dispersions import apply_dispersions, parse_dispersions
 
@@ -375,6 +375,7 @@ def run_campaign(
     retry_failed: bool = False,
     progress: bool = False,
     run_fn: RunFunction | None = None,
+    worker_timeout_s: float = 60.0,
 ) -> CampaignOutcome:
     """Run (or resume) a campaign and aggregate it.
 
@@ -397,6 +398,8 @@ def run_campaign(
     run_fn
         A callable to use instead of importing ``spec.run_function`` (it must be
         picklable to the workers).
+    worker_timeout_s
+        How long to wait for the first worker of the cluster.
     """
     from vairdata.montecarlo.aggregate import aggregate_campaign
 
@@ -416,8 +419,20 @@ def run_campaign(
     if pending:
         log.info("campaign %s: %d runs to do, %d already on disk", out, len(pending), skipped)
         ctx = _borrowed(client) if client is not None else open_client(scheduler, workers)
-        with ctx as cl, _Progress(spec.runs, skipped, progress) as bar:
-            ran = _map_runs(cl, fn, spec, out, pending, bar)
+        try:
+            with ctx as cl:
+                _preflight(cl, spec.run_function if run_fn is None else None, worker_timeout_s)
+                with _Progress(spec.runs, skipped, progress) as bar:
+                    ran = _map_runs(cl, fn, spec, out, pending, bar)
+        except KeyboardInterrupt:
+            ok, bad = completed_runs(out)
+            log.warning(
+                "interrupted: %d of %d runs on disk in %s; run the same command again to resume",
+                len(ok | bad),
+                spec.runs,
+                out / RUNS_DIR,
+            )
+            raise
     wall = time.perf_counter() - t0
     summary = aggregate_campaign(out, spec.runs, name=spec.name, wall_time_s=wall)
     failed = [int(f["run"]) for f in summary["failures"]]
@@ -427,6 +442,25 @@ def run_campaign(
 @contextmanager
 def _borrowed(client: Any) -> Iterator[Any]:
     yield client
+
+
+def _importable(run_function: str) -> bool:
+    resolve_run_function(run_function)
+    return True
+
+
+def _preflight(client: Any, run_function: str | None, worker_timeout_s: float) -> None:
+    """Wait for a worker; check that every worker can import the run function."""
+    try:
+        client.wait_for_workers(1, timeout=worker_timeout_s)
+    except TimeoutError:
+        raise VairdataError(f"no dask worker joined the scheduler within {worker_timeout_s:g} s") from None
+    if run_function is None:
+        return
+    try:
+        client.run(_importable, run_function)
+    except Exception as exc:  # re-raised from the worker
+        raise InputError(f"a dask worker cannot run the campaign: {exc}", field="--scheduler") from None
 
 
 def _map_runs(
