@@ -6,10 +6,24 @@ seconds and the UTC origin given separately (``--t0``). Everything read is check
 missing or mis-united variable, a non-finite sample, a time axis that is not strictly
 increasing or a value out of its physical range is an :class:`InputError` naming the
 file and the field.
+
+Documented exceptions (docs/reliability.md), each a warning, then a flag in the estimate:
+
+- **INS velocity dropout**: ``NaN`` in ``v_n``, ``v_e`` or ``v_d`` (a NetCDF fill value,
+  an empty CSV cell) is the INS without a velocity solution on that row: the filter
+  skips the velocity measurement there (``quality`` bit 8). The first sample must have
+  a velocity (the filter starts from it); ``inf`` is always an error.
+- **Jittered rate**: any strictly increasing time axis is accepted; each prediction
+  uses its own step.
+- **Data gaps**: a step longer than :data:`GAP_FACTOR` times the median step is a gap
+  (missing rows). Up to :data:`MAX_GAP_S` it is bridged by the filter's prediction (a
+  warning; the sample after the gap is flagged, ``quality`` bit 32); longer is an error.
+- **Unknown columns**: a column that is not in the contract is ignored, with a warning.
 """
 
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 
@@ -26,6 +40,15 @@ from vairdata.io.variables import (
     FLIGHT_LOG_REQUIRED,
     units_match,
 )
+
+log = logging.getLogger(__name__)
+
+#: INS velocity columns: NaN there is a documented dropout, not an error.
+INS_VELOCITY: tuple[str, ...] = ("v_n", "v_e", "v_d")
+#: A time step longer than this many median steps is a data gap (missing rows).
+GAP_FACTOR = 2.0
+#: Longest data gap (s) bridged by prediction; a longer one is an input error.
+MAX_GAP_S = 1.0
 
 #: Physical range of each variable: values outside are an input error.
 _RANGES: dict[str, tuple[float, float]] = {
@@ -58,8 +81,35 @@ def _expected_units(name: str) -> str | None:
     return None
 
 
+def data_gaps(time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Data gaps of a strictly increasing time axis.
+
+    Returns
+    -------
+    index, length_s
+        The sample right after each gap (a step longer than :data:`GAP_FACTOR` median
+        steps) and the length of that step, s.
+    """
+    time = np.asarray(time, dtype=float)
+    if time.size < 3:
+        return np.zeros(0, dtype=np.intp), np.zeros(0)
+    steps = np.diff(time)
+    k = np.flatnonzero(steps > GAP_FACTOR * float(np.median(steps)))
+    return k + 1, steps[k]
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) index pairs of the runs of True in a boolean array."""
+    edges = np.diff(np.r_[0, mask.astype(np.int8), 0])
+    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist(), strict=True))
+
+
 def validate_flight_log(ds: xr.Dataset, path: str | os.PathLike[str] | None = None) -> xr.Dataset:
     """Check a flight log against the contract; return it with float64 variables.
+
+    A data gap (missing rows) up to :data:`MAX_GAP_S` and ``NaN`` INS velocity rows
+    (a dropout) are accepted with a warning (module docstring); a column outside the
+    contract is ignored with a warning.
 
     Raises
     ------
@@ -79,6 +129,20 @@ def validate_flight_log(ds: xr.Dataset, path: str | os.PathLike[str] | None = No
         k = int(np.flatnonzero(steps <= 0)[0])
         kind = "duplicate" if steps[k] == 0 else "decreasing"
         raise InputError(f"{kind} time at sample {k + 1} (t = {time[k + 1]:.6g} s)", path, "time")
+    gap_at, gap_len = data_gaps(time)
+    if gap_at.size:
+        worst = int(np.argmax(gap_len))
+        where = f"{gap_len[worst]:.3g} s before t = {time[gap_at[worst]]:.6g} s"
+        if gap_len[worst] > MAX_GAP_S:
+            raise InputError(
+                f"data gap of {where} (rows missing; at most {MAX_GAP_S:g} s is bridged by prediction)",
+                path,
+                "time",
+            )
+        log.warning(
+            "%s: 'time': %d data gap(s), longest %s: bridged by prediction, the sample after each "
+            "gap flagged in 'quality' (bit 32)", path, gap_at.size, where,
+        )
     for name in FLIGHT_LOG_REQUIRED:
         if name not in ds.variables:
             raise InputError("missing variable", path, name)
@@ -87,6 +151,7 @@ def validate_flight_log(ds: xr.Dataset, path: str | os.PathLike[str] | None = No
         name = str(var_name)
         expected = _expected_units(name)
         if expected is None:
+            log.warning("%s: '%s' is not a flight-log variable of the contract; ignored", path, name)
             continue
         var = ds[name]
         if var.dims != ("time",):
@@ -98,6 +163,8 @@ def validate_flight_log(ds: xr.Dataset, path: str | os.PathLike[str] | None = No
             raise InputError(f"units '{units}' but the contract says '{expected}'", path, str(name))
         values = np.asarray(var.values, dtype=float)
         finite = np.isfinite(values)
+        if name in INS_VELOCITY:
+            finite |= np.isnan(values)  # a dropout, checked below; inf stays an error
         if not np.all(finite):
             k = int(np.flatnonzero(~finite)[0])
             raise InputError(
@@ -114,8 +181,31 @@ def validate_flight_log(ds: xr.Dataset, path: str | os.PathLike[str] | None = No
                 str(name),
             )
         out[name] = ("time", values, {**var.attrs, "units": expected})
+    _check_ins_dropouts(out, time, path)
     out = out.assign_coords(time=("time", time, {"units": "s"}))
     return out
+
+
+def _check_ins_dropouts(ds: xr.Dataset, time: np.ndarray, path: str | os.PathLike[str] | None) -> None:
+    """NaN INS velocity rows: a documented dropout (warning), but not at the first sample."""
+    missing = np.zeros(time.size, dtype=bool)
+    for name in INS_VELOCITY:
+        missing |= np.isnan(np.asarray(ds[name].values, dtype=float))
+    if not missing.any():
+        return
+    if missing[0]:
+        name = next(n for n in INS_VELOCITY if np.isnan(float(ds[n].values[0])))
+        raise InputError(
+            "INS velocity missing (NaN) at the first sample: the filter starts from it; "
+            "trim the log to start with a velocity", path, name,
+        )
+    runs = _runs(missing)
+    start, stop = max(runs, key=lambda r: time[r[1] - 1] - time[r[0]])
+    log.warning(
+        "%s: 'v_n, v_e, v_d': INS velocity missing (NaN) on %d samples in %d dropout(s), longest "
+        "%.3g s from t = %.6g s: bridged by prediction, flagged in 'quality' (bit 8)",
+        path, int(missing.sum()), len(runs), time[stop - 1] - time[start], time[start],
+    )
 
 
 def control_names(ds: xr.Dataset) -> list[str]:
