@@ -5,8 +5,10 @@ parallel efficiency of at least 80 % from 1 to 2 workers.
 
 Method: the same campaign (scenario, seed, methods) is run on a LocalCluster with 1
 worker and then with 2 workers, each into a fresh directory; the cluster is started
-before the clock starts and the vehicle is loaded on every worker first (a one-off per
-worker process), so the times are those of the runs and their persistence/aggregation.
+before the clock starts and every worker first does one 3-s run (loading the vehicle
+and compiling what is compiled: a one-off per worker process, reported as
+``warm_up_per_worker_s``), so the times are those of the runs and their
+persistence/aggregation.
 Efficiency = T(1 worker) / (2 T(2 workers)). The per-run time is reported too, from
 which the time of a 200-run campaign follows when fewer runs are measured:
 ``T_200 ~= 200 / n * T_n(2 workers)``.
@@ -30,11 +32,17 @@ import time
 from pathlib import Path
 
 
-def _warm(vehicle: str) -> str:
-    from vairdata.montecarlo.runner import _vehicle
+def _warm(scenario: dict, methods: list[str]) -> float:
+    """One short run on this worker: loads the vehicle, compiles what is compiled."""
+    import copy
 
-    _vehicle(vehicle)
-    return vehicle
+    from vairdata.montecarlo.runner import run_one
+
+    short = copy.deepcopy(scenario)
+    short["stop"]["max_time_s"] = 3.0
+    t0 = time.perf_counter()
+    run_one(short, 0, 0, {"methods": methods, "t_start": 1.0})
+    return time.perf_counter() - t0
 
 
 def measure(runs: int, workers: int, methods: list[str], scenario: str, seed: int, root: Path) -> dict:
@@ -63,7 +71,7 @@ def measure(runs: int, workers: int, methods: list[str], scenario: str, seed: in
         ) as cluster,
         Client(cluster) as client,
     ):
-        client.run(_warm, str(camp.scenario["vehicle"]["name"]))
+        warm = client.run(_warm, camp.scenario, methods)
         t0 = time.perf_counter()
         outcome = run_campaign(spec, root / f"w{workers}", client=client)
         wall = time.perf_counter() - t0
@@ -77,6 +85,7 @@ def measure(runs: int, workers: int, methods: list[str], scenario: str, seed: in
         # share of the time the workers were busy with runs (the engine's own efficiency)
         "utilisation": timing["run_time_total_s"] / (workers * wall),
         "failed": len(outcome.failed),
+        "warm_up_s": max(warm.values()),
     }
 
 
@@ -106,6 +115,7 @@ def main() -> None:
         "worker_utilisation": [round(one["utilisation"], 3), round(two["utilisation"], 3)],
         "projected_200_runs_2_workers_s": round(200.0 / args.runs * two["wall_s"], 1),
         "failed": [one["failed"], two["failed"]],
+        "warm_up_per_worker_s": round(two["warm_up_s"], 2),
         "machine": {
             "cpus": os.cpu_count(),
             "processor": platform.processor() or platform.machine(),
