@@ -64,7 +64,9 @@ class FilterConfig:
         same force; ``bias`` is less nonlinear.
     sigma_aero_scale
         Prior 1-sigma of ``(k_x, k_y, k_z)``, the relative errors of the stability-axis
-        force coefficients (drag, side force, lift side).
+        force coefficients (drag, side force, lift side): 10 %, 15 %, 7 % by default
+        (lift, the largest and best-measured coefficient, is usually known best; side
+        force worst).
     aero_scale_rw
         Random-walk intensity of each aero-error state, 1/sqrt(s) (the error may change
         with Mach number along the flight).
@@ -117,7 +119,7 @@ class FilterConfig:
     accel_bias_rw: float = 1e-4
     accel_noise_psd: float = 0.05
     aero_error: bool = True
-    sigma_aero_scale: tuple[float, float, float] = (0.1, 0.15, 0.1)
+    sigma_aero_scale: tuple[float, float, float] = (0.1, 0.15, 0.07)
     aero_scale_rw: float = 0.002
     wind_sigma_east: float | None = None
     wind_sigma_north: float | None = None
