@@ -1,0 +1,800 @@
+"""A vehicle's aerodynamic database flattened into a numba-friendly program (Eq. 24-28).
+
+:meth:`vairdata.aero.Vehicle.force_coefficients` walks the ADB's expression trees with
+numpy arrays: general, but about a hundred microseconds per sample. For the compiled
+filter kernel the same trees are translated once, here, into a straight-line register
+program (integer instruction rows plus a float pool holding the constants, the table
+grids and the surrogate weights) that :func:`eval_force_coefficients` runs in nopython
+mode with forward-mode derivatives with respect to ``(alpha, beta, mach, tas)``: the
+chain rule of Eq. 26-28 node by node, exactly as :mod:`vairdata.aero.expr` does it.
+
+Only the vehicle's public data are read (``terms``, ``functions``, ``tables`` with their
+``GridTable`` and ``TanhNet``, reference lengths, ``force_frame``, ``term_scale``,
+``control_names``, ``other_inputs``); :mod:`vairdata.aero` is not modified. The
+representations ``table`` (clamped multilinear) and ``surrogate`` (tanh networks with
+their PCHIP input normalisation) are supported; ``spline`` raises
+:class:`NotImplementedError` (the caller then keeps the Python filter).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+# Variable slots (the leaf values of the expressions).
+V_ALPHA, V_BETA, V_MACH, V_TAS, V_QBAR, V_ALT, V_P, V_Q, V_R = range(9)
+V_BI2VEL, V_CI2VEL, V_UAERO, V_VAERO, V_WAERO, V_CLSQ = range(9, 15)
+N_FIXED_VARS = 15
+_FIXED = {
+    "alpha": V_ALPHA, "beta": V_BETA, "mach": V_MACH, "tas": V_TAS, "qbar": V_QBAR, "altitude": V_ALT,
+    "p": V_P, "q": V_Q, "r": V_R, "bi2vel": V_BI2VEL, "ci2vel": V_CI2VEL, "u_aero": V_UAERO,
+    "v_aero": V_VAERO, "w_aero": V_WAERO, "clsq": V_CLSQ,
+}  # fmt: skip
+
+# Opcodes. Row layout: (op, dst, a, b, c).
+OP_CONST, OP_VAR, OP_MUL, OP_SCALE, OP_ADD, OP_SUB, OP_DIV, OP_POW = range(8)
+OP_UNARY, OP_MIN, OP_MAX, OP_CMP, OP_AND, OP_OR, OP_NOT, OP_IFTHEN = range(8, 16)
+OP_SWITCH, OP_INTERP1, OP_TABLE_LIN, OP_TABLE_NET, OP_ACCUM, OP_CLSQ, OP_ATAN2 = range(16, 23)
+UNARY = (
+    "sqrt", "abs", "sign", "sin", "cos", "tan", "asin", "acos", "atan", "exp", "ln", "log10", "log2",
+    "toradians", "todegrees", "square", "integer", "floor", "ceil", "fraction",
+)  # fmt: skip
+CMP = ("lt", "le", "gt", "ge", "eq", "nq")
+FRAMES = {"body": 0, "axial_normal": 1, "wind": 2, "stability": 3}
+MAX_TABLE_DIM = 8
+# float scratch: c (3), g (12), xs, parts, frac, inv_h, inside, u, du_dx, du (8 each)
+SC_C, SC_G, SC_XS, SC_PARTS, SC_FRAC, SC_INVH, SC_IN, SC_U, SC_DUDX, SC_DU = (
+    0,
+    3,
+    15,
+    23,
+    31,
+    39,
+    47,
+    55,
+    63,
+    71,
+)
+N_SCRATCH = 79
+
+
+@dataclass
+class AeroProgram:
+    """The flattened ADB of one vehicle and representation (all arrays contiguous)."""
+
+    code: IntArray  # (n_instr, 5)
+    pool: FloatArray  # constants, grids, weights
+    ipool: IntArray  # table metadata and argument lists
+    n_reg: int
+    n_vars: int
+    control_names: tuple[str, ...]
+    other_values: FloatArray  # defaults of the vehicle's other inputs (the filter never passes them)
+    frame: int
+    term_scale: float
+    span_m: float
+    chord_m: float
+    representation: str
+    uses_clsq: bool
+
+    def workspace(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, NDArray[np.int64]]:
+        """Preallocated register values and gradients, variables, float and int scratch."""
+        return (
+            np.zeros(self.n_reg),
+            np.zeros((self.n_reg, 4)),
+            np.zeros((self.n_vars, 5)),
+            np.zeros(N_SCRATCH),
+            np.zeros(MAX_TABLE_DIM, dtype=np.int64),
+        )
+
+
+class _Builder:
+    def __init__(self, vehicle: Any, representation: str) -> None:
+        self.v = vehicle
+        self.rep = representation
+        self.code: list[tuple[int, int, int, int, int]] = []
+        self.pool: list[float] = []
+        self.ipool: list[int] = []
+        self.n_reg = 0
+        self.memo: dict[str, int] = {}
+        self.table_memo: dict[str, int] = {}  # table id -> ipool offset of its data
+        self.vars: dict[str, int] = dict(_FIXED)
+        for k, name in enumerate(vehicle.control_names):
+            self.vars[f"ctrl:{name}"] = N_FIXED_VARS + k
+        self.n_ctrl = len(vehicle.control_names)
+        for k, prop in enumerate(vehicle.other_inputs):
+            self.vars[f"other:{prop}"] = N_FIXED_VARS + self.n_ctrl + k
+
+    def reg(self) -> int:
+        self.n_reg += 1
+        return self.n_reg - 1
+
+    def const(self, x: float) -> int:
+        self.pool.append(float(x))
+        return len(self.pool) - 1
+
+    def emit(self, op: int, a: int = 0, b: int = 0, c: int = 0) -> int:
+        d = self.reg()
+        self.code.append((op, d, a, b, c))
+        return d
+
+    def arglist(self, regs: list[int]) -> int:
+        off = len(self.ipool)
+        self.ipool.extend(regs)
+        return off
+
+    def node(self, node: Any) -> int:
+        from vairdata.aero.expr import Const, FuncRef, Leaf, Op, TableRef
+
+        if isinstance(node, Const):
+            return self.emit(OP_CONST, self.const(node.value))
+        if isinstance(node, Leaf):
+            if node.name not in self.vars:
+                raise NotImplementedError(f"variable {node.name!r} not supported by the kernel")
+            return self.emit(OP_VAR, self.vars[node.name], self.const(node.scale))
+        if isinstance(node, FuncRef):
+            if node.name not in self.memo:
+                self.memo[node.name] = self.node(self.v.functions[node.name])
+            return self.memo[node.name]
+        if isinstance(node, TableRef):
+            return self.table(node.table)
+        if isinstance(node, Op):
+            return self.op(node)
+        raise NotImplementedError(f"node {node!r}")
+
+    def op(self, node: Any) -> int:
+        from vairdata.aero.expr import Const
+
+        name, args = node.op, node.args
+        if name == "product":
+            scalar = 1.0
+            if isinstance(args[0], Const) and len(args) > 1:
+                scalar, args = args[0].value, args[1:]
+            r = self.node(args[0])
+            for a in args[1:]:
+                r = self.emit(OP_MUL, r, self.node(a))
+            if scalar != 1.0:
+                r = self.emit(OP_SCALE, r, self.const(scalar))
+            return r
+        if name in ("sum", "difference", "avg"):
+            r = self.node(args[0])
+            for a in args[1:]:
+                r = self.emit(OP_SUB if name == "difference" else OP_ADD, r, self.node(a))
+            if name == "avg":
+                r = self.emit(OP_SCALE, r, self.const(1.0 / len(args)))
+            return r
+        if name == "quotient":
+            return self.emit(OP_DIV, self.node(args[0]), self.node(args[1]))
+        if name == "atan2":
+            return self.emit(OP_ATAN2, self.node(args[0]), self.node(args[1]))
+        if name == "pow":
+            return self.emit(OP_POW, self.node(args[0]), self.node(args[1]))
+        if name in UNARY:
+            return self.emit(OP_UNARY, self.node(args[0]), UNARY.index(name))
+        if name in ("min", "max"):
+            r = self.node(args[0])
+            for a in args[1:]:
+                r = self.emit(OP_MIN if name == "min" else OP_MAX, r, self.node(a))
+            return r
+        if name in CMP:
+            return self.emit(OP_CMP, self.node(args[0]), self.node(args[1]), CMP.index(name))
+        if name in ("and", "or"):
+            # a one-argument and/or is the argument's truth value: AND with itself
+            r = self.node(args[0])
+            r = self.emit(OP_AND if name == "and" else OP_OR, r, r)
+            for a in args[1:]:
+                r = self.emit(OP_AND if name == "and" else OP_OR, r, self.node(a))
+            return r
+        if name == "not":
+            return self.emit(OP_NOT, self.node(args[0]))
+        if name == "ifthen":
+            regs = [self.node(a) for a in args]
+            return self.emit(OP_IFTHEN, regs[0], regs[1], regs[2])
+        if name == "switch":
+            idx = self.node(args[0])
+            choices = [self.node(a) for a in args[1:]]
+            return self.emit(OP_SWITCH, idx, self.arglist(choices), len(choices))
+        if name == "interpolate1d":
+            x = self.node(args[0])
+            rest = [self.node(a) for a in args[1:]]
+            return self.emit(OP_INTERP1, x, self.arglist(rest), len(rest) // 2)
+        raise NotImplementedError(f"operator {name!r} not supported by the kernel")
+
+    def table(self, tid: str) -> int:
+        entry = self.v.tables[tid]
+        ins = [self.node(e) for e in entry.inputs]
+        if tid not in self.table_memo:
+            self.table_memo[tid] = self._table_data(tid)
+        meta = self.table_memo[tid]
+        return self.emit(
+            OP_TABLE_LIN if self.rep == "table" else OP_TABLE_NET, meta, self.arglist(ins), len(ins)
+        )
+
+    def _table_data(self, tid: str) -> int:
+        entry = self.v.tables[tid]
+        grid = entry.grid
+        d = grid.ndim
+        if d > MAX_TABLE_DIM:
+            raise NotImplementedError(f"table {tid} has {d} inputs (kernel limit {MAX_TABLE_DIM})")
+        if self.rep == "table":
+            # ipool: d, values offset, then per dim (bp offset, size, stride)
+            vals = np.ascontiguousarray(grid.values, dtype=float)
+            voff = len(self.pool)
+            self.pool.extend(vals.ravel().tolist())
+            strides = [s // 8 for s in vals.strides]
+            meta = [d, voff]
+            for k, bp in enumerate(grid.breakpoints):
+                off = len(self.pool)
+                self.pool.extend(np.asarray(bp, dtype=float).tolist())
+                meta += [off, int(bp.size), int(strides[k])]
+            return self.arglist(meta)
+        if self.rep == "surrogate":
+            from scipy.interpolate import PchipInterpolator
+
+            if entry.net is None:
+                self.v.train_surrogates()
+            net = entry.net
+            H, dd = net.W1.shape
+            # ipool: d, H, offsets of W1, b1, w2, (b2, out_scale, out_mean); per input: bp off, nbp, coef off
+            w1 = len(self.pool)
+            self.pool.extend(np.asarray(net.W1, dtype=float).ravel().tolist())
+            b1 = len(self.pool)
+            self.pool.extend(np.asarray(net.b1, dtype=float).tolist())
+            w2 = len(self.pool)
+            self.pool.extend(np.asarray(net.w2, dtype=float).tolist())
+            sc = len(self.pool)
+            self.pool.extend([float(net.b2), float(net.out_scale), float(net.out_mean)])
+            meta = [dd, H, w1, b1, w2, sc]
+            for bp in net.breakpoints:
+                bp = np.asarray(bp, dtype=float)
+                off = len(self.pool)
+                self.pool.extend(bp.tolist())
+                if bp.size < 2:
+                    meta += [off, int(bp.size), 0]
+                    continue
+                # The same normalisation map as TanhNet: PCHIP through (bp_i, -1 + 2 i/(n-1)).
+                if bp.size == 2:
+                    c = np.array([[0.0], [0.0], [2.0 / (bp[1] - bp[0])], [-1.0]])
+                else:
+                    c = np.asarray(PchipInterpolator(bp, np.linspace(-1.0, 1.0, bp.size)).c)
+                coff = len(self.pool)
+                self.pool.extend(np.ascontiguousarray(c.T).ravel().tolist())  # per interval c3 c2 c1 c0
+                meta += [off, int(bp.size), coff]
+            return self.arglist(meta)
+        raise NotImplementedError(
+            f"representation {self.rep!r} not supported by the kernel (table|surrogate)"
+        )
+
+
+def compile_vehicle(vehicle: Any, representation: str = "table") -> AeroProgram:
+    """Flatten a :class:`vairdata.aero.Vehicle`'s force model into an :class:`AeroProgram`.
+
+    Raises
+    ------
+    NotImplementedError
+        For a representation or an operator the kernel does not implement.
+    """
+    if representation not in ("table", "surrogate"):
+        raise NotImplementedError(f"representation {representation!r} not supported by the kernel")
+    if vehicle.force_frame not in FRAMES:
+        raise NotImplementedError(f"force frame {vehicle.force_frame!r}")
+    b = _Builder(vehicle, representation)
+    uses_clsq = bool(vehicle.uses_cl_squared)
+    for axis in (2, 0, 1):  # LIFT first: aero/cl-squared needs the total lift coefficient
+        for t in vehicle.terms:
+            if int(t["axis"]) != axis:
+                continue
+            from vairdata.aero.expr import FuncRef
+
+            r = b.node(FuncRef(str(t["name"])))
+            b.code.append((OP_ACCUM, 0, r, axis, 0))
+        if axis == 2 and uses_clsq:
+            b.code.append((OP_CLSQ, 0, 0, 0, 0))
+    code = np.array(b.code, dtype=np.int64).reshape(-1, 5)
+    others = np.array([float(v) for v in vehicle.other_inputs.values()], dtype=float)
+    return AeroProgram(
+        code=code,
+        pool=np.array(b.pool, dtype=float),
+        ipool=np.array([*b.ipool, 0], dtype=np.int64),
+        n_reg=max(b.n_reg, 1),
+        n_vars=N_FIXED_VARS + b.n_ctrl + others.size,
+        control_names=tuple(vehicle.control_names),
+        other_values=others,
+        frame=FRAMES[vehicle.force_frame],
+        term_scale=float(vehicle.term_scale),
+        span_m=float(vehicle.span_m),
+        chord_m=float(vehicle.chord_m),
+        representation=representation,
+        uses_clsq=uses_clsq,
+    )
+
+
+# --------------------------------------------------------------------------------------
+# nopython evaluation
+# --------------------------------------------------------------------------------------
+@njit(cache=True)
+def _binary(x: float) -> bool:
+    return abs(x) >= 1e-9  # JSBSim GetBinary
+
+
+@njit(cache=True)
+def _unary(kind: int, x: float) -> tuple[float, float]:
+    """Value and derivative of the unary operator ``UNARY[kind]`` (as vairdata.aero.expr)."""
+    if kind == 0:
+        y = math.sqrt(x) if x >= 0 else math.nan
+        return y, 0.5 / y
+    if kind == 1:
+        return abs(x), (-1.0 if x < 0.0 else 1.0)
+    if kind == 2:
+        return (-1.0 if x < 0.0 else 1.0), 0.0
+    if kind == 3:
+        return math.sin(x), math.cos(x)
+    if kind == 4:
+        return math.cos(x), -math.sin(x)
+    if kind == 5:
+        y = math.tan(x)
+        return y, 1.0 + y * y
+    if kind == 6:
+        return (math.asin(x) if abs(x) <= 1 else math.nan), 1.0 / math.sqrt(1.0 - x * x) if abs(
+            x
+        ) < 1 else math.nan
+    if kind == 7:
+        return (math.acos(x) if abs(x) <= 1 else math.nan), -1.0 / math.sqrt(1.0 - x * x) if abs(
+            x
+        ) < 1 else math.nan
+    if kind == 8:
+        return math.atan(x), 1.0 / (1.0 + x * x)
+    if kind == 9:
+        y = math.exp(x)
+        return y, y
+    if kind in (10, 11, 12):
+        base = math.e if kind == 10 else (10.0 if kind == 11 else 2.0)
+        y = math.log(x) / math.log(base) if x > 0.0 else -math.inf
+        return y, 1.0 / (x * math.log(base)) if kind != 10 else 1.0 / x
+    if kind == 13:
+        return x * (math.pi / 180.0), math.pi / 180.0
+    if kind == 14:
+        return x * (180.0 / math.pi), 180.0 / math.pi
+    if kind == 15:
+        return x * x, 2.0 * x
+    if kind == 16:
+        return float(math.trunc(x)), 0.0
+    if kind == 17:
+        return float(math.floor(x)), 0.0
+    if kind == 18:
+        return float(math.ceil(x)), 0.0
+    return x - math.trunc(x), 1.0
+
+
+@njit(cache=True)
+def _search(pool: FloatArray, off: int, n: int, x: float) -> int:
+    """``clip(searchsorted(bp, x, 'right') - 1, 0, n - 2)`` for the breakpoints at pool[off:off+n]."""
+    lo, hi = 0, n
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if pool[off + mid] <= x:
+            lo = mid + 1
+        else:
+            hi = mid
+    i = lo - 1
+    if i < 0:
+        i = 0
+    if i > n - 2:
+        i = n - 2
+    return i
+
+
+@njit(cache=True)
+def _table_linear(
+    pool: FloatArray,
+    ipool: IntArray,
+    meta: int,
+    xs: FloatArray,
+    d: int,
+    partials: FloatArray,
+    sc: FloatArray,
+    idx: IntArray,
+) -> float:
+    """Clamped multilinear interpolation and its partials (as ``GridTable.linear``)."""
+    voff = ipool[meta + 1]
+    frac = sc[SC_FRAC : SC_FRAC + MAX_TABLE_DIM]
+    inv_h = sc[SC_INVH : SC_INVH + MAX_TABLE_DIM]
+    inside = sc[SC_IN : SC_IN + MAX_TABLE_DIM]
+    for k in range(d):
+        off = ipool[meta + 2 + 3 * k]
+        n = ipool[meta + 3 + 3 * k]
+        partials[k] = 0.0
+        if n == 1:
+            idx[k] = 0
+            frac[k] = 0.0
+            inv_h[k] = 0.0
+            inside[k] = 0.0
+            continue
+        x = xs[k]
+        lo, hi = pool[off], pool[off + n - 1]
+        inside[k] = 1.0 if (x > lo and x < hi) else 0.0
+        xc = min(max(x, lo), hi)
+        i = _search(pool, off, n, xc)
+        h = pool[off + i + 1] - pool[off + i]
+        idx[k] = i
+        frac[k] = (xc - pool[off + i]) / h
+        inv_h[k] = 1.0 / h
+    value = 0.0
+    for corner in range(1 << d):
+        flat = voff
+        for k in range(d):
+            n = ipool[meta + 3 + 3 * k]
+            bit = (corner >> k) & 1
+            j = idx[k] + (bit if n > 1 else 0)
+            flat += j * ipool[meta + 4 + 3 * k]
+        cv = pool[flat]
+        weight = 1.0
+        for k in range(d):
+            n = ipool[meta + 3 + 3 * k]
+            bit = (corner >> k) & 1
+            if n == 1:
+                f = 1.0 if bit == 0 else 0.0
+            else:
+                f = frac[k] if bit else 1.0 - frac[k]
+            weight = weight * f
+        value += weight * cv
+        for k in range(d):
+            if ipool[meta + 3 + 3 * k] == 1:
+                continue
+            w = (1.0 if (corner >> k) & 1 else -1.0) * inv_h[k]
+            for j in range(d):
+                if j != k:
+                    nj = ipool[meta + 3 + 3 * j]
+                    bj = (corner >> j) & 1
+                    if nj == 1:
+                        fj = 1.0 if bj == 0 else 0.0
+                    else:
+                        fj = frac[j] if bj else 1.0 - frac[j]
+                    w = w * fj
+            partials[k] += w * cv
+    for k in range(d):
+        if inside[k] == 0.0:
+            partials[k] = 0.0
+    return value
+
+
+@njit(cache=True)
+def _table_net(
+    pool: FloatArray, ipool: IntArray, meta: int, xs: FloatArray, d: int, partials: FloatArray, sc: FloatArray
+) -> float:
+    """Tanh surrogate (Eq. 25) and its partials (Eq. 28), as ``TanhNet.__call__``."""
+    H = ipool[meta + 1]
+    w1, b1, w2, so = ipool[meta + 2], ipool[meta + 3], ipool[meta + 4], ipool[meta + 5]
+    u = sc[SC_U : SC_U + MAX_TABLE_DIM]
+    du_dx = sc[SC_DUDX : SC_DUDX + MAX_TABLE_DIM]
+    du = sc[SC_DU : SC_DU + MAX_TABLE_DIM]
+    for k in range(d):
+        u[k] = 0.0
+        du_dx[k] = 0.0
+        du[k] = 0.0
+    for k in range(d):
+        off = ipool[meta + 6 + 3 * k]
+        n = ipool[meta + 7 + 3 * k]
+        coff = ipool[meta + 8 + 3 * k]
+        if n < 2:
+            continue
+        x = xs[k]
+        lo, hi = pool[off], pool[off + n - 1]
+        xc = min(max(x, lo), hi)
+        i = _search(pool, off, n, xc)
+        t = xc - pool[off + i]
+        c3, c2, c1, c0 = (
+            pool[coff + 4 * i],
+            pool[coff + 4 * i + 1],
+            pool[coff + 4 * i + 2],
+            pool[coff + 4 * i + 3],
+        )
+        u[k] = c0 + t * (c1 + t * (c2 + t * c3))
+        du_dx[k] = (c1 + t * (2.0 * c2 + 3.0 * t * c3)) if (x > lo and x < hi) else 0.0
+    acc = 0.0
+    for j in range(H):
+        s = 0.0
+        for k in range(d):
+            s += u[k] * pool[w1 + j * d + k]
+        h = math.tanh(s + pool[b1 + j])
+        acc += h * pool[w2 + j]
+        g = (1.0 - h * h) * pool[w2 + j]
+        for k in range(d):
+            du[k] += g * pool[w1 + j * d + k]
+    scale = pool[so + 1]
+    for k in range(d):
+        partials[k] = du[k] * du_dx[k] * scale
+    return (acc + pool[so]) * scale + pool[so + 2]
+
+
+@njit(cache=True)
+def eval_force_coefficients(
+    code: IntArray,
+    pool: FloatArray,
+    ipool: IntArray,
+    frame: int,
+    term_scale: float,
+    span: float,
+    chord: float,
+    uses_clsq: bool,
+    alpha: float,
+    beta: float,
+    mach: float,
+    tas: float,
+    altitude: float,
+    p: float,
+    q: float,
+    r: float,
+    controls: FloatArray,
+    others: FloatArray,
+    rv: FloatArray,
+    rg: FloatArray,
+    var: FloatArray,
+    sc: FloatArray,
+    si: IntArray,
+    out: FloatArray,
+) -> None:
+    """Body-axis force coefficient and its derivatives (as ``Vehicle.force_coefficients``).
+
+    ``out`` (5, 3) receives ``c_body, d_alpha, d_beta, d_mach, d_tas``; ``rv``, ``rg``
+    and ``var`` are the workspace of :meth:`AeroProgram.workspace`.
+    """
+    # variables: value in column 0, gradient (alpha, beta, mach, tas) in columns 1-4
+    var[:, :] = 0.0
+    var[V_ALPHA, 0], var[V_ALPHA, 1] = alpha, 1.0
+    var[V_BETA, 0], var[V_BETA, 2] = beta, 1.0
+    var[V_MACH, 0], var[V_MACH, 3] = mach, 1.0
+    var[V_TAS, 0], var[V_TAS, 4] = tas, 1.0
+    var[V_QBAR, 0] = 1.0
+    var[V_ALT, 0], var[V_P, 0], var[V_Q, 0], var[V_R, 0] = altitude, p, q, r
+    safe_v = tas if tas != 0.0 else math.inf
+    val = span / (2.0 * safe_v)
+    var[V_BI2VEL, 0], var[V_BI2VEL, 4] = val, -val / safe_v
+    val = chord / (2.0 * safe_v)
+    var[V_CI2VEL, 0], var[V_CI2VEL, 4] = val, -val / safe_v
+    ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
+    var[V_UAERO, 0] = tas * ca * cb
+    var[V_UAERO, 1], var[V_UAERO, 2], var[V_UAERO, 4] = -tas * sa * cb, -tas * ca * sb, ca * cb
+    var[V_VAERO, 0] = tas * sb
+    var[V_VAERO, 2], var[V_VAERO, 4] = tas * cb, sb
+    var[V_WAERO, 0] = tas * sa * cb
+    var[V_WAERO, 1], var[V_WAERO, 2], var[V_WAERO, 4] = tas * ca * cb, -tas * sa * sb, sa * cb
+    nc = controls.shape[0]
+    for k in range(nc):
+        var[N_FIXED_VARS + k, 0] = controls[k]
+    for k in range(others.shape[0]):
+        var[N_FIXED_VARS + nc + k, 0] = others[k]
+    c = sc[SC_C : SC_C + 3]
+    g = sc[SC_G : SC_G + 12]  # (3, 4) row-major
+    xs = sc[SC_XS : SC_XS + MAX_TABLE_DIM]
+    parts = sc[SC_PARTS : SC_PARTS + MAX_TABLE_DIM]
+    for j in range(15):
+        sc[j] = 0.0
+    for i in range(code.shape[0]):
+        op, dst, a, b, cc = code[i, 0], code[i, 1], code[i, 2], code[i, 3], code[i, 4]
+        if op == OP_CONST:
+            rv[dst] = pool[a]
+            for m in range(4):
+                rg[dst, m] = 0.0
+        elif op == OP_VAR:
+            s = pool[b]
+            rv[dst] = var[a, 0] * s
+            for m in range(4):
+                rg[dst, m] = var[a, 1 + m] * s
+        elif op == OP_MUL:
+            v, w = rv[a], rv[b]
+            for m in range(4):
+                rg[dst, m] = rg[a, m] * w + rg[b, m] * v
+            rv[dst] = v * w
+        elif op == OP_SCALE:
+            s = pool[b]
+            rv[dst] = rv[a] * s
+            for m in range(4):
+                rg[dst, m] = rg[a, m] * s
+        elif op == OP_ADD:
+            rv[dst] = rv[a] + rv[b]
+            for m in range(4):
+                rg[dst, m] = rg[a, m] + rg[b, m]
+        elif op == OP_SUB:
+            rv[dst] = rv[a] - rv[b]
+            for m in range(4):
+                rg[dst, m] = rg[a, m] - rg[b, m]
+        elif op == OP_DIV:
+            v, w = rv[a], rv[b]
+            safe = w if w != 0.0 else 1.0
+            for m in range(4):
+                rg[dst, m] = rg[a, m] * (1.0 / safe) + rg[b, m] * (-v / safe**2)
+            rv[dst] = v / safe if w != 0.0 else math.inf
+        elif op == OP_POW:
+            x, y = rv[a], rv[b]
+            out_v = x**y if (x > 0 or y == math.floor(y)) else math.nan
+            dxp = y * (x ** (y - 1.0)) if (x > 0 or y == math.floor(y)) else math.nan
+            lg = math.log(x) if x > 0 else 0.0
+            for m in range(4):
+                rg[dst, m] = rg[a, m] * dxp + rg[b, m] * (out_v * lg)
+            rv[dst] = out_v
+        elif op == OP_ATAN2:
+            yy, xx = rv[a], rv[b]
+            r2 = xx * xx + yy * yy
+            r2 = r2 if r2 > 0 else 1.0
+            for m in range(4):
+                rg[dst, m] = rg[a, m] * (xx / r2) + rg[b, m] * (-yy / r2)
+            rv[dst] = math.atan2(yy, xx)
+        elif op == OP_UNARY:
+            y, dy = _unary(b, rv[a])
+            for m in range(4):
+                rg[dst, m] = rg[a, m] * dy
+            rv[dst] = y
+        elif op == OP_MIN or op == OP_MAX:
+            pick_b = rv[b] < rv[a] if op == OP_MIN else rv[b] > rv[a]
+            src = b if pick_b else a
+            rv[dst] = rv[src]
+            for m in range(4):
+                rg[dst, m] = rg[src, m]
+        elif op == OP_CMP:
+            x, y = rv[a], rv[b]
+            res = (x < y, x <= y, x > y, x >= y, x == y, x != y)[cc]
+            rv[dst] = 1.0 if res else 0.0
+            for m in range(4):
+                rg[dst, m] = 0.0
+        elif op == OP_AND or op == OP_OR:
+            ba, bb = _binary(rv[a]), _binary(rv[b])
+            res = (ba and bb) if op == OP_AND else (ba or bb)
+            rv[dst] = 1.0 if res else 0.0
+            for m in range(4):
+                rg[dst, m] = 0.0
+        elif op == OP_NOT:
+            rv[dst] = 0.0 if _binary(rv[a]) else 1.0
+            for m in range(4):
+                rg[dst, m] = 0.0
+        elif op == OP_IFTHEN:
+            src = b if _binary(rv[a]) else cc
+            rv[dst] = rv[src]
+            for m in range(4):
+                rg[dst, m] = rg[src, m]
+        elif op == OP_SWITCH:
+            j = int(rv[a] + 0.5)
+            if j < 0 or j >= cc:
+                raise ValueError("switch index selects a value outside the supplied values")
+            src = ipool[b + j]
+            rv[dst] = rv[src]
+            for m in range(4):
+                rg[dst, m] = rg[src, m]
+        elif op == OP_INTERP1:
+            x = rv[a]
+            k = cc
+            cnt = 0
+            for j in range(k):
+                if rv[ipool[b + 2 * j]] <= x:
+                    cnt += 1
+            seg = min(max(cnt, 1), k - 1)
+            x0, x1 = rv[ipool[b + 2 * (seg - 1)]], rv[ipool[b + 2 * seg]]
+            y0, y1 = rv[ipool[b + 2 * (seg - 1) + 1]], rv[ipool[b + 2 * seg + 1]]
+            span1 = x1 - x0 if x1 != x0 else 1.0
+            t = (x - x0) / span1
+            first, last = rv[ipool[b]], rv[ipool[b + 2 * (k - 1)]]
+            if x <= first:
+                y, slope = rv[ipool[b + 1]], 0.0
+            elif x >= last:
+                y, slope = rv[ipool[b + 2 * (k - 1) + 1]], 0.0
+            else:
+                y, slope = y0 + t * (y1 - y0), (y1 - y0) / span1
+            rv[dst] = y
+            for m in range(4):
+                rg[dst, m] = rg[a, m] * slope
+        elif op == OP_TABLE_LIN or op == OP_TABLE_NET:
+            for k in range(cc):
+                xs[k] = rv[ipool[b + k]]
+            d = ipool[a]
+            if op == OP_TABLE_LIN:
+                val = _table_linear(pool, ipool, a, xs, d, parts, sc, si)
+            else:
+                val = _table_net(pool, ipool, a, xs, d, parts, sc)
+            rv[dst] = val
+            for m in range(4):
+                acc = 0.0
+                for k in range(cc):
+                    acc += rg[ipool[b + k], m] * parts[k]
+                rg[dst, m] = acc
+        elif op == OP_ACCUM:
+            c[b] += rv[a]
+            for m in range(4):
+                g[b * 4 + m] += rg[a, m]
+        elif op == OP_CLSQ:
+            cl = c[2] * term_scale
+            var[V_CLSQ, 0] = cl * cl
+            for m in range(4):
+                var[V_CLSQ, 1 + m] = 2.0 * cl * g[2 * 4 + m] * term_scale
+    for j in range(3):
+        c[j] *= term_scale
+        for m in range(4):
+            g[j * 4 + m] *= term_scale
+    if frame == 0:  # body
+        for j in range(3):
+            out[0, j] = c[j]
+            for m in range(4):
+                out[1 + m, j] = g[j * 4 + m]
+        return
+    sign = (-1.0, 1.0, -1.0)
+    for j in range(3):
+        c[j] *= sign[j]
+        for m in range(4):
+            g[j * 4 + m] *= sign[j]
+    if frame == 1:  # axial-normal
+        for j in range(3):
+            out[0, j] = c[j]
+            for m in range(4):
+                out[1 + m, j] = g[j * 4 + m]
+        return
+    if frame == 3:  # stability: no sideslip rotation
+        cb, sb = 1.0, 0.0
+    # T_body_from_wind applied to the coefficient and its four gradient columns
+    for col in range(5):
+        if col == 0:
+            x, y, z = c[0], c[1], c[2]
+        else:
+            x, y, z = g[0 * 4 + col - 1], g[1 * 4 + col - 1], g[2 * 4 + col - 1]
+        h = cb * x - sb * y
+        out[col, 0] = ca * h - sa * z
+        out[col, 1] = sb * x + cb * y
+        out[col, 2] = sa * h + ca * z
+    x, y, z = c[0], c[1], c[2]
+    h = cb * x - sb * y
+    out[1, 0] += -sa * h - ca * z
+    out[1, 2] += ca * h - sa * z
+    if frame == 2:
+        dh = -sb * x - cb * y
+        out[2, 0] += ca * dh
+        out[2, 1] += cb * x - sb * y
+        out[2, 2] += sa * dh
+
+
+def force_coefficients(
+    prog: AeroProgram,
+    alpha: float,
+    beta: float,
+    mach: float,
+    tas: float,
+    altitude: float,
+    p: float,
+    q: float,
+    r: float,
+    controls: FloatArray,
+) -> FloatArray:
+    """Convenience wrapper (allocates): ``(5, 3)`` rows c_body, d_alpha, d_beta, d_mach, d_tas."""
+    rv, rg, var, sc, si = prog.workspace()
+    out = np.zeros((5, 3))
+    eval_force_coefficients(
+        prog.code,
+        prog.pool,
+        prog.ipool,
+        prog.frame,
+        prog.term_scale,
+        prog.span_m,
+        prog.chord_m,
+        prog.uses_clsq,
+        alpha,
+        beta,
+        mach,
+        tas,
+        altitude,
+        p,
+        q,
+        r,
+        np.asarray(controls, dtype=float),
+        prog.other_values,
+        rv,
+        rg,
+        var,
+        sc,
+        si,
+        out,
+    )
+    return out
