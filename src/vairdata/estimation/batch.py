@@ -1,0 +1,250 @@
+"""Batch estimation: many runs (Monte Carlo) through the compiled kernel at once.
+
+The runs are concatenated into one set of arrays with offsets and filtered in parallel,
+one run per numba ``prange`` iteration (threads, no pickling, no process start-up); each
+run is the forward pass of :func:`vairdata.estimation.kernel.ekf.run_kernel` (the
+prediction and update of ``VadEkf``) but stores only what a campaign needs per sample:
+the state, the diagonal of its covariance and the air-data row of
+:data:`vairdata.estimation.streaming.OUTPUTS` (alpha, beta, Mach, TAS, winds, 1-sigma,
+quality), so memory stays linear and small (about 0.4 kB per sample for 19 states).
+
+The same single-run routine estimates long logs (:func:`run_long`): one hour at 100 Hz
+is 360,000 samples, about 150 MB of results.
+
+>>> inputs = [prepare_run(flight, forecast, vehicle, cfg) for flight, forecast in runs]  # doctest: +SKIP
+>>> results = run_batch(inputs, vehicle, cfg, threads=2)
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numba import njit, prange
+from numpy.typing import NDArray
+
+from vairdata.estimation.config import FilterConfig
+from vairdata.estimation.kernel import ekf as K  # noqa: N812
+from vairdata.estimation.kernel.aero_program import MAX_TABLE_DIM, N_SCRATCH
+from vairdata.estimation.streaming import N_OUT, OUTPUTS, air_data_out
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass
+class RunInput:
+    """One run, ready for the kernel."""
+
+    time: FloatArray  # (N,)
+    U: FloatArray  # (N, nu) input matrix (kernel.ekf.U_COLUMNS + controls)
+    v_meas: FloatArray  # (N, 3)
+    f_meas: FloatArray  # (N, 3)
+    x0: FloatArray  # (n,)
+    P0: FloatArray  # (n, n)
+    wind_sigma: FloatArray  # (2,)
+    wind_scale_m: FloatArray  # (2,)
+    sigma_temperature: float = 1.0
+
+
+@dataclass
+class RunResult:
+    """Filtered states, the diagonal of their covariance and the air-data rows of one run."""
+
+    time: FloatArray
+    x: FloatArray  # (N, n)
+    P_diag: FloatArray  # (N, n)
+    air: FloatArray  # (N, len(OUTPUTS))
+
+    def __getitem__(self, name: str) -> FloatArray:
+        """An air-data column by its contract name (``alpha``, ``tas_std``, ``quality`` ...)."""
+        return self.air[:, OUTPUTS.index(name)]
+
+
+def prepare_run(flight: Any, forecast: Any, vehicle: Any, config: FilterConfig | None = None) -> RunInput:
+    """Model inputs of one flight (``prepare_inputs``) and the Python filter's prior."""
+    from vairdata.estimation.inputs import VehicleAero, prepare_inputs
+    from vairdata.estimation.vad_ekf import VadEkf
+
+    config = config or FilterConfig()
+    inp = prepare_inputs(flight, forecast, vehicle, config)
+    U = K.input_matrix(inp, tuple(vehicle.control_names))
+    ekf = VadEkf(config, VehicleAero(vehicle, config.representation), inp.wind_sigma, inp.wind_scale_m)
+    x0, P0 = ekf.prior(inp.v_meas[0], float(inp.turb_sigma[0]))
+    return RunInput(
+        inp.time,
+        U,
+        inp.v_meas,
+        inp.f_meas,
+        x0,
+        P0,
+        inp.wind_sigma,
+        inp.wind_scale_m,
+        config.sigma_temperature,
+    )
+
+
+@njit(cache=True)
+def _run_air(
+    time: FloatArray,
+    U: FloatArray,
+    v_meas: FloatArray,
+    f_meas: FloatArray,
+    x: FloatArray,
+    P: FloatArray,
+    dt_nominal: float,
+    cfg: FloatArray,
+    flags: Any,
+    prog: Any,
+    others: FloatArray,
+    n_reg: int,
+    n_vars: int,
+    sigma_t: float,
+    x_out: FloatArray,
+    Pd_out: FloatArray,
+    air_out: FloatArray,
+) -> None:
+    """Forward pass of one run (as ``run_kernel``), storing x, diag(P) and the air data."""
+    N, n = time.shape[0], x.shape[0]
+    aw = (
+        np.zeros(n_reg),
+        np.zeros((n_reg, 4)),
+        np.zeros((n_vars, 5)),
+        np.zeros(N_SCRATCH),
+        np.zeros(MAX_TABLE_DIM, dtype=np.int64),
+        np.zeros((5, 3)),
+        np.zeros(3),
+        np.zeros((3, 3)),
+    )
+    w = (
+        np.zeros(3),
+        np.zeros((3, n)),
+        np.zeros(3),
+        np.zeros((n, n)),
+        np.zeros((5, 5)),
+        np.zeros((5, 5)),
+        np.zeros(3),
+        np.zeros(n),
+        np.zeros((3, n)),
+        np.zeros((3, 3)),
+        np.zeros((3, 3)),
+        np.zeros((n, 3)),
+        np.zeros((n, 3)),
+        np.zeros((3, n)),
+        np.zeros((3, 3)),
+        np.zeros(3),
+        np.zeros(n),
+        np.zeros(3),
+    )
+    F = np.eye(n)
+    s = np.zeros(K.N_SCAL)
+    cache_f = np.zeros(3)
+    cache_H = np.zeros((3, n))
+    for k in range(N):
+        if k > 0:
+            dt = time[k] - time[k - 1]
+            K.predict(dt, U[k - 1], x, P, F, s, cache_f, cache_H, cfg, flags, prog, others, aw, w)
+        else:
+            dt = dt_nominal
+        q = K.update(
+            dt, U[k], v_meas[k], f_meas[k], x, P, s, cache_f, cache_H, cfg, flags, prog, others, aw, w
+        )
+        for i in range(n):
+            x_out[k, i] = x[i]
+            Pd_out[k, i] = P[i, i]
+        air_data_out(x, P, U[k], sigma_t, q, air_out[k])
+
+
+@njit(cache=True, parallel=True)
+def _batch(
+    offsets: Any,
+    time: FloatArray,
+    U: FloatArray,
+    v_meas: FloatArray,
+    f_meas: FloatArray,
+    x0: FloatArray,
+    P0: FloatArray,
+    dt_nominal: FloatArray,
+    cfgs: FloatArray,
+    flags: Any,
+    prog: Any,
+    others: FloatArray,
+    n_reg: int,
+    n_vars: int,
+    sigma_t: FloatArray,
+    x_out: FloatArray,
+    Pd_out: FloatArray,
+    air_out: FloatArray,
+) -> None:
+    for r in prange(offsets.shape[0] - 1):
+        a, b = offsets[r], offsets[r + 1]
+        _run_air(
+            time[a:b], U[a:b], v_meas[a:b], f_meas[a:b], x0[r].copy(), P0[r].copy(), dt_nominal[r], cfgs[r],
+            flags, prog, others, n_reg, n_vars, sigma_t[r], x_out[a:b], Pd_out[a:b], air_out[a:b],
+        )  # fmt: skip
+
+
+def run_batch(
+    runs: list[RunInput], vehicle: Any, config: FilterConfig | None = None, threads: int | None = None
+) -> list[RunResult]:
+    """Filter many runs of one vehicle and configuration in parallel (numba threads).
+
+    Parameters
+    ----------
+    runs
+        Prepared runs (:func:`prepare_run`); their lengths may differ.
+    vehicle
+        The vehicle (its ADB is compiled once for all runs).
+    config
+        Filter settings shared by the runs (the wind-error model is per run).
+    threads
+        Number of threads (default: numba's, i.e. the cores).
+    """
+    import numba
+
+    config = config or FilterConfig()
+    if not runs:
+        return []
+    model = K.CompiledModel(vehicle, config, runs[0].wind_sigma, runs[0].wind_scale_m)
+    lengths = np.array([r.time.shape[0] for r in runs])
+    offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    total, n = int(offsets[-1]), model.n
+    cat = np.concatenate
+    time, U = cat([r.time for r in runs]), cat([r.U for r in runs])
+    v_meas, f_meas = cat([r.v_meas for r in runs]), cat([r.f_meas for r in runs])
+    x0, P0 = np.stack([r.x0 for r in runs]), np.stack([r.P0 for r in runs])
+    dt_nom = np.array([float(np.median(np.diff(r.time))) if r.time.size > 1 else 0.01 for r in runs])
+    cfgs = np.stack([K.config_vectors(config, r.wind_sigma, r.wind_scale_m)[0] for r in runs])
+    sig_t = np.array([r.sigma_temperature for r in runs])
+    x_out, Pd_out, air_out = np.empty((total, n)), np.empty((total, n)), np.empty((total, N_OUT))
+    old = numba.get_num_threads()
+    if threads is not None:
+        numba.set_num_threads(max(1, min(int(threads), int(numba.config.NUMBA_NUM_THREADS))))  # type: ignore[attr-defined]
+    try:
+        _batch(
+            offsets, time, U, v_meas, f_meas, x0, P0, dt_nom, cfgs, model.flags, model.prog,
+            model.program.other_values, model.program.n_reg, model.program.n_vars, sig_t,
+            x_out, Pd_out, air_out,
+        )  # fmt: skip
+    finally:
+        numba.set_num_threads(old)
+    return [
+        RunResult(time[a:b], x_out[a:b], Pd_out[a:b], air_out[a:b]) for a, b in itertools.pairwise(offsets)
+    ]
+
+
+def run_long(run: RunInput, vehicle: Any, config: FilterConfig | None = None) -> RunResult:
+    """One (long) run on one core with the compact per-sample output of :func:`run_batch`."""
+    config = config or FilterConfig()
+    model = K.CompiledModel(vehicle, config, run.wind_sigma, run.wind_scale_m)
+    N, n = run.time.shape[0], model.n
+    x_out, Pd_out, air_out = np.empty((N, n)), np.empty((N, n)), np.empty((N, N_OUT))
+    dt_nom = float(np.median(np.diff(run.time))) if N > 1 else 0.01
+    _run_air(
+        np.ascontiguousarray(run.time), np.ascontiguousarray(run.U), np.ascontiguousarray(run.v_meas),
+        np.ascontiguousarray(run.f_meas), run.x0.copy(), run.P0.copy(), dt_nom, model.cfg, model.flags,
+        model.prog, model.program.other_values, model.program.n_reg, model.program.n_vars,
+        float(run.sigma_temperature), x_out, Pd_out, air_out,
+    )  # fmt: skip
+    return RunResult(run.time, x_out, Pd_out, air_out)
