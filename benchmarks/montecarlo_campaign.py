@@ -16,7 +16,8 @@ which the time of a 200-run campaign follows when fewer runs are measured:
 Usage::
 
     .venv/bin/python benchmarks/montecarlo_campaign.py --runs 200            # the goal
-    .venv/bin/python benchmarks/montecarlo_campaign.py --runs 8 --methods ekf,basic,zero-wind
+    .venv/bin/python benchmarks/montecarlo_campaign.py --runs 200 --methods ekf,basic,zero-wind \\
+        --ekf-backend kernel
 
 Prints a JSON line with the figures (and the machine) to record in docs/montecarlo.md.
 """
@@ -32,7 +33,7 @@ import time
 from pathlib import Path
 
 
-def _warm(scenario: dict, methods: list[str]) -> float:
+def _warm(scenario: dict, methods: list[str], backend: str) -> float:
     """One short run on this worker: loads the vehicle, compiles what is compiled."""
     import copy
 
@@ -41,11 +42,13 @@ def _warm(scenario: dict, methods: list[str]) -> float:
     short = copy.deepcopy(scenario)
     short["stop"]["max_time_s"] = 3.0
     t0 = time.perf_counter()
-    run_one(short, 0, 0, {"methods": methods, "t_start": 1.0})
+    run_one(short, 0, 0, {"methods": methods, "t_start": 1.0, "ekf_backend": backend})
     return time.perf_counter() - t0
 
 
-def measure(runs: int, workers: int, methods: list[str], scenario: str, seed: int, root: Path) -> dict:
+def measure(
+    runs: int, workers: int, methods: list[str], scenario: str, seed: int, root: Path, backend: str
+) -> dict:
     from distributed import Client, LocalCluster
 
     from vairdata.montecarlo.campaign import CampaignSpec, run_campaign
@@ -57,7 +60,7 @@ def measure(runs: int, workers: int, methods: list[str], scenario: str, seed: in
         runs=runs,
         seed=seed,
         dispersions=camp.dispersions,
-        options={"methods": methods},
+        options={"methods": methods, "ekf_backend": backend},
         name=camp.name,
         source=camp.source,
     )
@@ -71,7 +74,7 @@ def measure(runs: int, workers: int, methods: list[str], scenario: str, seed: in
         ) as cluster,
         Client(cluster) as client,
     ):
-        warm = client.run(_warm, camp.scenario, methods)
+        warm = client.run(_warm, camp.scenario, methods, backend)
         t0 = time.perf_counter()
         outcome = run_campaign(spec, root / f"w{workers}", client=client)
         wall = time.perf_counter() - t0
@@ -95,16 +98,18 @@ def main() -> None:
     ap.add_argument("--scenario", default="dtft1")
     ap.add_argument("--methods", default="ekf,smoother,basic,zero-wind")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--ekf-backend", default="python", choices=["python", "kernel"])
     ap.add_argument("--out", type=Path, default=None, help="keep the campaign directories here")
     args = ap.parse_args()
     methods = [m for m in args.methods.split(",") if m]
     root = args.out or Path(tempfile.mkdtemp(prefix="vairdata-bench-mc-"))
-    one = measure(args.runs, 1, methods, args.scenario, args.seed, root)
-    two = measure(args.runs, 2, methods, args.scenario, args.seed, root)
+    one = measure(args.runs, 1, methods, args.scenario, args.seed, root, args.ekf_backend)
+    two = measure(args.runs, 2, methods, args.scenario, args.seed, root, args.ekf_backend)
     result = {
         "benchmark": "montecarlo_campaign",
         "scenario": args.scenario,
         "methods": methods,
+        "ekf_backend": args.ekf_backend,
         "runs": args.runs,
         "wall_1_worker_s": round(one["wall_s"], 2),
         "wall_2_workers_s": round(two["wall_s"], 2),

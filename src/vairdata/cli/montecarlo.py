@@ -118,6 +118,14 @@ def format_summary(summary: dict[str, Any]) -> str:
     metavar="SECONDS",
     help="Statistics ignore the first SECONDS of each flight.",
 )
+@click.option(
+    "--ekf-backend",
+    type=click.Choice(["python", "kernel"]),
+    default="python",
+    show_default=True,
+    help="ekf method through the public estimator (python, with NIS series) or the compiled "
+    "forward pass (kernel: same estimate, ~10x faster, no NIS series).",
+)
 @click.option("--retry-failed", is_flag=True, help="Run again the runs recorded as failed.")
 @click.option(
     "--run-function",
@@ -137,6 +145,7 @@ def montecarlo(
     methods: str,
     config_path: Path | None,
     t_start: float,
+    ekf_backend: str,
     retry_failed: bool,
     run_function: str | None,
 ) -> None:
@@ -163,6 +172,8 @@ def montecarlo(
         if m not in _METHODS:
             raise InputError(f"unknown method {m!r} ({'|'.join(_METHODS)})", field="--methods")
     options: dict[str, Any] = {"methods": chosen, "t_start": t_start}
+    if ekf_backend != "python":
+        options["ekf_backend"] = ekf_backend
     if config_path is not None:
         options["config"] = _read_config(config_path)
     fn = run_function or DEFAULT_RUN_FUNCTION

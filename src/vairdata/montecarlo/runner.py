@@ -111,6 +111,26 @@ def accel_model_error(
     return np.asarray(err, dtype=float)
 
 
+KERNEL_OUTPUTS = (
+    "alpha", "beta", "mach", "tas", "alpha_std", "beta_std", "mach_std", "tas_std",
+    "wind_n", "wind_e", "wind_n_std", "wind_e_std", "quality",
+)  # fmt: skip
+
+
+def kernel_ekf(flight: xr.Dataset, forecast: Any, vehicle: Any, config: Any) -> xr.Dataset:
+    """The EKF estimate through the compiled forward pass (:mod:`vairdata.estimation.batch`).
+
+    Same filter as ``estimate(..., "ekf")`` (the estimation tests compare the two), but
+    only the air data, winds, their 1-sigma and the quality flags: no NIS.
+    """
+    from vairdata.estimation.batch import prepare_run, run_long
+
+    res = run_long(prepare_run(flight, forecast, vehicle, config), vehicle, config)
+    data = {name: ("time", np.asarray(res[name], dtype=float)) for name in KERNEL_OUTPUTS}
+    attrs = {"method": "ekf", "backend": "kernel", "time_origin": flight.attrs.get("time_origin", "")}
+    return xr.Dataset(data, coords={"time": ("time", np.asarray(res.time, dtype=float))}, attrs=attrs)
+
+
 def run_one(scenario: dict[str, Any], run_index: int, seed: int, options: dict[str, Any]) -> dict[str, Any]:
     """One campaign run: simulate the dispersed scenario, estimate with every method, evaluate.
 
@@ -127,7 +147,9 @@ def run_one(scenario: dict[str, Any], run_index: int, seed: int, options: dict[s
         ``t_start`` (s, default 15), ``consistency_step_s`` (default 0.5),
         ``vehicle`` (default the scenario's vehicle name), ``accel_error`` (default
         true), ``wind_error_model_from_scenario`` (default true: the filter is given the
-        scenario's forecast-error statistics).
+        scenario's forecast-error statistics), ``ekf_backend`` (``python``, default: the
+        public ``estimate``; ``kernel``: the compiled forward pass, much faster, without
+        the NIS series).
     """
     from vairdata.atmosphere.forecast_error import GaussMarkovWindError
     from vairdata.estimation.api import estimate
@@ -161,8 +183,12 @@ def run_one(scenario: dict[str, Any], run_index: int, seed: int, options: dict[s
     t0 = float(t[0]) + t_start
     metrics: dict[str, Any] = {}
     consistency: dict[str, Any] = {}
+    backend = str(options.get("ekf_backend", "python"))
     for method in methods:
-        est = estimate(sim.flight, forecast, vehicle, method, config)
+        if method == "ekf" and backend == "kernel":
+            est = kernel_ekf(sim.flight, forecast, vehicle, config)
+        else:
+            est = estimate(sim.flight, forecast, vehicle, method, config)
         stats = evaluate(est, sim.truth, t_start)
         metrics[method] = {
             q: {k: v for k, v in s.items() if k != "units"} for q, s in stats.items() if isinstance(s, dict)
