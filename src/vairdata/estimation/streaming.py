@@ -68,6 +68,7 @@ N_OUT = len(OUTPUTS)
 I_TIME, I_LAT, I_LON, I_ALT, I_VN, I_VE, I_VD, I_ROLL, I_PITCH, I_YAW, I_P, I_Q, I_R, I_FX = range(14)
 I_MASS = 16
 N_FIELDS = len(FIELDS)
+N_TAS_COLS = 8  # states 0-7 enter the body TAS (Eq. 15-16); _jrow is 0 beyond
 
 
 @dataclass
@@ -247,7 +248,7 @@ def air_data_out(
     tn = x[0] - u[K.U_WN] - x[st.DELTA_N]
     te = x[1] - u[K.U_WE] - x[st.DELTA_E]
     td = x[2]
-    uvw = np.empty(3) if False else out[0:3]  # scratch: out is overwritten below
+    uvw = out[0:3]  # scratch: out is overwritten below
     for i in range(3):
         uvw[i] = u[3 * i] * tn + u[3 * i + 1] * te + u[3 * i + 2] * td + x[5 + i]
     uu, vv, ww = uvw[0], uvw[1], uvw[2]
@@ -265,25 +266,29 @@ def air_data_out(
         (-ww / uw2, 0.0, uu / uw2),
         (-vv * uu / (V2 * uw), uw / V2, -vv * ww / (V2 * uw)),
     )
-    var3 = (0.0, 0.0, 0.0)
-    res = [0.0, 0.0, 0.0]
+    # g = J_ad[r] @ d TAS_body / d x: only the first N_TAS_COLS states enter (VEL, DELTA, TURB_BODY)
+    g = out[8:16]  # scratch (the output row is written after)
+    var0 = var1 = var2 = 0.0
     for r in range(3):
         j0, j1, j2 = jad[r]
-        # g = J_ad[r] @ J_tas, a row over the states (only VEL, DELTA, TURB_BODY columns are non-zero)
+        for a in range(N_TAS_COLS):
+            g[a] = _jrow(j0, j1, j2, u, a)
         acc = 0.0
-        for a in range(n):
-            ga = _jrow(j0, j1, j2, u, a)
-            if ga == 0.0:
-                continue
-            for b in range(n):
-                gb = _jrow(j0, j1, j2, u, b)
-                if gb != 0.0:
-                    acc += ga * P[a, b] * gb
-        res[r] = acc
-    _ = var3
-    tas_std = math.sqrt(max(res[0], 0.0))
-    alpha_std = math.sqrt(max(res[1], 0.0))
-    beta_std = math.sqrt(max(res[2], 0.0))
+        for a in range(N_TAS_COLS):
+            row = 0.0
+            for b in range(N_TAS_COLS):
+                row += P[a, b] * g[b]
+            acc += g[a] * row
+        if r == 0:
+            var0 = acc
+        elif r == 1:
+            var1 = acc
+        else:
+            var2 = acc
+    _ = n
+    tas_std = math.sqrt(max(var0, 0.0))
+    alpha_std = math.sqrt(max(var1, 0.0))
+    beta_std = math.sqrt(max(var2, 0.0))
     T = u[K.U_T]
     rel_t = sigma_t / (2.0 * T) if T > 0 else 0.0
     out[0], out[1], out[2], out[3] = alpha, beta, mach, V
