@@ -27,12 +27,12 @@ Departures from the printed text
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.signal import lfilter
 
 from vairdata.constants import FT_TO_M
 from vairdata.errors import InputError
@@ -108,8 +108,26 @@ def dryden_psd(omega: ArrayLike, sigma: float, tau: float) -> tuple[FloatArray, 
     return phi_u, phi_v
 
 
+def _integral_y_pow_exp_scalar(n: int, x: float) -> float:
+    """``integral_0^x y^n exp(-2 y) dy`` for n = 0, 1, 2 and a float ``x``."""
+    if x < 0.05:
+        # Taylor series where the closed form cancels: sum_k (-2)^k x^(n+k+1) / (k! (n+k+1)).
+        total, term = 0.0, 1.0
+        for k in range(25):
+            total += term * x ** (n + 1) / (n + k + 1)
+            term *= -2.0 * x / (k + 1)
+        return total
+    em = -math.expm1(-2.0 * x)
+    if n == 0:
+        return em / 2.0
+    e = math.exp(-2.0 * x)
+    if n == 1:
+        return (em - 2.0 * x * e) / 4.0
+    return (em - e * (2.0 * x + 2.0 * x * x)) / 4.0
+
+
 def _integral_y_pow_exp(n: int, x: FloatArray) -> FloatArray:
-    """``integral_0^x y^n exp(-2 y) dy`` for n = 0, 1, 2, stable for small x."""
+    """``integral_0^x y^n exp(-2 y) dy`` for n = 0, 1, 2, elementwise."""
     x = np.asarray(x, dtype=float)
     e = np.exp(-2.0 * x)
     if n == 0:
@@ -118,7 +136,6 @@ def _integral_y_pow_exp(n: int, x: FloatArray) -> FloatArray:
         closed = (-np.expm1(-2.0 * x) - 2.0 * x * e) / 4.0
     else:
         closed = (-np.expm1(-2.0 * x) - e * (2.0 * x + 2.0 * x * x)) / 4.0
-    # Taylor series where the closed form cancels: sum_k (-2)^k x^(n+k+1) / (k! (n+k+1)).
     series = np.zeros_like(x)
     term = np.ones_like(x)
     for k in range(25):
@@ -180,15 +197,25 @@ class DrydenTurbulence:
         the result then has shape ``(..., 5, 5)``.
         """
         V = np.asarray(tas, dtype=float)
-        x = float(dt) * V / self.length_m
-        e1 = np.exp(-x)
+        x: float | FloatArray
+        e1: float | FloatArray
+        i0: float | FloatArray
+        i1: float | FloatArray
+        i2: float | FloatArray
+        if V.ndim == 0:
+            x = float(dt) * float(V) / self.length_m
+            e1 = math.exp(-x)
+            i0, i1, i2 = (_integral_y_pow_exp_scalar(n, x) for n in (0, 1, 2))
+        else:
+            x = float(dt) * V / self.length_m
+            e1 = np.exp(-x)
+            i0, i1, i2 = (_integral_y_pow_exp(n, x) for n in (0, 1, 2))
         c = 1.0 - SQRT3
         shape = (*V.shape, 5, 5)
         Phi = np.zeros(shape)
         for i in range(5):
             Phi[..., i, i] = e1
         Phi[..., 1, 3] = Phi[..., 2, 4] = c * x * e1
-        i0, i1, i2 = (_integral_y_pow_exp(n, x) for n in (0, 1, 2))
         s2 = self.sigma**2
         Qd = np.zeros(shape)
         Qd[..., 0, 0] = s2 * 2.0 * i0  # = sigma^2 (1 - exp(-2x))
@@ -244,6 +271,8 @@ class DrydenTurbulence:
         -------
         ndarray, shape (n, 3)
         """
+        from scipy.signal import lfilter
+
         constant = np.ndim(tas) == 0
         V = np.asarray(tas, dtype=float).reshape(1) if constant else np.broadcast_to(tas, (n,))
         unit = DrydenTurbulence(1.0, self.length_m)

@@ -41,11 +41,11 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from vairdata.atmosphere.turbulence import DrydenTurbulence
 from vairdata.constants import GAMMA_AIR, R_AIR
 from vairdata.estimation import state as st
 
 FloatArray = NDArray[np.float64]
-SQRT3 = math.sqrt(3.0)
 
 
 class AeroModel(Protocol):
@@ -76,28 +76,12 @@ class AeroModel(Protocol):
 # --------------------------------------------------------------------------------------
 # Exact discrete blocks
 # --------------------------------------------------------------------------------------
-def _int_pow_exp(n: int, x: float) -> float:
-    """``integral_0^x y^n exp(-2y) dy`` for n = 0, 1, 2, accurate for small x."""
-    if x < 0.05:
-        total, term = 0.0, 1.0
-        for k in range(20):
-            total += term * x ** (n + 1) / (n + k + 1)
-            term *= -2.0 * x / (k + 1)
-        return total
-    e = math.exp(-2.0 * x)
-    em = -math.expm1(-2.0 * x)
-    if n == 0:
-        return em / 2.0
-    if n == 1:
-        return (em - 2.0 * x * e) / 4.0
-    return (em - e * (2.0 * x + 2.0 * x * x)) / 4.0
-
-
 def dryden_discrete(dt: float, tas: float, sigma: float, length_m: float) -> tuple[FloatArray, FloatArray]:
     """Exact transition and process noise of the Dryden block ``[du, dv, dw, dv1, dw1]``.
 
     Closed form of ``expm(A dt)`` and of the Van Loan integral of Eq. 30-31 (with the
-    corrected Delta-v row and the correlated v/v1 noise; module notes).
+    corrected Delta-v row and the correlated v/v1 noise): see
+    :meth:`vairdata.atmosphere.turbulence.DrydenTurbulence.discrete`.
 
     Parameters
     ----------
@@ -110,36 +94,12 @@ def dryden_discrete(dt: float, tas: float, sigma: float, length_m: float) -> tup
     length_m
         Scale length L, m.
     """
-    x = dt * tas / length_m
-    e1 = math.exp(-x)
-    c = 1.0 - SQRT3
-    Phi = np.zeros((5, 5))
-    for i in range(5):
-        Phi[i, i] = e1
-    Phi[1, 3] = Phi[2, 4] = c * x * e1
-    i0, i1, i2 = _int_pow_exp(0, x), _int_pow_exp(1, x), _int_pow_exp(2, x)
-    s2 = sigma * sigma
-    Q = np.zeros((5, 5))
-    Q[0, 0] = s2 * 2.0 * i0
-    q_main = s2 * (3.0 * i0 + 2.0 * SQRT3 * c * i1 + c * c * i2)
-    q_cross = s2 * (SQRT3 * i0 + c * i1)
-    for m, a in ((1, 3), (2, 4)):
-        Q[m, m] = q_main
-        Q[m, a] = Q[a, m] = q_cross
-        Q[a, a] = s2 * i0
-    return Phi, Q
+    return DrydenTurbulence(sigma, length_m).discrete(dt, tas)
 
 
 def dryden_stationary(sigma: float) -> FloatArray:
     """Stationary covariance of ``[du, dv, dw, dv1, dw1]`` (each of du, dv, dw: sigma^2)."""
-    s2 = sigma * sigma
-    P = np.zeros((5, 5))
-    P[0, 0] = s2
-    for m, a in ((1, 3), (2, 4)):
-        P[m, m] = s2
-        P[m, a] = P[a, m] = s2 * (SQRT3 / 2.0 + (1.0 - SQRT3) / 4.0)
-        P[a, a] = s2 / 2.0
-    return P
+    return DrydenTurbulence(sigma).stationary_covariance()
 
 
 def gauss_markov_transition(
