@@ -31,6 +31,9 @@ from typing import Any
 
 import click
 
+NAIVE_C_STEP_US = 2.0
+"""The issue's figure for a naive C step of a 10-state, 6-measurement EKF with a small tanh model."""
+
 
 def _machine() -> dict[str, Any]:
     model = platform.processor() or "unknown"
@@ -104,6 +107,7 @@ def measure(quick: bool = False, hour: bool = True) -> dict[str, Any]:
     res["ekf_steps_per_s"] = n / c
     res["ekf_steps_per_s_wall"] = n / w
     res["ekf_step_us_cpu"] = 1e6 * c / n
+    res["ekf_step_vs_naive_c"] = res["ekf_step_us_cpu"] / NAIVE_C_STEP_US
 
     # --- FilterPy baseline, exactly our model ------------------------------------------
     bcfg = baseline_config()
@@ -327,7 +331,8 @@ def _report(res: dict[str, Any]) -> str:
         else:
             ok = goal[0] <= v <= goal[1]
         lines.append(f"{key:28s} {v:14.4g}   target {op} {goal}   {'ok' if ok else 'NOT MET'}")
-    for key in ("ekf_step_us_cpu", "filterpy_step_us_cpu", "kernel_baseline_step_us_cpu",
+    for key in ("ekf_step_us_cpu", "ekf_step_vs_naive_c", "filterpy_step_us_cpu",
+                "kernel_baseline_step_us_cpu",
                 "filterpy_max_rel_error_x", "filterpy_max_rel_error_P", "stream_p50_us", "stream_max_us",
                 "batch_steps_per_s_cpu", "hour_time_s_cpu", "ten_min_time_s_cpu"):  # fmt: skip
         if key in res:
