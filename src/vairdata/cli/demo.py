@@ -8,7 +8,7 @@ from typing import Any
 
 import click
 
-QUANTITY_LABELS = (("alpha", "alpha [deg]"), ("beta", "beta [deg]"), ("mach", "Mach"), ("tas", "TAS [m/s]"))
+QUANTITY_LABELS = (("alpha", "alpha (deg)"), ("beta", "beta (deg)"), ("mach", "Mach"), ("tas", "TAS (m/s)"))
 
 
 def accuracy_table(stats: dict[str, dict[str, Any]]) -> Any:
