@@ -323,3 +323,26 @@ def test_unsupported_configurations_are_refused(vehicle: Any) -> None:
         kernel_ekf.config_vectors(FilterConfig(force_iterations=2), np.ones(2), np.ones(2))
     with pytest.raises(ValueError):
         FilterPyBaseline(FilterConfig(), None, np.ones(2), np.ones(2))
+
+
+def test_run_ekf_auto_uses_the_kernel_or_falls_back(flight: Any, forecast: Any, vehicle: Any) -> None:
+    from vairdata.estimation._synthetic import SyntheticForecast, ToyAero, simulate_drop
+
+    # a toy aero model (not a Vehicle): the Python filter, same result as run_ekf
+    drop, _ = simulate_drop(ToyAero(), np.random.default_rng(7), duration=3.0)
+    cfg = FilterConfig(coriolis=False, turbulence_sigma=1.0)
+    inp = prepare_inputs(drop, SyntheticForecast(), ToyAero(), cfg)
+    args = (inp.time, inp.step_inputs(), inp.v_meas, inp.f_meas, inp.turb_sigma)
+    ref = run_ekf(VadEkf(cfg, ToyAero(), inp.wind_sigma, inp.wind_scale_m), *args)
+    auto = kernel_ekf.run_ekf_auto(VadEkf(cfg, ToyAero(), inp.wind_sigma, inp.wind_scale_m), *args)
+    np.testing.assert_array_equal(auto.x, ref.x)
+    # spline ADB: falls back too; a Vehicle with tables: the kernel (agrees to rounding)
+    for rep in ("spline", "table"):
+        cfg = FilterConfig(representation=rep)
+        inp = _inputs(flight, forecast, vehicle, cfg)
+        n = 150
+        args = (inp.time[:n], inp.step_inputs()[:n], inp.v_meas[:n], inp.f_meas[:n], inp.turb_sigma[:n])
+        aero = VehicleAero(vehicle, rep)
+        ref = run_ekf(VadEkf(cfg, aero, inp.wind_sigma, inp.wind_scale_m), *args)
+        auto = kernel_ekf.run_ekf_auto(VadEkf(cfg, aero, inp.wind_sigma, inp.wind_scale_m), *args)
+        assert _max_errors(auto, ref) < (TOL, TOL)

@@ -863,3 +863,28 @@ def run_ekf_fast(
     )
     ekf.x, ekf.P = x, P
     return EkfRun(x_out, P_out, x_pred, P_pred, F_out, nis, innov, quality)
+
+
+def run_ekf_auto(
+    ekf: Any,
+    time: FloatArray,
+    inputs: list[Any],
+    v_meas: FloatArray,
+    f_meas: FloatArray,
+    turb_sigma: FloatArray,
+    store_for_smoother: bool = True,
+) -> Any:
+    """:func:`run_ekf_fast` where the kernel applies, the Python ``run_ekf`` otherwise.
+
+    Same signature and result as :func:`vairdata.estimation.vad_ekf.run_ekf`: a one-line
+    switch for callers (``from vairdata.estimation.kernel.ekf import run_ekf_auto as run_ekf``).
+    Falls back for an aero model that is not a vairdata Vehicle (e.g. a test's toy model), the
+    ``spline`` representation, ``force_iterations > 1`` or an ADB construct the kernel lacks.
+    """
+    from vairdata.estimation.vad_ekf import run_ekf
+
+    try:
+        model = CompiledModel(_vehicle_of(ekf.aero), ekf.config, ekf.wind_sigma, ekf.wind_scale_m)
+    except NotImplementedError:
+        return run_ekf(ekf, time, inputs, v_meas, f_meas, turb_sigma, store_for_smoother)
+    return run_ekf_fast(ekf, time, inputs, v_meas, f_meas, turb_sigma, store_for_smoother, model=model)
