@@ -77,7 +77,7 @@ Q_DIVERGED = 16
 def _int_pow_exp(n: int, x: float) -> float:
     if x < 0.05:
         total, term = 0.0, 1.0
-        for k in range(20):
+        for k in range(25):  # as atmosphere.turbulence
             total += term * x ** (n + 1) / (n + k + 1)
             term *= -2.0 * x / (k + 1)
         return total
@@ -94,7 +94,7 @@ def _int_pow_exp(n: int, x: float) -> float:
 def dryden_discrete(
     dt: float, tas: float, sigma: float, length_m: float, Phi: FloatArray, Q: FloatArray
 ) -> None:
-    """Exact Dryden transition and noise (as ``model.dryden_discrete``), into Phi, Q (5, 5)."""
+    """Exact Dryden transition and noise into Phi, Q (as ``DrydenTurbulence.discrete``)."""
     x = dt * tas / length_m
     e1 = math.exp(-x)
     c = 1.0 - SQRT3
