@@ -212,7 +212,9 @@ def measure(quick: bool = False, hour: bool = True) -> dict[str, Any]:
     # --- one hour at 100 Hz --------------------------------------------------------------
     if hour:
         minutes = (1, 6) if quick else (10, 60)
-        children = {m: _child(m) for m in minutes}
+        # best of several fresh processes: the short run is a fraction of a second of CPU, and
+        # other jobs on a shared machine disturb single measurements by tens of per cent
+        children = {m: _best_child(m, 3 if m == minutes[0] else 2) for m in minutes}
         small, big = children[minutes[0]], children[minutes[1]]
         ratio = big["estimate_cpu_s"] / ((minutes[1] / minutes[0]) * small["estimate_cpu_s"])
         res["hour_minutes"] = list(minutes)
@@ -247,6 +249,15 @@ def measure(quick: bool = False, hour: bool = True) -> dict[str, Any]:
         "help_s": ["<", 0.5],
     }
     return res
+
+
+def _best_child(minutes: int, repeat: int) -> dict[str, Any]:
+    """Least CPU time over ``repeat`` fresh processes (peak memory: the largest seen)."""
+    runs = [_child(minutes) for _ in range(repeat)]
+    best = min(runs, key=lambda r: float(r["estimate_cpu_s"]))
+    best["peak_rss_gb"] = max(float(r["peak_rss_gb"]) for r in runs)
+    best["repeats"] = repeat
+    return best
 
 
 def _child(minutes: int) -> dict[str, Any]:
