@@ -346,3 +346,16 @@ def test_run_ekf_auto_uses_the_kernel_or_falls_back(flight: Any, forecast: Any, 
         ref = run_ekf(VadEkf(cfg, aero, inp.wind_sigma, inp.wind_scale_m), *args)
         auto = kernel_ekf.run_ekf_auto(VadEkf(cfg, aero, inp.wind_sigma, inp.wind_scale_m), *args)
         assert _max_errors(auto, ref) < (TOL, TOL)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("representation", ["table", "surrogate"])
+def test_kernel_matches_python_filter_on_dtft2(vehicle: Any, representation: str) -> None:
+    """The longer mission (pull-up, alpha sweep, turns, slow-down), whole flight."""
+    from vairdata.atmosphere.forecast_field import GridForecastField
+    from vairdata.simulation.simulate import simulate
+
+    r = simulate("dtft2", seed=1)
+    fc = GridForecastField.from_grid(r.forecast_grid)
+    fast, ref = _both(r, fc, vehicle, FilterConfig(representation=representation))
+    _assert_same(fast, ref)
