@@ -341,6 +341,45 @@ def canonical_grid(ds: xr.Dataset, path: PathType | None = None) -> xr.Dataset:
     return out
 
 
+def _grib_check_messages(path: PathType) -> None:
+    """Refuse a GRIB file with a corrupted message before cfgrib sees it.
+
+    cfgrib aborts the interpreter (a double free in ecCodes' handle release) on some
+    corrupted messages, after raising; found by fuzzing (tests/unit/test_fuzz_readers.py).
+    Every message must decode its identification keys; the isobaric u, v, t, z, gh
+    messages also their grid and values. A message that does not is an InputError.
+    """
+    import eccodes
+
+    with open(path, "rb") as handle:
+        k = 0
+        while True:
+            try:
+                h = eccodes.codes_grib_new_from_file(handle)
+            except Exception as exc:
+                raise InputError(f"corrupted GRIB message {k + 1} ({_one_line(exc)})", path) from None
+            if h is None:
+                break
+            k += 1
+            try:
+                for key in ("edition", "paramId", "typeOfLevel", "totalLength"):
+                    eccodes.codes_get(h, key)
+                if (
+                    eccodes.codes_get(h, "typeOfLevel") == "isobaricInhPa"
+                    and int(eccodes.codes_get(h, "paramId")) in GRIB_PARAM_IDS
+                ):
+                    for key in ("level", "dataDate", "dataTime", "endStep", "gridType", "Ni", "Nj"):
+                        eccodes.codes_get(h, key)
+                    n = int(eccodes.codes_get(h, "Ni")) * int(eccodes.codes_get(h, "Nj"))
+                    values = eccodes.codes_get_values(h)
+                    if values.size != n:
+                        raise ValueError(f"{values.size} values for a {n}-point grid")
+            except Exception as exc:
+                raise InputError(f"corrupted GRIB message {k} ({_one_line(exc)})", path) from None
+            finally:
+                eccodes.codes_release(h)
+
+
 def _grib_geometry(path: PathType) -> tuple[int, np.ndarray | None, np.ndarray | None]:
     """Edition and, for a regular lat-lon grid, the latitudes/longitudes in scan order.
 
@@ -429,6 +468,7 @@ def _crop(ds: xr.Dataset, region: Region | None, path: PathType) -> xr.Dataset:
 def _read_grib(path: PathType, region: Region | None = None) -> tuple[xr.Dataset, str]:
     import cfgrib
 
+    _grib_check_messages(path)
     try:
         edition, lats, lons = _grib_geometry(path)
     except InputError:
