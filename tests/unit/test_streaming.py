@@ -143,3 +143,18 @@ def test_streaming_reset_and_bad_input(sim: Any, vehicle: Any, column: Any) -> N
         vad.step(np.zeros(3))
     with pytest.raises(InputError):
         AtmosphereColumn(np.array([0.0, 0.0]), *np.zeros((4, 2)))
+
+
+def test_streaming_from_a_forecast_field(sim: Any, vehicle: Any, column: Any) -> None:
+    """A forecast field is sampled into a column at the first sample: same as the column given."""
+    from vairdata.atmosphere.forecast_field import GridForecastField
+
+    fc = GridForecastField.from_grid(sim.forecast_grid)
+    cfg = FilterConfig(turbulence_sigma=0.5)
+    with pytest.raises(InputError):
+        StreamingVad(vehicle, fc, cfg)
+    a = StreamingVad(vehicle, fc, cfg, time_origin=sim.flight.attrs["time_origin"],
+                     column_altitudes=(0.0, 25000.0, 25.0))  # fmt: skip
+    b = StreamingVad(vehicle, column, cfg)
+    rows = _rows(sim.flight, a)[:300]
+    np.testing.assert_array_equal(_stream(a, rows), _stream(b, rows))

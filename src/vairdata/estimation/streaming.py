@@ -428,7 +428,9 @@ class StreamingVad:
     vehicle
         A :class:`vairdata.aero.Vehicle` (``load_vehicle``).
     atmosphere
-        An :class:`AtmosphereColumn` (compiled interpolation), or a callable
+        An :class:`AtmosphereColumn` (compiled interpolation); a forecast field
+        (``open_forecast``), sampled into a column at the first sample's time and position
+        (needs ``time_origin``); or a callable
         ``(time, lat, lon, alt) -> (wind_n, wind_e, temperature, pressure)``.
     config
         Filter settings (default :class:`FilterConfig`).
@@ -439,6 +441,10 @@ class StreamingVad:
         Vehicle mass, kg (default: the vehicle's).
     wind_error_model
         Overrides the atmosphere's ``wind_error_model``.
+    time_origin
+        UTC origin of the samples' ``time`` (ISO 8601), for a forecast field.
+    column_altitudes
+        ``(bottom, top, step)`` in m of the column sampled from a forecast field.
     """
 
     def __init__(
@@ -449,6 +455,8 @@ class StreamingVad:
         dt: float = 0.01,
         mass_kg: float | None = None,
         wind_error_model: Any = None,
+        time_origin: Any = None,
+        column_altitudes: tuple[float, float, float] = (0.0, 30000.0, 25.0),
     ) -> None:
         from vairdata.estimation.inputs import VehicleAero
         from vairdata.estimation.vad_ekf import VadEkf
@@ -474,10 +482,18 @@ class StreamingVad:
             raise InputError("mass must be finite and > 0", field="mass_kg")
         self.area = float(vehicle.reference_area_m2)
         self.s_over_m = self.area / mass
+        self._forecast: Any = None
+        self._time_origin = time_origin
+        self._column_altitudes = column_altitudes
         if isinstance(atmosphere, AtmosphereColumn):
             self._column: AtmosphereColumn | None = atmosphere
             self._callback = None
             self._col_alt, self._col_vals = atmosphere.alt, atmosphere.values
+        elif hasattr(atmosphere, "sample"):
+            if time_origin is None:
+                raise InputError("a forecast field needs the samples' time_origin", field="time_origin")
+            self._column, self._callback, self._forecast = None, None, atmosphere
+            self._col_alt, self._col_vals = np.zeros(2), np.zeros((4, 2))
         elif callable(atmosphere):
             self._column, self._callback = None, atmosphere
             self._col_alt, self._col_vals = np.zeros(2), np.zeros((4, 2))
@@ -515,9 +531,12 @@ class StreamingVad:
         return np.full(len(self.fields), np.nan)
 
     def reset(self) -> None:
-        """Forget the flight: the next sample starts again from the prior."""
+        """Forget the flight: the next sample starts again from the prior (and, with a forecast
+        field, samples a new column there)."""
         self._k = 0
         self._s[:] = 0.0
+        if self._forecast is not None:
+            self._column = None
 
     def step(self, sample: FloatArray) -> FloatArray:
         """Process one sample (row in :attr:`fields` order); returns :attr:`out` (same array each call).
@@ -576,6 +595,15 @@ class StreamingVad:
             raise InputError(
                 f"a sample has {len(self.fields)} fields ({', '.join(self.fields)})", field="sample"
             )
+        if self._forecast is not None and self._column is None:
+            from vairdata.estimation.inputs import utc_times
+
+            t_utc = utc_times(s[I_TIME : I_TIME + 1], {"time_origin": str(self._time_origin)})[0]
+            lo, hi, step = self._column_altitudes
+            self._column = AtmosphereColumn.from_forecast(
+                self._forecast, t_utc, float(s[I_LAT]), float(s[I_LON]), lo, hi, step
+            )
+            self._col_alt, self._col_vals = self._column.alt, self._column.values
         fill_inputs(
             s,
             self._u,
