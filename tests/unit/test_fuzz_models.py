@@ -77,7 +77,7 @@ def test_data_gaps_are_the_long_steps(steps: list[float]) -> None:
     time = np.concatenate([[0.0], np.cumsum(steps)])
     at, length = data_gaps(time)
     step = np.diff(time)
-    expected = np.flatnonzero(step > GAP_FACTOR * np.median(step)) + 1 if time.size >= 3 else []
+    expected = np.flatnonzero(step > GAP_FACTOR * np.median(step)) + 1 if time.size >= 3 else np.zeros(0, int)
     np.testing.assert_array_equal(at, expected)
     np.testing.assert_allclose(length, time[at] - time[at - 1])
 
