@@ -359,3 +359,15 @@ def test_kernel_matches_python_filter_on_dtft2(vehicle: Any, representation: str
     fc = GridForecastField.from_grid(r.forecast_grid)
     fast, ref = _both(r, fc, vehicle, FilterConfig(representation=representation))
     _assert_same(fast, ref)
+
+
+def test_kernel_follows_the_adapter_representation(flight: Any, forecast: Any, vehicle: Any) -> None:
+    """A VehicleAero whose representation differs from the configuration's: the adapter's wins."""
+    cfg = FilterConfig()  # representation "table"
+    inp = _inputs(flight, forecast, vehicle, cfg)
+    n = 200
+    args = (inp.time[:n], inp.step_inputs()[:n], inp.v_meas[:n], inp.f_meas[:n], inp.turb_sigma[:n])
+    aero = VehicleAero(vehicle, "surrogate")
+    ref = run_ekf(VadEkf(cfg, aero, inp.wind_sigma, inp.wind_scale_m), *args)
+    fast = kernel_ekf.run_ekf_fast(VadEkf(cfg, aero, inp.wind_sigma, inp.wind_scale_m), *args)
+    assert _max_errors(fast, ref) < (TOL, TOL)

@@ -768,11 +768,18 @@ def input_matrix(inp: Any, control_names: tuple[str, ...]) -> FloatArray:
 class CompiledModel:
     """Everything the kernel needs for one (vehicle, representation, configuration)."""
 
-    def __init__(self, vehicle: Any, config: Any, wind_sigma: FloatArray, wind_scale_m: FloatArray) -> None:
+    def __init__(
+        self,
+        vehicle: Any,
+        config: Any,
+        wind_sigma: FloatArray,
+        wind_scale_m: FloatArray,
+        representation: str | None = None,
+    ) -> None:
         from vairdata.estimation.kernel.aero_program import compile_vehicle
 
         self.config = config
-        self.program = compile_vehicle(vehicle, config.representation)
+        self.program = compile_vehicle(vehicle, representation or config.representation)
         self.prog = prog_tuple(self.program)
         self.cfg, self.flags = config_vectors(config, wind_sigma, wind_scale_m)
         self.n = st.StateLayout(config.aero_error).n
@@ -780,6 +787,11 @@ class CompiledModel:
 
     def workspace(self) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
         return workspace(self.n, self.program)
+
+
+def _representation_of(ekf: Any) -> str:
+    """The representation the Python filter's aero adapter evaluates (else the configuration's)."""
+    return str(getattr(ekf.aero, "representation", None) or ekf.config.representation)
 
 
 def _vehicle_of(aero: Any) -> Any:
@@ -805,9 +817,9 @@ def run_ekf_fast(
 
     Same arguments and the same :class:`~vairdata.estimation.vad_ekf.EkfRun`; the prior
     comes from ``ekf.prior`` (the Python filter's own), the aerodynamic model from
-    ``ekf.aero.vehicle`` with ``ekf.config.representation``. ``U`` (the input matrix,
-    e.g. from :func:`input_matrix`) and ``model`` may be passed to skip their
-    construction. After the run ``ekf.x``, ``ekf.P`` hold the last posterior.
+    ``ekf.aero.vehicle`` with ``ekf.aero.representation`` (what the Python filter
+    evaluates). ``U`` (the input matrix, e.g. from :func:`input_matrix`) and ``model`` may
+    be passed to skip their construction. After the run ``ekf.x``, ``ekf.P`` hold the last posterior.
 
     Raises
     ------
@@ -818,7 +830,9 @@ def run_ekf_fast(
     from vairdata.estimation.vad_ekf import EkfRun
 
     if model is None:
-        model = CompiledModel(_vehicle_of(ekf.aero), ekf.config, ekf.wind_sigma, ekf.wind_scale_m)
+        model = CompiledModel(
+            _vehicle_of(ekf.aero), ekf.config, ekf.wind_sigma, ekf.wind_scale_m, _representation_of(ekf)
+        )
     if U is None:
         U = input_matrix_from_steps(inputs, turb_sigma, model.control_names)
     N, n = time.shape[0], model.n
@@ -884,7 +898,9 @@ def run_ekf_auto(
     from vairdata.estimation.vad_ekf import run_ekf
 
     try:
-        model = CompiledModel(_vehicle_of(ekf.aero), ekf.config, ekf.wind_sigma, ekf.wind_scale_m)
+        model = CompiledModel(
+            _vehicle_of(ekf.aero), ekf.config, ekf.wind_sigma, ekf.wind_scale_m, _representation_of(ekf)
+        )
     except NotImplementedError:
         return run_ekf(ekf, time, inputs, v_meas, f_meas, turb_sigma, store_for_smoother)
     return run_ekf_fast(ekf, time, inputs, v_meas, f_meas, turb_sigma, store_for_smoother, model=model)
