@@ -44,11 +44,6 @@ def test_help_does_not_import_the_heavy_stack() -> None:
 
 @pytest.mark.parametrize("name", sorted(SUBCOMMANDS))
 def test_every_available_subcommand_has_help(name: str) -> None:
-    import importlib.util
-
-    module = SUBCOMMANDS[name][0]
-    if importlib.util.find_spec(module) is None:
-        pytest.skip(f"{module} is not written yet")
     result = run(name, "--help")
     assert result.returncode == 0, result.stderr
     assert "Usage:" in result.stdout

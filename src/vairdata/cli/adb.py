@@ -43,7 +43,13 @@ def adb() -> None:
 )
 @click.option("--force", is_flag=True, help="Overwrite an existing output file.")
 def build(vehicle_name: str, out: Path, neurons: int, target: float, force: bool) -> None:
-    """Import a vehicle, train the tanh surrogates of its tables and write the ADB."""
+    """Import a vehicle, train the tanh surrogates of its tables and write the ADB.
+
+    \b
+    Examples:
+      vairdata adb build --vehicle X15 --out x15_adb.nc
+      vairdata adb build --vehicle path/to/my_aircraft.xml --neurons 12 --out my_adb.nc --force
+    """
     from vairdata.aero import load_vehicle
     from vairdata.aero.adb_file import write_adb
 
@@ -87,7 +93,13 @@ def _row_text(r: dict[str, Any]) -> str:
     "--target", default=0.01, show_default=True, type=float, help="Surrogate RMS target (fraction)."
 )
 def check(adb_file: Path, as_json: bool, states: int, target: float) -> None:
-    """Per-table surrogate error, the worst tables, and agreement with JSBSim when the source is JSBSim."""
+    """Per-table surrogate error, the worst tables, and agreement with JSBSim when the source is JSBSim.
+
+    \b
+    Examples:
+      vairdata adb check x15_adb.nc
+      vairdata adb check x15_adb.nc --json --states 500
+    """
     from vairdata.aero.adb_file import read_adb
     from vairdata.aero.jsbsim_check import compare_with_jsbsim, jsbsim_source
     from vairdata.aero.surrogate import dense_error, evaluate_fit

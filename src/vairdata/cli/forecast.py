@@ -111,7 +111,13 @@ def _format_info(info: dict[str, Any]) -> str:
 @click.argument("file")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of text.")
 def info(file: str, as_json: bool) -> None:
-    """What FILE holds: format, variables, region, valid times and levels."""
+    """What FILE holds: format, variables, region, valid times and levels.
+
+    \b
+    Examples:
+      vairdata forecast info run1/forecast.grib2
+      vairdata forecast info era5.nc --json
+    """
     field = _open(file)
     data = field.info()
     if as_json:
@@ -136,6 +142,12 @@ def sample(file: str, lat: str, lon: str, alt: str, time_text: str | None, as_js
     """Wind, temperature and pressure from FILE at the given points.
 
     Lists are broadcast against each other (one value or the same length).
+
+    \b
+    Examples:
+      vairdata forecast sample run1/forecast.grib2 --lat 39.95 --lon 9.7 --alt 20000 \\
+          --time 2007-02-24T10:00:00Z
+      vairdata forecast sample era5.nc --lat 40 --lon 9.7 --alt 5000,10000,15000 --json
     """
     field = _open(file)
     lat_v, lon_v, alt_v = _floats(lat, "lat"), _floats(lon, "lon"), _floats(alt, "alt")

@@ -11,7 +11,12 @@ from vairdata.errors import InputError
 
 @click.group("forecast-error")
 def forecast_error() -> None:
-    """Characterise the forecast's wind error (paper Sec. III.A, Eq. 1)."""
+    """Characterise the forecast's wind error (paper Sec. III.A, Eq. 1).
+
+    \b
+    Example:
+      vairdata forecast-error fit --pairs pairs.txt --lat 39.9 --lon 9.7 --out err.json
+    """
 
 
 def _read_pairs_file(path: Path) -> list[tuple[str, str]]:
