@@ -267,6 +267,24 @@ def test_forecast_missing_a_variable(
     assert_bad_input(code, err, path, "t", out)
 
 
+def test_grib_forecast_missing_a_variable(
+    mission: tuple[Path, SimulationResult], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import eccodes
+
+    path = tmp_path / "no_z.grib2"
+    with (mission[0] / "forecast.grib2").open("rb") as src, path.open("wb") as dst:
+        while (h := eccodes.codes_grib_new_from_file(src)) is not None:
+            try:
+                if eccodes.codes_get(h, "shortName") not in ("z", "gh"):
+                    eccodes.codes_write(h, dst)
+            finally:
+                eccodes.codes_release(h)
+    out = tmp_path / "e.nc"
+    code, err = estimate(capsys, mission, mission[0] / "flight.nc", out, forecast=path)
+    assert_bad_input(code, err, path, "z", out)
+
+
 @pytest.mark.parametrize(
     ("what", "mutate"),
     [
