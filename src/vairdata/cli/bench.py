@@ -52,6 +52,27 @@ def _machine() -> dict[str, Any]:
     }
 
 
+_BUSY = "import time\nw = time.perf_counter()\nx = 0\nfor i in range(8_000_000):\n    x += i\n" + (
+    "print(time.perf_counter() - w)"
+)
+
+
+def parallel_capacity() -> float:
+    """Cores' worth of throughput the machine gives two processes at once (2.0: two free cores).
+
+    One pure-Python busy loop alone, then two at once: ``2 t_alone / t_together``.
+    """
+
+    def run(k: int) -> float:
+        procs = [subprocess.Popen([sys.executable, "-c", _BUSY], stdout=subprocess.PIPE, text=True)
+                 for _ in range(k)]  # fmt: skip
+        return max(float(p.communicate()[0]) for p in procs)
+
+    alone = run(1)
+    together = run(2)
+    return 2.0 * alone / together
+
+
 def _flight() -> Any:
     from vairdata.atmosphere.forecast_field import GridForecastField
     from vairdata.simulation.simulate import simulate
@@ -85,6 +106,7 @@ def measure(quick: bool = False, hour: bool = True) -> dict[str, Any]:
     from vairdata.estimation.vad_ekf import VadEkf
 
     res: dict[str, Any] = {"machine": _machine(), "quick": quick}
+    res["machine"]["parallel_capacity_cores"] = parallel_capacity()
     flight, forecast = _flight()
     vehicle = load_vehicle("X15")
     n_all = flight.sizes["time"]
@@ -327,7 +349,8 @@ def hour_child(minutes: int) -> dict[str, Any]:
 
 def _report(res: dict[str, Any]) -> str:
     lines = [f"machine: {res['machine']['cpu_model']}, {res['machine']['cpus']} CPUs, "
-             f"load {res['machine']['load_average']}"]  # fmt: skip
+             f"load {res['machine']['load_average']}, "
+             f"two processes get {res['machine']['parallel_capacity_cores']:.2f} cores"]  # fmt: skip
     targets = res["targets"]
     for key, (op, goal) in targets.items():
         if key not in res:
