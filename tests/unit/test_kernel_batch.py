@@ -44,3 +44,16 @@ def test_batch_equals_estimate_for_every_run(runs: list[Any]) -> None:
     long = batch.run_long(prepared[1], vehicle, cfg)
     np.testing.assert_array_equal(long.air, results[1].air)
     assert batch.run_batch([], vehicle, cfg) == []
+
+
+def test_estimate_long_in_chunks_equals_one_run(runs: list[Any]) -> None:
+    vehicle = load_vehicle("X15")
+    cfg = FilterConfig()
+    flight, fc = runs[0]
+    whole = batch.run_long(batch.prepare_run(flight, fc, vehicle, cfg), vehicle, cfg)
+    for chunk in (500, 749):  # 1500 samples: even chunks; a last chunk of 2 samples
+        part = batch.estimate_long(flight, fc, vehicle, cfg, chunk=chunk)
+        np.testing.assert_allclose(part.air, whole.air, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(part.x, whole.x, rtol=1e-12, atol=1e-14)
+    part = batch.estimate_long(flight.isel(time=slice(0, 1001)), fc, vehicle, cfg, chunk=500)  # last chunk: 1
+    np.testing.assert_allclose(part.air, whole.air[:1001], rtol=1e-12, atol=1e-14)

@@ -246,7 +246,6 @@ def measure(quick: bool = False, hour: bool = True) -> dict[str, Any]:
         res["hour_time_s_wall"] = big["estimate_wall_s"]
         res["ten_min_time_s_cpu"] = small["estimate_cpu_s"]
         res["hour_time_ratio"] = ratio
-        res["hour_kernel_cpu_s"] = big["kernel_cpu_s"]
 
     # --- vairdata --help -------------------------------------------------------------------
     from pathlib import Path
@@ -298,8 +297,9 @@ def hour_child(minutes: int) -> dict[str, Any]:
     The log is the dtft1 flight (70 s) repeated with the time running on (a synthetic
     long log: the filter re-converges at each seam; this measures cost, not accuracy).
     The forecast is the column at the release point (time-independent, so the long log
-    stays inside it). Timed: the model inputs (``prepare_inputs``: forecast sampling,
-    gravity, attitude matrices) plus the compiled filter with its per-sample air data.
+    stays inside it). Timed: :func:`vairdata.estimation.batch.estimate_long`, i.e. the model
+    inputs (``prepare_inputs``: forecast sampling, gravity, attitude matrices) and the
+    compiled filter with its per-sample air data, in chunks of 60,000 samples.
     """
     import resource
 
@@ -307,7 +307,7 @@ def hour_child(minutes: int) -> dict[str, Any]:
     import xarray as xr
 
     from vairdata.aero import load_vehicle
-    from vairdata.estimation.batch import prepare_run, run_long
+    from vairdata.estimation.batch import estimate_long
     from vairdata.estimation.config import FilterConfig
     from vairdata.estimation.inputs import utc_times
     from vairdata.estimation.streaming import AtmosphereColumn
@@ -330,11 +330,9 @@ def hour_child(minutes: int) -> dict[str, Any]:
     del flight
     cfg = FilterConfig()
     # warm the compiled code on a short slice (not timed)
-    run_long(prepare_run(long.isel(time=slice(0, 200)), column, vehicle, cfg), vehicle, cfg)
+    estimate_long(long.isel(time=slice(0, 200)), column, vehicle, cfg)
     c0, w0 = time.process_time(), time.perf_counter()
-    run = prepare_run(long, column, vehicle, cfg)
-    c1 = time.process_time()
-    result = run_long(run, vehicle, cfg)
+    result = estimate_long(long, column, vehicle, cfg)
     c2, w2 = time.process_time(), time.perf_counter()
     assert result.air.shape[0] == N
     peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -342,7 +340,6 @@ def hour_child(minutes: int) -> dict[str, Any]:
         "samples": N,
         "estimate_cpu_s": c2 - c0,
         "estimate_wall_s": w2 - w0,
-        "kernel_cpu_s": c2 - c1,
         "peak_rss_gb": peak_kb / 1024**2,
     }
 

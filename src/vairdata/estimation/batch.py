@@ -106,7 +106,41 @@ def _run_air(
     air_out: FloatArray,
 ) -> None:
     """Forward pass of one run (as ``run_kernel``), storing x, diag(P) and the air data."""
+    n = x.shape[0]
+    carry = (np.zeros(K.N_SCAL), np.zeros(3), np.zeros((3, n)), np.zeros(2), np.zeros(U.shape[1]))
+    _run_air_resume(time, U, v_meas, f_meas, x, P, dt_nominal, cfg, flags, prog, others, n_reg, n_vars,
+                    sigma_t, x_out, Pd_out, air_out, carry)  # fmt: skip
+
+
+@njit(cache=True)
+def _run_air_resume(
+    time: FloatArray,
+    U: FloatArray,
+    v_meas: FloatArray,
+    f_meas: FloatArray,
+    x: FloatArray,
+    P: FloatArray,
+    dt_nominal: float,
+    cfg: FloatArray,
+    flags: Any,
+    prog: Any,
+    others: FloatArray,
+    n_reg: int,
+    n_vars: int,
+    sigma_t: float,
+    x_out: FloatArray,
+    Pd_out: FloatArray,
+    air_out: FloatArray,
+    carry: Any,
+) -> None:
+    """:func:`_run_air` over one chunk of a log, resuming from ``carry``.
+
+    ``carry = (filter scalars, cached force, cached force Jacobian, (started, t_prev),
+    u_prev)``: a chunk after the first starts with the prediction from the previous
+    chunk's last sample, so chunked and whole runs are the same filter.
+    """
     N, n = time.shape[0], x.shape[0]
+    s, cache_f, cache_H, tp, u_prev = carry
     aw = (
         np.zeros(n_reg),
         np.zeros((n_reg, 4)),
@@ -138,13 +172,13 @@ def _run_air(
         np.zeros(3),
     )
     F = np.eye(n)
-    s = np.zeros(K.N_SCAL)
-    cache_f = np.zeros(3)
-    cache_H = np.zeros((3, n))
     for k in range(N):
         if k > 0:
             dt = time[k] - time[k - 1]
             K.predict(dt, U[k - 1], x, P, F, s, cache_f, cache_H, cfg, flags, prog, others, aw, w)
+        elif tp[0] != 0.0:
+            dt = time[0] - tp[1]
+            K.predict(dt, u_prev, x, P, F, s, cache_f, cache_H, cfg, flags, prog, others, aw, w)
         else:
             dt = dt_nominal
         q = K.update(
@@ -154,6 +188,11 @@ def _run_air(
             x_out[k, i] = x[i]
             Pd_out[k, i] = P[i, i]
         air_data_out(x, P, U[k], sigma_t, q, air_out[k])
+    if N > 0:
+        tp[0] = 1.0
+        tp[1] = time[N - 1]
+        for i in range(u_prev.shape[0]):
+            u_prev[i] = U[N - 1, i]
 
 
 @njit(cache=True, parallel=True)
@@ -248,3 +287,61 @@ def run_long(run: RunInput, vehicle: Any, config: FilterConfig | None = None) ->
         float(run.sigma_temperature), x_out, Pd_out, air_out,
     )  # fmt: skip
     return RunResult(run.time, x_out, Pd_out, air_out)
+
+
+def estimate_long(
+    flight: Any, forecast: Any, vehicle: Any, config: FilterConfig | None = None, chunk: int = 60000
+) -> RunResult:
+    """A long log through the compiled filter in chunks of ``chunk`` samples.
+
+    The model inputs (``prepare_inputs``) are computed chunk by chunk and the filter carries
+    its state across the chunks, so the result equals one whole run (:func:`run_long` of
+    :func:`prepare_run`) while the temporaries stay the size of a chunk: memory and time
+    grow linearly with the log. Returns the compact per-sample result.
+    """
+    from vairdata.estimation.inputs import VehicleAero, prepare_inputs
+    from vairdata.estimation.vad_ekf import VadEkf
+
+    config = config or FilterConfig()
+    N = int(flight.sizes["time"])
+    if N < 2:
+        from vairdata.errors import InputError
+
+        raise InputError("time must have at least two strictly increasing samples", field="time")
+    chunk = max(int(chunk), 2)
+    t_all = np.asarray(flight["time"].values, dtype=float)
+    dt_nom = float(np.median(np.diff(t_all)))
+    names = tuple(vehicle.control_names)
+    model: K.CompiledModel | None = None
+    x: Any = None
+    P: Any = None
+    carry: Any = None
+    x_out: Any = None
+    Pd_out: Any = None
+    air_out: Any = None
+    sig_t = float(config.sigma_temperature)
+    for a in range(0, N, chunk):
+        b = min(N, a + chunk)
+        if b - a < 2:  # prepare_inputs wants two samples: take the last one with its predecessor
+            a -= 1
+        inp = prepare_inputs(flight.isel(time=slice(a, b)), forecast, vehicle, config)
+        U = K.input_matrix(inp, names)
+        if model is None:
+            model = K.CompiledModel(vehicle, config, inp.wind_sigma, inp.wind_scale_m)
+            ekf = VadEkf(
+                config, VehicleAero(vehicle, config.representation), inp.wind_sigma, inp.wind_scale_m
+            )
+            x0, P0 = ekf.prior(inp.v_meas[0], float(inp.turb_sigma[0]))
+            x, P = np.array(x0, dtype=float), np.array(P0, dtype=float)
+            n = model.n
+            carry = (np.zeros(K.N_SCAL), np.zeros(3), np.zeros((3, n)), np.zeros(2), np.zeros(U.shape[1]))
+            x_out, Pd_out, air_out = np.empty((N, n)), np.empty((N, n)), np.empty((N, N_OUT))
+        skip = 1 if (a > 0 and carry[3][0] != 0.0 and float(inp.time[0]) == float(carry[3][1])) else 0
+        sl = slice(a + skip, b)
+        _run_air_resume(
+            np.ascontiguousarray(inp.time[skip:]), np.ascontiguousarray(U[skip:]),
+            np.ascontiguousarray(inp.v_meas[skip:]), np.ascontiguousarray(inp.f_meas[skip:]), x, P, dt_nom,
+            model.cfg, model.flags, model.prog, model.program.other_values, model.program.n_reg,
+            model.program.n_vars, sig_t, x_out[sl], Pd_out[sl], air_out[sl], carry,
+        )  # fmt: skip
+    return RunResult(t_all, x_out, Pd_out, air_out)
