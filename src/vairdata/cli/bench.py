@@ -236,7 +236,7 @@ def measure(quick: bool = False, hour: bool = True) -> dict[str, Any]:
         minutes = (1, 6) if quick else (10, 60)
         # best of several fresh processes: the short run is a fraction of a second of CPU, and
         # other jobs on a shared machine disturb single measurements by tens of per cent
-        children = {m: _best_child(m, 3 if m == minutes[0] else 2) for m in minutes}
+        children = {m: _best_child(m, 3) for m in minutes}
         small, big = children[minutes[0]], children[minutes[1]]
         ratio = big["estimate_cpu_s"] / ((minutes[1] / minutes[0]) * small["estimate_cpu_s"])
         res["hour_minutes"] = list(minutes)
