@@ -234,8 +234,8 @@ def measure(quick: bool = False, hour: bool = True) -> dict[str, Any]:
     # --- one hour at 100 Hz --------------------------------------------------------------
     if hour:
         minutes = (1, 6) if quick else (10, 60)
-        # best of several fresh processes: the short run is a fraction of a second of CPU, and
-        # other jobs on a shared machine disturb single measurements by tens of per cent
+        # median of several fresh processes: the short run is a fraction of a second of CPU,
+        # and other jobs on a shared machine disturb single measurements by +-10 %
         children = {m: _best_child(m, 3) for m in minutes}
         small, big = children[minutes[0]], children[minutes[1]]
         ratio = big["estimate_cpu_s"] / ((minutes[1] / minutes[0]) * small["estimate_cpu_s"])
@@ -273,9 +273,13 @@ def measure(quick: bool = False, hour: bool = True) -> dict[str, Any]:
 
 
 def _best_child(minutes: int, repeat: int) -> dict[str, Any]:
-    """Least CPU time over ``repeat`` fresh processes (peak memory: the largest seen)."""
-    runs = [_child(minutes) for _ in range(repeat)]
-    best = min(runs, key=lambda r: float(r["estimate_cpu_s"]))
+    """The run of median CPU time over ``repeat`` fresh processes (peak memory: the largest).
+
+    The median, not the minimum: on a shared machine the short run's minimum is a lucky
+    draw the long run (the sum of many such stretches) cannot have.
+    """
+    runs = sorted((_child(minutes) for _ in range(repeat)), key=lambda r: float(r["estimate_cpu_s"]))
+    best = runs[len(runs) // 2]
     best["peak_rss_gb"] = max(float(r["peak_rss_gb"]) for r in runs)
     best["repeats"] = repeat
     return best
