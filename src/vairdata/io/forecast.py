@@ -341,43 +341,73 @@ def canonical_grid(ds: xr.Dataset, path: PathType | None = None) -> xr.Dataset:
     return out
 
 
-def _grib_check_messages(path: PathType) -> None:
-    """Refuse a GRIB file with a corrupted message before cfgrib sees it.
+_GRIB_CHECK = """
+import sys
+import eccodes
 
-    cfgrib aborts the interpreter (a double free in ecCodes' handle release) on some
-    corrupted messages, after raising; found by fuzzing (tests/unit/test_fuzz_readers.py).
-    Every message must decode its identification keys; the isobaric u, v, t, z, gh
-    messages also their grid and values. A message that does not is an InputError.
-    """
-    import eccodes
-
-    with open(path, "rb") as handle:
-        k = 0
-        while True:
-            try:
-                h = eccodes.codes_grib_new_from_file(handle)
-            except Exception as exc:
-                raise InputError(f"corrupted GRIB message {k + 1} ({_one_line(exc)})", path) from None
-            if h is None:
-                break
-            k += 1
-            try:
-                for key in ("edition", "paramId", "typeOfLevel", "totalLength"):
+wanted = {int(p) for p in sys.argv[2].split(",")}
+keys = ("edition", "paramId", "typeOfLevel", "totalLength")
+grid_keys = ("level", "dataDate", "dataTime", "endStep", "gridType", "Ni", "Nj", "jPointsAreConsecutive")
+k = 0
+with open(sys.argv[1], "rb") as handle:
+    while True:
+        try:
+            h = eccodes.codes_grib_new_from_file(handle)
+        except Exception as exc:
+            print(f"{k + 1}\\t{type(exc).__name__}: {exc}".splitlines()[0])
+            sys.exit(3)
+        if h is None:
+            break
+        k += 1
+        try:
+            for key in keys:
+                eccodes.codes_get(h, key)
+            level_type, param = eccodes.codes_get(h, "typeOfLevel"), eccodes.codes_get(h, "paramId")
+            if level_type == "isobaricInhPa" and param in wanted:
+                for key in grid_keys:
                     eccodes.codes_get(h, key)
-                if (
-                    eccodes.codes_get(h, "typeOfLevel") == "isobaricInhPa"
-                    and int(eccodes.codes_get(h, "paramId")) in GRIB_PARAM_IDS
-                ):
-                    for key in ("level", "dataDate", "dataTime", "endStep", "gridType", "Ni", "Nj"):
-                        eccodes.codes_get(h, key)
-                    n = int(eccodes.codes_get(h, "Ni")) * int(eccodes.codes_get(h, "Nj"))
-                    values = eccodes.codes_get_values(h)
-                    if values.size != n:
-                        raise ValueError(f"{values.size} values for a {n}-point grid")
-            except Exception as exc:
-                raise InputError(f"corrupted GRIB message {k} ({_one_line(exc)})", path) from None
-            finally:
-                eccodes.codes_release(h)
+                n = int(eccodes.codes_get(h, "Ni")) * int(eccodes.codes_get(h, "Nj"))
+                for key in ("latitudes", "longitudes", "values"):
+                    size = eccodes.codes_get_double_array(h, key).size
+                    if size != n:
+                        raise ValueError(f"{size} {key} for a {n}-point grid")
+        except Exception as exc:
+            print(f"{k}\\t{type(exc).__name__}: {exc}".splitlines()[0])
+            sys.exit(3)
+        finally:
+            eccodes.codes_release(h)
+"""
+
+
+def _grib_check_messages(path: PathType) -> None:
+    """Refuse a GRIB file with a corrupted message before cfgrib (or ecCodes here) sees it.
+
+    On some corrupted messages ecCodes crashes the interpreter (a segmentation fault in
+    the decoder, or a double free when cfgrib releases a handle it failed to set up),
+    which no ``except`` can catch; found by fuzzing (tests/unit/test_fuzz_readers.py).
+    So every message is first decoded in a child process: its identification keys and,
+    for the isobaric u, v, t, z, gh messages, the grid and the values. A message that
+    fails, or a decoder that dies, is an InputError naming the file. Costs one extra
+    decode of the fields read (a child process and the values once more).
+    """
+    import subprocess
+    import sys
+
+    ids = ",".join(str(p) for p in sorted(GRIB_PARAM_IDS))
+    try:
+        child = subprocess.run(
+            [sys.executable, "-c", _GRIB_CHECK, str(path), ids], capture_output=True, text=True, check=False
+        )
+    except OSError as exc:  # cannot start a child: fall back to cfgrib's own checks
+        log.debug("GRIB pre-check skipped (%s)", exc)
+        return
+    if child.returncode == 0:
+        return
+    if child.returncode == 3 and "\t" in child.stdout:
+        number, detail = child.stdout.strip().split("\t", 1)
+        raise InputError(f"corrupted GRIB message {number} ({detail})", path)
+    how = f"signal {-child.returncode}" if child.returncode < 0 else f"status {child.returncode}"
+    raise InputError(f"corrupted GRIB: the ecCodes decoder crashed on it ({how})", path)
 
 
 def _grib_geometry(path: PathType) -> tuple[int, np.ndarray | None, np.ndarray | None]:
