@@ -18,6 +18,7 @@ import numpy as np
 import xarray as xr
 
 from vairdata.constants import DEG_TO_RAD, G0
+from vairdata.io.variables import CONTROL_UNITS, FLIGHT_LOG_OPTIONAL, FLIGHT_LOG_REQUIRED
 
 TIME_ORIGIN = "2007-02-24T10:00:00Z"
 _UNITS = {
@@ -154,28 +155,7 @@ def write_sample_run(
             "tas_meas": true["tas"] + rng.normal(0.0, 1.0, n),
         }  # fmt: skip
         ds = _dataset(t, {}, time_origin, {"title": "synthetic flight log (vairdata.report.sample)"})
-        units = {
-            "lat": "degrees_north",
-            "lon": "degrees_east",
-            "alt": "m",
-            "v_n": "m/s",
-            "v_e": "m/s",
-            "v_d": "m/s",
-            "roll": "rad",
-            "pitch": "rad",
-            "yaw": "rad",
-            "p": "rad/s",
-            "q": "rad/s",
-            "r": "rad/s",
-            "f_x": "m/s^2",
-            "f_y": "m/s^2",
-            "f_z": "m/s^2",
-            "delta_elevator": "rad",
-            "alpha_meas": "rad",
-            "beta_meas": "rad",
-            "mach_meas": "1",
-            "tas_meas": "m/s",
-        }
+        units = {**FLIGHT_LOG_REQUIRED, **FLIGHT_LOG_OPTIONAL, "delta_elevator": CONTROL_UNITS}
         for name, values in data.items():
             ds[name] = xr.Variable("time", np.asarray(values, dtype=np.float64), {"units": units[name]})
         _write(ds, run_dir / "flight.nc")
