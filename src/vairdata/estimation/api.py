@@ -25,7 +25,8 @@ from vairdata.estimation.config import FilterConfig
 from vairdata.estimation.inputs import FlightInputs, VehicleAero, prepare_inputs
 from vairdata.estimation.model import AeroModel, tas_body_jacobian
 from vairdata.estimation.smoother import rts_smooth
-from vairdata.estimation.vad_ekf import EkfRun, VadEkf, run_ekf
+from vairdata.estimation.vad_ekf import EkfRun, VadEkf
+from vairdata.estimation.vad_ekf import run_ekf as run_ekf_python
 
 FloatArray = NDArray[np.float64]
 Method = Literal["ekf", "smoother", "basic", "zero-wind"]
@@ -167,6 +168,23 @@ def estimate(
         xs, Ps = rts_smooth(run)
         return _filter_dataset(inp, config, run, xs, Ps, method)
     return _filter_dataset(inp, config, run, run.x, run.P, method)
+
+
+def run_ekf(
+    ekf: VadEkf,
+    time: FloatArray,
+    steps: list[Any],
+    v_meas: FloatArray,
+    f_meas: FloatArray,
+    turb_sigma: FloatArray,
+    store_for_smoother: bool = True,
+) -> EkfRun:
+    """The forward pass on the configured backend (``FilterConfig.backend``)."""
+    if ekf.config.backend == "kernel":
+        from vairdata.estimation.kernel.ekf import run_ekf_auto
+
+        return run_ekf_auto(ekf, time, steps, v_meas, f_meas, turb_sigma, store_for_smoother)
+    return run_ekf_python(ekf, time, steps, v_meas, f_meas, turb_sigma, store_for_smoother)
 
 
 def _consider_smoother(

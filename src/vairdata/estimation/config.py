@@ -108,6 +108,12 @@ class FilterConfig:
         Aerodynamic model representation passed to ``Vehicle.force_coefficients``
         (``table``: the ADB's own tables with analytic derivatives, default;
         ``surrogate``: the tanh networks of Sec. IV.B; ``spline``).
+    backend
+        ``kernel`` (default): the compiled filter of ``estimation/kernel`` (same numbers
+        as the Python filter to 1e-9, about 100x faster; it falls back to the Python
+        filter for what it does not cover: the ``spline`` representation,
+        ``force_iterations > 1``, an aero model that is not a vairdata Vehicle);
+        ``python``: the reference ``VadEkf`` step by step.
     """
 
     sigma_v_meas: float = 0.1
@@ -141,6 +147,7 @@ class FilterConfig:
     aero_error_mode: str = "consider"
     coriolis: bool = True
     representation: str = field(default="table")
+    backend: str = "kernel"
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -162,6 +169,8 @@ class FilterConfig:
             raise InputError("must be 'consider' or 'estimate'", field="aero_error_mode")
         if self.aero_error_form not in ("bias", "scale"):
             raise InputError("must be 'bias' or 'scale'", field="aero_error_form")
+        if self.backend not in ("kernel", "python"):
+            raise InputError("must be 'kernel' or 'python'", field="backend")
         if self.turbulence_length_m <= 0:
             raise InputError("must be > 0", field="turbulence_length_m")
         if self.gate_probability >= 1:
