@@ -19,11 +19,11 @@ import pytest
 import xarray as xr
 
 from vairdata.cli.main import main
+from vairdata.estimation.health import Q_GAP
+from vairdata.estimation.vad_ekf import Q_MISSING
 from vairdata.io.netcdf import open_time_series, write_netcdf_atomic
 from vairdata.simulation.scenario import load_scenario
 from vairdata.simulation.simulate import SimulationResult, simulate, write_result
-
-Q_MISSING, Q_GAP = 8, 32
 
 
 @pytest.fixture(scope="module")
@@ -211,7 +211,6 @@ def test_jittered_rate_is_accepted_without_flags(
     assert np.all(np.isfinite(est["alpha"].values))
 
 
-@pytest.mark.xfail(strict=True, reason="the estimators do not flag the sample after a gap yet (bit 32)")
 @pytest.mark.parametrize("method", ["ekf", "basic"])
 def test_short_data_gap_is_bridged_with_a_warning_and_a_flag(
     method: str, mission: tuple[Path, SimulationResult], tmp_path: Path, capsys: pytest.CaptureFixture[str],
@@ -239,7 +238,6 @@ def test_unknown_column_is_a_warning(
     assert "'airspeed'" in text and "not a flight-log variable" in text
 
 
-@pytest.mark.xfail(strict=True, reason="a delta_* column the vehicle does not use is ignored silently")
 def test_unknown_control_column_is_a_warning(
     mission: tuple[Path, SimulationResult], tmp_path: Path, capsys: pytest.CaptureFixture[str],
     caplog: pytest.LogCaptureFixture,
@@ -403,7 +401,6 @@ def test_inputs_never_modified_and_outputs_never_overwritten(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["est.nc", "flight.nc", "forecast.grib2"]
 
 
-@pytest.mark.xfail(strict=True, reason="estimate --force writes over its own input")
 @pytest.mark.parametrize("target", ["flight", "forecast"])
 def test_an_input_is_never_the_output_even_with_force(
     target: str, mission: tuple[Path, SimulationResult], tmp_path: Path, capsys: pytest.CaptureFixture[str]

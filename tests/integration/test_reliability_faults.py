@@ -16,12 +16,12 @@ import xarray as xr
 import vairdata.estimation.api as api
 from vairdata.aero import load_vehicle
 from vairdata.estimation import estimate, evaluate
+from vairdata.estimation.health import Q_FROZEN
 from vairdata.estimation.vad_ekf import Q_DIVERGED, Q_GATE_F, Q_GATE_V, Q_MISSING, EkfRun
 from vairdata.io.forecast import open_forecast
 from vairdata.simulation.faults import inject_standard_faults, ins_dropout
 from vairdata.simulation.simulate import SimulationResult, simulate
 
-Q_FROZEN = 64  # an accelerometer axis frozen: left out of the force update
 FAULT_SEED = 3
 FROZEN_AXIS = "f_z"  # the lift axis: the hardest one to lose
 QUANTITIES = ("alpha", "beta", "mach", "tas")
@@ -110,8 +110,6 @@ def test_dropout_is_flagged_exactly(run: tuple[xr.Dataset, EkfRun], faulted: Any
     assert q[idx[0] - 1] == 0 and q[idx[-1] + 1] == 0  # INS back: accepted at once
 
 
-@pytest.mark.xfail(strict=True, reason="the filter has no frozen-axis detection yet: it absorbs the "
-                   "frozen f_z and gates the axis when it comes back (measured 14 samples, 60.47-60.60 s)")
 def test_frozen_axis_is_flagged_within_2_s(run: tuple[xr.Dataset, EkfRun], faulted: Any) -> None:
     est, _ = run
     q = est["quality"].values
@@ -125,8 +123,6 @@ def test_frozen_axis_is_flagged_within_2_s(run: tuple[xr.Dataset, EkfRun], fault
     assert not np.any(q[t > end] & Q_FROZEN)
 
 
-@pytest.mark.xfail(strict=True, reason="the frozen f_z is absorbed by the filter and gated when it "
-                   "comes back: flags after the freeze (measured 60.47-60.60 s)")
 def test_nothing_else_is_flagged(run: tuple[xr.Dataset, EkfRun], faulted: Any) -> None:
     est, _ = run
     q = est["quality"].values
@@ -143,8 +139,6 @@ def test_estimate_is_consistent_over_the_flight(
         assert res[q]["within_2sigma"] >= 0.9, (q, res[q])
 
 
-@pytest.mark.xfail(strict=True, reason="with the frozen f_z used as a measurement, alpha is within "
-                   "2 sigma on only 60 % of the frozen window (clean flight: 98.5 %)")
 def test_estimate_is_consistent_while_an_axis_is_frozen(
     mission: SimulationResult, run: tuple[xr.Dataset, EkfRun], faulted: Any
 ) -> None:
@@ -188,7 +182,6 @@ def test_ins_velocity_jump_is_gated_then_recovered(mission: SimulationResult, sh
     assert np.all(q[t > 15.0] == 0)
 
 
-@pytest.mark.xfail(strict=True, reason="basic/zero-wind return NaN over an INS dropout without a flag")
 @pytest.mark.parametrize("method", ["basic", "zero-wind"])
 def test_algebraic_methods_flag_the_dropout(
     mission: SimulationResult, short: xr.Dataset, method: str
@@ -200,3 +193,22 @@ def test_algebraic_methods_flag_the_dropout(
     assert np.all(q[drop] & Q_MISSING) and np.all(q[~drop] == 0)
     # never NaN silently: a NaN output is always flagged
     assert np.all(q[~np.isfinite(est["alpha"].values)] != 0)
+
+
+def test_smoother_under_faults_is_finite_and_flags_only_the_faults(
+    mission: SimulationResult, short: xr.Dataset
+) -> None:
+    from vairdata.simulation.faults import accelerometer_spikes, frozen_axis
+
+    spikes = accelerometer_spikes(short, np.random.default_rng(2), n=3, t_range_s=(2.0, 6.0))
+    dropout = ins_dropout(spikes.flight, 8.0, 2.0)
+    frozen = frozen_axis(dropout.flight, "f_x", 13.0, 3.0)
+    mask = spikes.mask | dropout.mask | frozen.mask
+    est = _ekf(mission, frozen.flight, "smoother")
+    q = est["quality"].values
+    for name in QUANTITIES:
+        assert np.all(np.isfinite(est[name].values)) and np.all(np.isfinite(est[f"{name}_std"].values))
+    assert not np.any(q[~mask])
+    assert np.all(q[spikes.mask] & Q_GATE_F) and np.all(q[dropout.mask] & Q_MISSING)
+    t = est["time"].values
+    assert np.all(q[frozen.mask & (t >= 13.0 + 2.0)] & Q_FROZEN)

@@ -129,3 +129,30 @@ def test_total_pressure_increases_with_mach(mach: float, dm: float, p: float) ->
 def test_total_pressure_is_continuous_at_mach_1() -> None:
     below, above = total_pressure(np.array([1e4]), np.array([1.0 - 1e-9, 1.0 + 1e-9]))
     assert abs(above - below) < 1e-4
+
+
+# ------------------------------------------------------------------ frozen-axis detection
+@PROPS
+@given(seed=st.integers(0, 2**32 - 1), axis=st.integers(0, 2), start=st.integers(1, 300),
+       length=st.integers(0, 150), window=st.sampled_from([0.05, 0.25, 0.5]))
+def test_frozen_axis_detection_is_exact_and_causal(seed: int, axis: int, start: int, length: int,
+                                                   window: float) -> None:
+    from vairdata.estimation.health import frozen_axes
+
+    rng = np.random.default_rng(seed)
+    n = 500
+    time = np.asarray(np.arange(n) * 0.01, dtype=np.float64)
+    f = rng.normal(0.0, 0.05, (n, 3)) + np.array([0.0, 0.0, -9.8])
+    f[start:start + length + 1, axis] = f[start, axis]  # frozen for `length` steps after `start`
+    mask = frozen_axes(f, time, window)
+    held = np.zeros(n)
+    stop = min(start + length + 1, n)
+    held[start:stop] = time[start:stop] - time[start]
+    expected = np.zeros((n, 3), dtype=bool)
+    expected[:, axis] = held >= window * (1 - 1e-9)
+    np.testing.assert_array_equal(mask, expected)
+    # causal: the detection up to sample k depends only on samples up to k
+    k = int(rng.integers(0, n))
+    np.testing.assert_array_equal(frozen_axes(f[: k + 1], time[: k + 1], window), mask[: k + 1])
+    # all three axes constant is not a fault of one axis
+    assert not frozen_axes(np.ones((n, 3)), time, window).any()

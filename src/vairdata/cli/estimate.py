@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import os
 from pathlib import Path
 
 import click
@@ -49,6 +50,7 @@ def estimate(
     from vairdata.io.netcdf import check_can_write, write_netcdf_atomic
 
     check_can_write(out_path, force)  # fail before the work, not after
+    _refuse_overwriting_an_input(out_path, flight, forecast_path, config_path, vehicle)
     config = FilterConfig.from_toml(config_path) if config_path is not None else FilterConfig()
     log_ds = read_flight_log(flight, t0=t0)
     log_ds.attrs.setdefault("source_path", str(flight))
@@ -61,3 +63,17 @@ def estimate(
     write_netcdf_atomic(ds, out_path, force=force)
     n_flag = int((ds["quality"].values != 0).sum()) if "quality" in ds else 0
     click.echo(f"{method}: {ds.sizes['time']} samples -> {out_path} ({n_flag} flagged in 'quality')")
+
+
+def _refuse_overwriting_an_input(out_path: Path, *inputs: object) -> None:
+    """An input is never overwritten, not even with ``--force`` (docs/reliability.md)."""
+    from vairdata.errors import InputError
+
+    if not out_path.exists():
+        return
+    for source in inputs:
+        if source is None or not Path(str(source)).exists():
+            continue
+        if os.path.samefile(str(source), out_path):
+            raise InputError("is an input of this command and is never overwritten; choose another --out",
+                             out_path, "--out")

@@ -22,10 +22,11 @@ from vairdata.estimation import state as st
 from vairdata.estimation.airdata import air_data_dataset
 from vairdata.estimation.basic import algebraic_tas
 from vairdata.estimation.config import FilterConfig
+from vairdata.estimation.health import Q_GAP, screen
 from vairdata.estimation.inputs import FlightInputs, VehicleAero, prepare_inputs
 from vairdata.estimation.model import AeroModel, tas_body_jacobian
 from vairdata.estimation.smoother import rts_smooth
-from vairdata.estimation.vad_ekf import EkfRun, VadEkf
+from vairdata.estimation.vad_ekf import Q_LOW_TAS, Q_MISSING, EkfRun, VadEkf
 from vairdata.estimation.vad_ekf import run_ekf as run_ekf_python
 
 FloatArray = NDArray[np.float64]
@@ -75,7 +76,8 @@ def _filter_dataset(
     extra: dict[str, Any] = {
         "quality": (("time",), run.quality.astype(np.int32), {
             "units": "1", "long_name": "bit flags: 1 velocity gated, 2 force gated, 4 low TAS, "
-            "8 measurement missing, 16 divergence recovery (0: all good)"}),
+            "8 measurement missing, 16 divergence recovery, 32 after a data gap, 64 accelerometer axis "
+            "frozen (0: all good)"}),
         "nis_velocity": (("time",), run.nis[:, 0], {"units": "1", "long_name": "NIS of the INS velocity"}),
         "nis_force": (("time",), run.nis[:, 1], {"units": "1", "long_name": "NIS of the specific force"}),
         "innovation": (("time", "measurement"), run.innovation, {"units": "m/s; m/s^2",
@@ -138,6 +140,8 @@ def estimate(
 
         vehicle = load_vehicle(vehicle)
     inp = prepare_inputs(flight, forecast, vehicle, config)
+    # Frozen accelerometer axes withheld, data gaps found (docs/reliability.md).
+    f_screened, health_bits = screen(inp.time, inp.f_meas, config.frozen_window_s)
     if method in ("basic", "zero-wind"):
         use = method == "basic"
         sig = (
@@ -146,13 +150,19 @@ def estimate(
             else (config.climatological_wind_sigma, config.climatological_wind_sigma)
         )
         tas_b, P_tas, wn, we = algebraic_tas(inp, use, sig, config.sigma_v_meas)
-        quality = np.where(np.linalg.norm(tas_b, axis=1) < config.tas_min, 4, 0).astype(np.int32)
-        extra = {"quality": (("time",), quality, {"units": "1", "long_name": "bit flags: 4 low TAS"})}
+        quality = np.where(np.linalg.norm(tas_b, axis=1) < config.tas_min, Q_LOW_TAS, 0).astype(np.int32)
+        # Never NaN silently: where the INS velocity is missing (a dropout) the algebraic
+        # estimate is NaN, and flagged.
+        quality[~np.all(np.isfinite(inp.v_meas), axis=1)] |= Q_MISSING
+        quality |= health_bits & Q_GAP
+        flags = "bit flags: 4 low TAS, 8 INS velocity missing (estimate NaN), 32 after a data gap"
+        extra = {"quality": (("time",), quality, {"units": "1", "long_name": flags})}
         return air_data_dataset(
             inp.time, tas_b, P_tas, wn, we, np.full(wn.shape, sig[0]), np.full(we.shape, sig[1]),
             inp.temperature, inp.pressure, config.sigma_temperature, method, attrs=dict(inp.attrs),
             extra=extra,
         )
+    inp.f_meas = f_screened
     aero = aero_model_of(vehicle, config)
     steps = inp.step_inputs()
     consider = config.aero_error and config.aero_error_mode == "consider"
@@ -161,6 +171,7 @@ def estimate(
         ekf, inp.time, steps, inp.v_meas, inp.f_meas, inp.turb_sigma,
         store_for_smoother=(method == "smoother" and not consider),
     )
+    run.quality = (run.quality | health_bits).astype(np.int32)
     if method == "smoother" and consider:
         shift = _consider_smoother(inp, config, aero, steps, run)
         return _filter_dataset(inp, config, run, run.x, run.P, method, tas_shift=shift)

@@ -98,6 +98,10 @@ class FilterConfig:
     gate_recovery_s
         After this long of consecutive rejections of a group the filter flags
         divergence (quality bit 16), inflates the covariance and accepts the data.
+    frozen_window_s
+        An accelerometer axis repeating exactly one value this long (s) while another
+        axis changes is frozen: withheld from the filter, quality bit 64
+        (:mod:`vairdata.estimation.health`). 0 disables the check.
     force_iterations
         Gauss-Newton iterations of the specific-force update (1: plain EKF; more: the
         iterated EKF, which keeps the update consistent when the airspeed is low and
@@ -142,6 +146,7 @@ class FilterConfig:
     climatological_wind_sigma: float = 20.0
     gate_probability: float = 1e-6
     gate_recovery_s: float = 1.0
+    frozen_window_s: float = 0.25
     force_iterations: int = 1
     aero_error_form: str = "bias"
     aero_error_mode: str = "consider"

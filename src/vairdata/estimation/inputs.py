@@ -201,6 +201,10 @@ def prepare_inputs(flight: xr.Dataset, forecast: Any, vehicle: Any, config: Filt
     g = np.asarray(normal_gravity(np.radians(lat), alt), dtype=float)
 
     controls: dict[str, FloatArray] = {}
+    used = set(getattr(vehicle, "control_names", ()))
+    for name in sorted(str(n) for n in flight.data_vars if str(n).startswith("delta_")):
+        if name not in used:
+            log.warning("%s: '%s' is not a control of the vehicle's aerodynamics; ignored", path, name)
     for name in getattr(vehicle, "control_names", ()):
         if name in flight:
             controls[name] = np.nan_to_num(arr(name))

@@ -22,9 +22,17 @@ bit   meaning
 4     TAS below ``tas_min``: flow angles not meaningful
 8     a measurement group missing (NaN): prediction only for that group
 16    divergence: a group was rejected for ``gate_recovery_s`` in a row; the filter
-      inflated its covariance (wind, turbulence and aero blocks back to their priors)
-      and accepted the measurement (documented recovery)
+      re-inflated the covariance of the wind-error and velocity states (by their prior
+      variances) and accepted the measurement (documented recovery, ``_reopen``)
+32    a data gap (rows missing) precedes this sample: bridged by one prediction over the
+      gap (set by :mod:`vairdata.estimation.health`, in ``estimate``)
+64    an accelerometer axis is frozen and withheld: the force update uses the other
+      axes (set by :mod:`vairdata.estimation.health`, in ``estimate``)
 ====  ==================================================================================
+
+A specific force with some axes ``NaN`` is used on its finite axes (its NIS then has
+as many degrees of freedom, and is gated accordingly) and flagged 8; the state and
+covariance never take a non-finite measurement (docs/reliability.md).
 """
 
 from __future__ import annotations
@@ -57,6 +65,15 @@ Q_GATE_F = 2
 Q_LOW_TAS = 4
 Q_MISSING = 8
 Q_DIVERGED = 16
+
+
+def chi2_quantile(p_false: float, dof: int) -> float:
+    """Chi-square (``dof`` degrees of freedom) threshold exceeded with probability ``p_false``."""
+    if p_false <= 0:
+        return math.inf
+    from scipy.stats import chi2
+
+    return float(chi2.isf(p_false, dof))
 
 
 def chi2_3_quantile(p_false: float) -> float:
@@ -92,6 +109,8 @@ class VadEkf:
         self.wind_sigma = np.asarray(wind_sigma, dtype=float)
         self.wind_scale_m = np.asarray(wind_scale_m, dtype=float)
         self.gate = chi2_3_quantile(config.gate_probability)
+        # Gates of a force group with 1, 2 or 3 usable axes (index: number of axes).
+        self._gates = [math.inf] + [chi2_quantile(config.gate_probability, m) for m in (1, 2, 3)]
         self.R_v = np.eye(3) * config.sigma_v_meas**2
         self.x = np.zeros(self.n)
         self.P = np.eye(self.n)
@@ -188,10 +207,10 @@ class VadEkf:
         self.P = 0.5 * (P + P.T)
         self.x = self.x + K @ y
 
-    def _gate(self, g: int, nis: float, dt: float) -> tuple[bool, int]:
+    def _gate(self, g: int, nis: float, dt: float, gate: float | None = None) -> tuple[bool, int]:
         """NIS gate of group g (0 velocity, 1 force): (accept, quality bits)."""
         self.nis[g] = nis
-        if nis <= self.gate:
+        if nis <= (self.gate if gate is None else gate):
             self._rejected[g] = 0.0
             return True, 0
         self._rejected[g] += dt
@@ -219,9 +238,16 @@ class VadEkf:
         P[st.DELTA_N, st.DELTA_N] += self.wind_sigma[1] ** 2
         P[st.VEL, st.VEL] += np.eye(3) * cfg.sigma_v_meas**2
 
-    def _force_update(self, u: StepInput, f_meas: FloatArray, dt: float) -> int:
-        """Specific-force group (Eq. 19), optionally iterated (Gauss-Newton on the MAP cost)."""
+    def _force_update(
+        self, u: StepInput, f_meas: FloatArray, dt: float, rows: NDArray[np.intp] | None = None
+    ) -> int:
+        """Specific-force group (Eq. 19), optionally iterated (Gauss-Newton on the MAP cost).
+
+        ``rows``: the accelerometer axes to use (default all three); the NIS is then
+        chi-square with ``len(rows)`` degrees of freedom and gated accordingly.
+        """
         cfg = self.config
+        sel = np.arange(3) if rows is None else np.asarray(rows)
         x_prior = self.x.copy()
         f_aero, H_aero = specific_force(
             x_prior, u, self.aero, self.n_aero, cfg.tas_min, auto_ref=self._bias_form
@@ -234,7 +260,10 @@ class VadEkf:
         R_f = np.eye(3) * (cfg.sigma_f_meas**2 + (cfg.f_model_rel * float(np.linalg.norm(f_pred))) ** 2)
         y0 = f_meas - f_pred
         self.innovation[st.MEAS_FORCE] = y0
-        accept, bits = self._gate(1, float(y0 @ np.linalg.solve(Hf @ self.P @ Hf.T + R_f, y0)), dt)
+        Hf, R_f, y0 = Hf[sel], R_f[np.ix_(sel, sel)], y0[sel]
+        accept, bits = self._gate(
+            1, float(y0 @ np.linalg.solve(Hf @ self.P @ Hf.T + R_f, y0)), dt, self._gates[sel.size]
+        )
         self._cache_u, self._cache_f, self._cache_H = u, f_aero, H_aero
         if not accept:
             return bits
@@ -252,7 +281,8 @@ class VadEkf:
                 Hf = H_i.copy()
                 Hf[:, st.ACC_BIAS] = np.eye(3)
                 f_i = f_i + xi[st.ACC_BIAS]
-                y = f_meas - f_i - Hf @ (x_prior - xi)  # linearised about xi
+                Hf = Hf[sel]
+                y = (f_meas - f_i)[sel] - Hf @ (x_prior - xi)  # linearised about xi
             K = np.linalg.solve(Hf @ P_prior @ Hf.T + R_f, Hf @ P_prior).T
             if self.n_aero and cfg.aero_error_mode == "consider":
                 K[st.AERO, :] = 0.0  # Schmidt (consider) states: covariance carried, never updated
@@ -282,10 +312,13 @@ class VadEkf:
             bits |= self._group(0, Hv, self.R_v, y, dt)
         else:
             bits |= Q_MISSING
-        if np.all(np.isfinite(f_meas)):
+        finite = np.isfinite(f_meas)
+        if np.all(finite):
             bits |= self._force_update(u, f_meas, dt)
         else:
             bits |= Q_MISSING
+            if finite.any():  # e.g. a frozen axis withheld: update with the others
+                bits |= self._force_update(u, f_meas, dt, np.flatnonzero(finite))
         V = float(np.linalg.norm(tas_body(self.x, u.C_bn, u.wind_n, u.wind_e)))
         if V < cfg.tas_min:
             bits |= Q_LOW_TAS
