@@ -22,7 +22,7 @@ import pandas as pd
 import pytest
 import tomli_w
 import xarray as xr
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
 from test_aero_import import MINIMAL
 from test_forecast_analytic import AnalyticForecast
@@ -287,6 +287,7 @@ GOOD_XML = MINIMAL.replace("BODY", "<value>0.5</value>")
                             "<table><tableData>1 2\n3</tableData></table>", "\x00",
                             "<property>nope</property>"]),
 )
+@example(cut=(0.09823448734321108, 13), insert=">")  # zero wing area: was a ZeroDivisionError
 def test_mutated_vehicle_xml(cut: tuple[float, int], insert: str) -> None:
     from vairdata.aero import load_vehicle
 

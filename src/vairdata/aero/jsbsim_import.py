@@ -179,6 +179,11 @@ class _Importer:
             if req not in self.metrics_ft:
                 tag = next(t for t, (p, _) in _METRIC_ELEMENTS.items() if p == req)
                 raise m.error(f"missing <{tag}>")
+            value = self.metrics_ft[req]
+            if not (math.isfinite(value) and value > 0):  # found by fuzzing: a zero wing area divided
+                tag = next(t for t, (p, _) in _METRIC_ELEMENTS.items() if p == req)
+                el = m.find(tag)
+                raise (el if el is not None else m).error("must be positive")
         if "metrics/iw-deg" in self.metrics_ft:
             self.metrics_ft["metrics/iw-rad"] = self.metrics_ft["metrics/iw-deg"] * DEG_TO_RAD
 
