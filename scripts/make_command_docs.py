@@ -69,8 +69,15 @@ def render() -> dict[Path, str]:
 
 
 def main() -> int:
+    pages = render()
+    if "--check" in sys.argv[1:]:
+        stale = [str(p.relative_to(ROOT)) for p, t in pages.items() if not p.is_file() or p.read_text() != t]
+        if stale:
+            print(f"out of date (run scripts/make_command_docs.py): {stale}")
+            return 1
+        return 0
     DOCS.mkdir(parents=True, exist_ok=True)
-    for path, text in render().items():
+    for path, text in pages.items():
         path.write_text(text)
         print(path.relative_to(ROOT))
     return 0

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -66,7 +68,11 @@ def test_shipped_tables_equal_a_fresh_import(shipped) -> None:
         for a, b in zip(e.grid.breakpoints, s.grid.breakpoints, strict=True):
             np.testing.assert_array_equal(a, b)
         np.testing.assert_array_equal(e.grid.values, s.grid.values)
-    assert fresh.terms == shipped.terms
+    # The shipped file records the builder's path to JSBSim's X15.xml; compare file:line only.
+    def located(terms: list[dict]) -> list[dict]:  # type: ignore[type-arg]
+        return [{**t, "source": Path(str(t.get("source", ""))).name} for t in terms]
+
+    assert located(fresh.terms) == located(shipped.terms)
     assert fresh.mass_kg == shipped.mass_kg
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
+import subprocess
 import sys
 from pathlib import Path
 
@@ -10,16 +10,13 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_command_pages_are_up_to_date() -> None:
-    spec = importlib.util.spec_from_file_location(
-        "make_command_docs", ROOT / "scripts" / "make_command_docs.py"
+    # A fresh interpreter: help formatting must not depend on what other tests left behind
+    # (click.testing, for one, changes click's global help width while it runs).
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "make_command_docs.py"), "--check"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={"PATH": "/usr/bin:/bin", "COLUMNS": "100"},
     )
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["make_command_docs"] = module
-    spec.loader.exec_module(module)
-    stale = [
-        str(path.relative_to(ROOT))
-        for path, text in module.render().items()
-        if not path.is_file() or path.read_text() != text
-    ]
-    assert not stale, f"out of date (run scripts/make_command_docs.py): {stale}"
+    assert result.returncode == 0, result.stdout + result.stderr
