@@ -151,26 +151,7 @@ def _run_air_resume(
         np.zeros(3),
         np.zeros((3, 3)),
     )
-    w = (
-        np.zeros(3),
-        np.zeros((3, n)),
-        np.zeros(3),
-        np.zeros((n, n)),
-        np.zeros((5, 5)),
-        np.zeros((5, 5)),
-        np.zeros(3),
-        np.zeros(n),
-        np.zeros((3, n)),
-        np.zeros((3, 3)),
-        np.zeros((3, 3)),
-        np.zeros((n, 3)),
-        np.zeros((n, 3)),
-        np.zeros((3, n)),
-        np.zeros((3, 3)),
-        np.zeros(3),
-        np.zeros(n),
-        np.zeros(3),
-    )
+    w = K.filter_workspace(n)
     F = np.eye(n)
     for k in range(N):
         if k > 0:

@@ -584,10 +584,10 @@ def update(
     return bits
 
 
-def workspace(n: int, program: Any) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
-    """Preallocated scratch: (aero workspace, filter workspace)."""
-    aw = (*program.workspace(), np.zeros((5, 3)), np.zeros(3), np.zeros((3, 3)))
-    w = (
+@njit(cache=True)
+def filter_workspace(n: int) -> Any:
+    """Preallocated scratch of the filter for ``n`` states (callable from compiled code)."""
+    return (
         np.zeros(3),
         np.zeros((3, n)),
         np.zeros(3),
@@ -607,7 +607,12 @@ def workspace(n: int, program: Any) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
         np.zeros(n),
         np.zeros(3),
     )
-    return aw, w
+
+
+def workspace(n: int, program: Any) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+    """Preallocated scratch: (aero workspace, filter workspace)."""
+    aw = (*program.workspace(), np.zeros((5, 3)), np.zeros(3), np.zeros((3, 3)))
+    return aw, filter_workspace(n)
 
 
 @njit(cache=True)
