@@ -42,7 +42,8 @@ def test_batch_equals_estimate_for_every_run(runs: list[Any]) -> None:
         np.testing.assert_allclose(res.x[:, 3], ref["state_delta_e"].values, rtol=1e-8, atol=1e-10)
         np.testing.assert_allclose(np.sqrt(res.P_diag[:, 3]), ref["state_delta_e_std"].values, rtol=1e-8)
     long = batch.run_long(prepared[1], vehicle, cfg)
-    np.testing.assert_array_equal(long.air, results[1].air)
+    per_run = batch.run_batch(prepared, vehicle, cfg, threads=2, lockstep=False)
+    np.testing.assert_array_equal(long.air, per_run[1].air)  # the same scalar kernel, bit for bit
     assert batch.run_batch([], vehicle, cfg) == []
 
 

@@ -1,9 +1,12 @@
 """Batch estimation: many runs (Monte Carlo) through the compiled kernel at once.
 
-The runs are concatenated into one set of arrays with offsets and filtered in parallel,
-one run per numba ``prange`` iteration (threads, no pickling, no process start-up); each
-run is the forward pass of :func:`vairdata.estimation.kernel.ekf.run_kernel` (the
-prediction and update of ``VadEkf``) but stores only what a campaign needs per sample:
+The runs are concatenated into one set of arrays with offsets and filtered in parallel
+(numba threads, no pickling, no process start-up): by default one group of runs per
+thread, each group advanced several runs at a time in lockstep with the run index as the
+innermost, vectorised dimension (:mod:`vairdata.estimation.kernel.lockstep`); or
+(``lockstep=False``) one run per ``prange`` iteration, each the forward pass of
+:func:`vairdata.estimation.kernel.ekf.run_kernel`. Both are the prediction and update of
+``VadEkf`` and store only what a campaign needs per sample:
 the state, the diagonal of its covariance and the air-data row of
 :data:`vairdata.estimation.streaming.OUTPUTS` (alpha, beta, Mach, TAS, winds, 1-sigma,
 quality), so memory stays linear and small (about 0.4 kB per sample for 19 states).
@@ -206,7 +209,13 @@ def _batch(
 
 
 def run_batch(
-    runs: list[RunInput], vehicle: Any, config: FilterConfig | None = None, threads: int | None = None
+    runs: list[RunInput],
+    vehicle: Any,
+    config: FilterConfig | None = None,
+    threads: int | None = None,
+    *,
+    lockstep: bool = True,
+    lanes: int | None = None,
 ) -> list[RunResult]:
     """Filter many runs of one vehicle and configuration in parallel (numba threads).
 
@@ -220,8 +229,19 @@ def run_batch(
         Filter settings shared by the runs (the wind-error model is per run).
     threads
         Number of threads (default: numba's, i.e. the cores).
+    lockstep
+        ``True`` (default): the runs are dealt into one group per thread and each group is
+        filtered ``lanes`` runs at a time in lockstep
+        (:mod:`vairdata.estimation.kernel.lockstep`, vectorised across the runs);
+        ``False``: one scalar run per ``prange`` iteration (the kernel of ``run_long``).
+        Both give the scalar kernel's numbers to rounding (about 1e-13 relative).
+    lanes
+        Runs in lockstep per group (default :data:`~vairdata.estimation.kernel.lockstep.LANES`,
+        fewer if a group has fewer runs).
     """
     import numba
+
+    from vairdata.estimation.kernel import lockstep as LS  # noqa: N812
 
     config = config or FilterConfig()
     if not runs:
@@ -239,14 +259,23 @@ def run_batch(
     sig_t = np.array([r.sigma_temperature for r in runs])
     x_out, Pd_out, air_out = np.empty((total, n)), np.empty((total, n)), np.empty((total, N_OUT))
     old = numba.get_num_threads()
-    if threads is not None:
-        numba.set_num_threads(max(1, min(int(threads), int(numba.config.NUMBA_NUM_THREADS))))  # type: ignore[attr-defined]
+    n_threads = old if threads is None else max(1, min(int(threads), int(numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
+    numba.set_num_threads(n_threads)
     try:
-        _batch(
+        common = (
             offsets, time, U, v_meas, f_meas, x0, P0, dt_nom, cfgs, model.flags, model.prog,
             model.program.other_values, model.program.n_reg, model.program.n_vars, sig_t,
-            x_out, Pd_out, air_out,
         )  # fmt: skip
+        if lockstep:
+            groups, gptr = LS.split_groups(lengths, n_threads)
+            max_lanes = LS.LANES if lanes is None else max(1, int(lanes))
+            lane_counts = np.minimum(np.diff(gptr), max_lanes).astype(np.int64)
+            fptr, fcol = LS.f_pattern(n)
+            LS.run_groups(
+                groups, gptr, *common, fptr, fcol, LS.h_columns(n), x_out, Pd_out, air_out, lane_counts
+            )
+        else:
+            _batch(*common, x_out, Pd_out, air_out)
     finally:
         numba.set_num_threads(old)
     return [

@@ -1,0 +1,852 @@
+"""Lockstep batch filter: ``LANES`` runs advanced together, the run index innermost.
+
+The per-run batch (:func:`vairdata.estimation.batch.run_batch` with ``lockstep=False``)
+runs the scalar kernel of :mod:`vairdata.estimation.kernel.ekf` once per run. Here the
+same filter (``VadEkf.predict`` / ``update``) is written over structure-of-arrays: every
+per-run quantity carries a last axis of length :data:`LANES` (``x[i, r]``,
+``P[i, j, r]``), so each covariance operation is a loop over the lanes with a fixed trip
+count that LLVM vectorises (AVX2/AVX-512: 4-8 doubles per instruction). The things that
+differ between runs become per-lane masks:
+
+- a missing or gated measurement group gets a zero gain and a zero innovation for its
+  lane (``P - 0`` and ``x + 0`` are exact: that lane is left as it was);
+- the divergence recovery reopens the lane's covariance before the (recomputed) gain;
+- a lane whose run has ended takes the next run of its group (its first step predicts
+  with ``dt = 0``, an exact identity, so it starts with the update of its first sample as
+  the scalar kernel does); lanes without a run left idle on harmless data until every
+  lane is done.
+
+Structure exploited (the results equal the scalar kernel's to rounding):
+
+- ``F`` has a fixed pattern (identity plus the velocity rows, the Gauss-Markov, Dryden and
+  INS blocks): ``F P F^T`` runs over that pattern's 60 nonzeros instead of testing
+  each entry, in the scalar kernel's order of summation;
+- the measurement matrices have fixed patterns too (velocity: two identities; force:
+  11 columns per row);
+- the covariance update: with ``K = P H^T S^-1`` and the consider rows of ``K`` set to
+  zero (they are the last states), the Joseph form ``(I-KH)P(I-KH)^T + K R K^T`` equals
+  ``P - K (H P)`` on the upper triangle ``i <= j`` exactly in exact arithmetic
+  (``K_i S K_j^T = K_i (H P)_j`` for two estimated states; the other terms vanish with
+  ``K_j = 0``), which is 3 products per entry instead of 27. The scalar kernel keeps the
+  expanded Joseph form; the two agree to about 1e-13 relative over a whole flight
+  (``tests/unit/test_kernel_lockstep.py``).
+
+The aerodynamic model is evaluated per lane by the scalar
+:func:`~vairdata.estimation.kernel.ekf.specific_force` (gathers into the ADB tables) or,
+when the ADB program only uses the arithmetic and table instructions (the X15's), by
+:func:`eval_force_lanes`, the same register program with the lanes innermost.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit, prange
+from numpy.typing import NDArray
+
+from vairdata.estimation import state as st
+from vairdata.estimation.kernel import aero_program as ap
+from vairdata.estimation.kernel import ekf as K  # noqa: N812
+from vairdata.estimation.kernel.aero_program import MAX_TABLE_DIM, N_SCRATCH
+from vairdata.estimation.streaming import air_data_out
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+LANES = 16
+"""Runs advanced together by one thread (two AVX2 or one AVX-512 vector of doubles)."""
+
+
+#: ADB instructions :func:`eval_force_lanes` implements (the others: the scalar evaluator per lane).
+LANE_OPS = (ap.OP_CONST, ap.OP_VAR, ap.OP_MUL, ap.OP_SCALE, ap.OP_ADD, ap.OP_SUB, ap.OP_TABLE_LIN,
+            ap.OP_TABLE_NET, ap.OP_ACCUM, ap.OP_CLSQ)  # fmt: skip
+
+
+def f_pattern(n: int) -> tuple[IntArray, IntArray]:
+    """Row pointers and column indices (ascending) of the transition matrix's nonzeros."""
+    rows: list[list[int]] = []
+    hcols = h_columns(n)
+    for i in range(n):
+        if i < 3:
+            rows.append(list(hcols))
+        elif i in (st.DV, st.DW):
+            rows.append([i, i + 2])  # Dryden: dv <- dv1, dw <- dw1
+        elif st.E_N <= i <= st.E_D:
+            rows.append([i, st.B_X, st.B_Y, st.B_Z])
+        else:
+            rows.append([i])
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    ptr[1:] = np.cumsum([len(r) for r in rows])
+    return ptr, np.array([c for r in rows for c in r], dtype=np.int64)
+
+
+def h_columns(n: int) -> IntArray:
+    """States the specific force depends on (columns of its Jacobian that may be nonzero)."""
+    cols = list(range(st.DW + 1)) + (list(range(st.K_X, st.K_Z + 1)) if n > st.N_CORE else [])
+    return np.array(cols, dtype=np.int64)
+
+
+def lane_program_ok(program: Any) -> bool:
+    """Whether :func:`eval_force_lanes` implements every instruction of an ADB program."""
+    return bool(np.all(np.isin(program.code[:, 0], np.array(LANE_OPS))))
+
+
+# --------------------------------------------------------------------------------------
+# Small lane helpers
+# --------------------------------------------------------------------------------------
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def _tas_body_lanes(x: FloatArray, u: FloatArray, uvw: FloatArray) -> None:
+    """Body TAS (``ekf._tas_body``) of every lane into uvw (3, L)."""
+    L = x.shape[1]
+    for r in range(L):
+        tn = x[0, r] - u[K.U_WN, r] - x[4, r]
+        te = x[1, r] - u[K.U_WE, r] - x[3, r]
+        td = x[2, r]
+        for i in range(3):
+            uvw[i, r] = u[3 * i, r] * tn + u[3 * i + 1, r] * te + u[3 * i + 2, r] * td + x[5 + i, r]
+
+
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def _dryden_lanes(
+    dt: FloatArray, tas: FloatArray, sigma: FloatArray, length: FloatArray, dry: FloatArray, tmp: FloatArray
+) -> None:
+    """``ekf.dryden_discrete`` per lane: dry rows e1, phi_13 (= phi_24), Q00, q_main, q_cross, q_aux."""
+    L = dt.shape[0]
+    xq, term, t0, t1, t2 = tmp[0], tmp[1], tmp[2], tmp[3], tmp[4]
+    small = True
+    for r in range(L):
+        xq[r] = dt[r] * tas[r] / length[r]
+        term[r] = 1.0
+        t0[r] = 0.0
+        t1[r] = 0.0
+        t2[r] = 0.0
+        small = small and xq[r] < 0.05
+    p1, p2, p3 = tmp[5], tmp[6], tmp[7]
+    for r in range(L):
+        p1[r] = xq[r] ** 1
+        p2[r] = xq[r] ** 2
+        p3[r] = xq[r] ** 3
+    for k in range(25):  # the series of ekf._int_pow_exp for x < 0.05, all lanes at once
+        for r in range(L):
+            t0[r] += term[r] * p1[r] / (k + 1)
+            t1[r] += term[r] * p2[r] / (k + 2)
+            t2[r] += term[r] * p3[r] / (k + 3)
+            term[r] *= -2.0 * xq[r] / (k + 1)
+    if not small:
+        for r in range(L):
+            if xq[r] >= 0.05:
+                t0[r] = K._int_pow_exp(0, xq[r])
+                t1[r] = K._int_pow_exp(1, xq[r])
+                t2[r] = K._int_pow_exp(2, xq[r])
+    c = 1.0 - K.SQRT3
+    for r in range(L):
+        e1 = math.exp(-xq[r])
+        s2 = sigma[r] * sigma[r]
+        dry[0, r] = e1
+        dry[1, r] = c * xq[r] * e1
+        dry[2, r] = s2 * 2.0 * t0[r]
+        dry[3, r] = s2 * (3.0 * t0[r] + 2.0 * K.SQRT3 * c * t1[r] + c * c * t2[r])
+        dry[4, r] = s2 * (K.SQRT3 * t0[r] + c * t1[r])
+        dry[5, r] = s2 * t0[r]
+
+
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def _inv3_lanes(S: FloatArray, Si: FloatArray) -> None:
+    """``ekf._inv3`` per lane (adjugate)."""
+    L = S.shape[2]
+    for r in range(L):
+        a, b, c = S[0, 0, r], S[0, 1, r], S[0, 2, r]
+        d, e, f = S[1, 0, r], S[1, 1, r], S[1, 2, r]
+        g, h, i = S[2, 0, r], S[2, 1, r], S[2, 2, r]
+        A, B, C = e * i - f * h, -(d * i - f * g), d * h - e * g
+        det = a * A + b * B + c * C
+        inv = 1.0 / det
+        Si[0, 0, r], Si[0, 1, r], Si[0, 2, r] = A * inv, -(b * i - c * h) * inv, (b * f - c * e) * inv
+        Si[1, 0, r], Si[1, 1, r], Si[1, 2, r] = B * inv, (a * i - c * g) * inv, -(a * f - c * d) * inv
+        Si[2, 0, r], Si[2, 1, r], Si[2, 2, r] = C * inv, -(a * h - b * g) * inv, (a * e - b * d) * inv
+
+
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def _mirror(P: FloatArray) -> None:
+    n = P.shape[0]
+    L = P.shape[2]
+    for j in range(n):
+        for i in range(j + 1, n):
+            for r in range(L):
+                P[i, j, r] = P[j, i, r]
+
+
+# --------------------------------------------------------------------------------------
+# Prediction
+# --------------------------------------------------------------------------------------
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def predict_lanes(
+    dt: FloatArray,
+    u: FloatArray,
+    x: FloatArray,
+    P: FloatArray,
+    cvalid: FloatArray,
+    cf: FloatArray,
+    cH: FloatArray,
+    cfg: FloatArray,
+    fptr: IntArray,
+    fcol: IntArray,
+    hcols: IntArray,
+    n_aero: int,
+    ws: Any,
+) -> None:
+    """``VadEkf.predict`` of every lane (``ekf.predict`` with the lanes innermost).
+
+    ``cvalid[r] == 0`` lanes must have had their force and Jacobian put into ``cf``/``cH``
+    by the caller (the scalar kernel evaluates them at the prior state there too).
+    """
+    n = x.shape[0]
+    Fd, FP, xo, a, uvw, dry, tmpL, tmpD, gm = ws
+    L = x.shape[1]
+    for r in range(L):
+        for i in range(3):
+            a[i, r] = u[i, r] * cf[0, r] + u[3 + i, r] * cf[1, r] + u[6 + i, r] * cf[2, r]
+        a[2, r] += u[K.U_G, r]
+        om0, om1, om2 = u[K.U_OM, r], u[K.U_OM + 1, r], u[K.U_OM + 2, r]
+        v0, v1, v2 = x[0, r], x[1, r], x[2, r]
+        a[0, r] -= om1 * v2 - om2 * v1
+        a[1, r] -= om2 * v0 - om0 * v2
+        a[2, r] -= om0 * v1 - om1 * v0
+    # velocity rows of F: I + dt (C_nb H) - dt skew(omega)
+    for i in range(3):
+        for jj in range(hcols.shape[0]):
+            j = hcols[jj]
+            d = 1.0 if i == j else 0.0
+            for r in range(L):
+                A_ij = u[i, r] * cH[0, j, r] + u[3 + i, r] * cH[1, j, r] + u[6 + i, r] * cH[2, j, r]
+                Fd[i, j, r] = d + dt[r] * A_ij
+    for r in range(L):
+        om0, om1, om2 = u[K.U_OM, r], u[K.U_OM + 1, r], u[K.U_OM + 2, r]
+        Fd[0, 1, r] -= dt[r] * (-om2)
+        Fd[0, 2, r] -= dt[r] * om1
+        Fd[1, 0, r] -= dt[r] * om2
+        Fd[1, 2, r] -= dt[r] * (-om0)
+        Fd[2, 0, r] -= dt[r] * (-om1)
+        Fd[2, 1, r] -= dt[r] * om0
+    # Gauss-Markov wind error (exact): gm rows phi_e, phi_n, q_e, q_n
+    for r in range(L):
+        rate_e = abs(u[K.U_VD, r]) * dt[r] / cfg[K.C_WSCALE_E, r]
+        rate_n = abs(u[K.U_VD, r]) * dt[r] / cfg[K.C_WSCALE_N, r]
+        gm[0, r] = math.exp(-rate_e)
+        gm[1, r] = math.exp(-rate_n)
+        gm[2, r] = cfg[K.C_WSIG_E, r] ** 2 * -math.expm1(-2.0 * rate_e)
+        gm[3, r] = cfg[K.C_WSIG_N, r] ** 2 * -math.expm1(-2.0 * rate_n)
+        Fd[st.DELTA_E, st.DELTA_E, r] = gm[0, r]
+        Fd[st.DELTA_N, st.DELTA_N, r] = gm[1, r]
+    _tas_body_lanes(x, u, uvw)
+    tas = tmpL[0]
+    for r in range(L):
+        V = math.sqrt(uvw[0, r] * uvw[0, r] + uvw[1, r] * uvw[1, r] + uvw[2, r] * uvw[2, r])
+        tas[r] = max(V, cfg[K.C_TASMIN, r])
+    _dryden_lanes(dt, tas, u[K.U_TURB], cfg[K.C_LEN], dry, tmpD)
+    for r in range(L):
+        for i in range(5):
+            Fd[5 + i, 5 + i, r] = dry[0, r]
+        Fd[st.DV, st.DV1, r] = dry[1, r]
+        Fd[st.DW, st.DW1, r] = dry[1, r]
+    for i in range(3):
+        for j in range(3):
+            for r in range(L):
+                Fd[st.E_N + i, st.B_X + j, r] = dt[r] * u[3 * j + i, r]
+    for i in range(st.E_N, n):  # INS error, bias and aero-error states: identity diagonal
+        for r in range(L):
+            Fd[i, i, r] = 1.0
+    # mean
+    for i in range(n):
+        for r in range(L):
+            xo[i, r] = x[i, r]
+    for r in range(L):
+        for i in range(3):
+            x[i, r] = xo[i, r] + dt[r] * a[i, r]
+        x[st.DELTA_E, r] = gm[0, r] * xo[st.DELTA_E, r]
+        x[st.DELTA_N, r] = gm[1, r] * xo[st.DELTA_N, r]
+        e1, c13 = dry[0, r], dry[1, r]
+        # Phi_t @ xo[5:10], in the scalar kernel's order (zeros of Phi_t add nothing)
+        x[st.DU, r] = e1 * xo[st.DU, r]
+        x[st.DV, r] = e1 * xo[st.DV, r] + c13 * xo[st.DV1, r]
+        x[st.DW, r] = e1 * xo[st.DW, r] + c13 * xo[st.DW1, r]
+        x[st.DV1, r] = e1 * xo[st.DV1, r]
+        x[st.DW1, r] = e1 * xo[st.DW1, r]
+        for i in range(3):
+            x[st.E_N + i, r] = xo[st.E_N + i, r] + dt[r] * (
+                u[i, r] * xo[st.B_X, r] + u[3 + i, r] * xo[st.B_Y, r] + u[6 + i, r] * xo[st.B_Z, r]
+            )
+    # P = F P F^T + Q over the pattern of F (columns ascending, as the scalar kernel sums)
+    for i in range(n):
+        p0 = fptr[i]
+        k = fcol[p0]
+        for j in range(n):
+            for r in range(L):
+                FP[i, j, r] = Fd[i, k, r] * P[k, j, r]
+        for p in range(p0 + 1, fptr[i + 1]):
+            k = fcol[p]
+            for j in range(n):
+                for r in range(L):
+                    FP[i, j, r] += Fd[i, k, r] * P[k, j, r]
+    for j in range(n):  # upper triangle (i <= j)
+        p0 = fptr[j]
+        k = fcol[p0]
+        for i in range(j + 1):
+            for r in range(L):
+                P[i, j, r] = FP[i, k, r] * Fd[j, k, r]
+        for p in range(p0 + 1, fptr[j + 1]):
+            k = fcol[p]
+            for i in range(j + 1):
+                for r in range(L):
+                    P[i, j, r] += FP[i, k, r] * Fd[j, k, r]
+    _mirror(P)
+    for r in range(L):
+        qv = cfg[K.C_ACC, r] * dt[r]
+        q_ins = cfg[K.C_INSRW, r] ** 2 * dt[r]
+        q_b = cfg[K.C_BRW, r] ** 2 * dt[r]
+        for i in range(3):
+            P[i, i, r] += qv
+            P[st.E_N + i, st.E_N + i, r] += q_ins
+            P[st.B_X + i, st.B_X + i, r] += q_b
+        P[st.DELTA_E, st.DELTA_E, r] += gm[2, r]
+        P[st.DELTA_N, st.DELTA_N, r] += gm[3, r]
+        P[st.DU, st.DU, r] += dry[2, r]
+        for m, aa in ((1, 3), (2, 4)):
+            P[5 + m, 5 + m, r] += dry[3, r]
+            P[5 + m, 5 + aa, r] += dry[4, r]
+            P[5 + aa, 5 + m, r] += dry[4, r]
+            P[5 + aa, 5 + aa, r] += dry[5, r]
+        if n_aero:
+            q_k = cfg[K.C_AERORW, r] ** 2 * dt[r]
+            for i in range(3):
+                P[st.K_X + i, st.K_X + i, r] += q_k
+
+
+# --------------------------------------------------------------------------------------
+# Update
+# --------------------------------------------------------------------------------------
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def _gate_lane(
+    g: int, r: int, nis: float, dt: float, s_rej: FloatArray, P: FloatArray, cfg: FloatArray
+) -> tuple[bool, int, bool]:
+    """``ekf._gate`` for lane r: (accept, quality bits, reopened)."""
+    if nis <= cfg[K.C_GATE, r]:
+        s_rej[g, r] = 0.0
+        return True, 0, False
+    s_rej[g, r] += dt
+    if s_rej[g, r] < cfg[K.C_RECOV, r]:
+        return False, K.Q_GATE_V if g == 0 else K.Q_GATE_F, False
+    P[st.DELTA_E, st.DELTA_E, r] += cfg[K.C_WSIG_E, r] ** 2
+    P[st.DELTA_N, st.DELTA_N, r] += cfg[K.C_WSIG_N, r] ** 2
+    for i in range(3):
+        P[i, i, r] += cfg[K.C_SV, r] ** 2
+    s_rej[g, r] = 0.0
+    return True, K.Q_DIVERGED, True
+
+
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def _hp_s_vel(P: FloatArray, sv2: FloatArray, HP: FloatArray, S: FloatArray) -> None:
+    """H P and S = H P H^T + R for the velocity group (H = [I, 0, I at E_N])."""
+    n = P.shape[0]
+    L = P.shape[2]
+    for i in range(3):
+        for j in range(n):
+            for r in range(L):
+                HP[i, j, r] = P[i, j, r] + P[st.E_N + i, j, r]
+    for i in range(3):
+        for j in range(3):
+            for r in range(L):
+                S[i, j, r] = HP[i, j, r] + HP[i, st.E_N + j, r] + (sv2[r] if i == j else 0.0)
+
+
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def _hp_s_force(
+    Hf: FloatArray, P: FloatArray, rf: FloatArray, hcols: IntArray, HP: FloatArray, S: FloatArray
+) -> None:
+    """H P and S for the force group; H = cache_H + I on the bias, over its column pattern."""
+    n = P.shape[0]
+    L = P.shape[2]
+    nh = hcols.shape[0]
+    for i in range(3):
+        for j in range(n):
+            for r in range(L):
+                HP[i, j, r] = 0.0
+        for kk in range(nh + 1):
+            # pattern of row i, ascending: hcols below the bias, the bias column B_X + i, the aero errors
+            if kk < nh and hcols[kk] < st.B_X:
+                k = hcols[kk]
+            elif kk == nh:
+                k = st.B_X + i
+            else:
+                continue
+            for j in range(n):
+                for r in range(L):
+                    HP[i, j, r] += Hf[i, k, r] * P[k, j, r]
+        for kk in range(nh):
+            k = hcols[kk]
+            if k > st.B_X:
+                for j in range(n):
+                    for r in range(L):
+                        HP[i, j, r] += Hf[i, k, r] * P[k, j, r]
+    for i in range(3):
+        for j in range(3):
+            for r in range(L):
+                S[i, j, r] = 0.0
+            for kk in range(nh):
+                k = hcols[kk]
+                if k < st.B_X:
+                    for r in range(L):
+                        S[i, j, r] += HP[i, k, r] * Hf[j, k, r]
+            for r in range(L):
+                S[i, j, r] += HP[i, st.B_X + j, r]
+            for kk in range(nh):
+                k = hcols[kk]
+                if k > st.B_X:
+                    for r in range(L):
+                        S[i, j, r] += HP[i, k, r] * Hf[j, k, r]
+            if i == j:
+                for r in range(L):
+                    S[i, j, r] += rf[r]
+
+
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def _apply_gain(
+    HP: FloatArray, Si: FloatArray, y: FloatArray, accept: Any, n_est: int, x: FloatArray, P: FloatArray,
+    Kg: FloatArray,
+) -> None:  # fmt: skip
+    """K = (HP)^T S^-1 on the estimated rows (0 on rejected lanes); P -= K HP (upper); x += K y."""
+    n = x.shape[0]
+    L = x.shape[1]
+    for i in range(n_est):
+        for j in range(3):
+            for r in range(L):
+                kv = HP[0, i, r] * Si[0, j, r] + HP[1, i, r] * Si[1, j, r] + HP[2, i, r] * Si[2, j, r]
+                Kg[i, j, r] = kv if accept[r] else 0.0
+    for i in range(n_est):
+        for j in range(i, n):
+            for r in range(L):
+                P[i, j, r] -= (
+                    Kg[i, 0, r] * HP[0, j, r] + Kg[i, 1, r] * HP[1, j, r] + Kg[i, 2, r] * HP[2, j, r]
+                )
+    _mirror(P)
+    for r in range(L):
+        y0 = y[0, r] if accept[r] else 0.0
+        y1 = y[1, r] if accept[r] else 0.0
+        y2 = y[2, r] if accept[r] else 0.0
+        for i in range(n_est):
+            x[i, r] += Kg[i, 0, r] * y0 + Kg[i, 1, r] * y1 + Kg[i, 2, r] * y2
+
+
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def _nis_lanes(y: FloatArray, Si: FloatArray, nis: FloatArray) -> None:
+    L = y.shape[1]
+    for r in range(L):
+        acc = 0.0
+        for i in range(3):
+            for j in range(3):
+                acc += y[i, r] * Si[i, j, r] * y[j, r]
+        nis[r] = acc
+
+
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def update_vel_lanes(
+    dt: FloatArray,
+    vm: FloatArray,
+    x: FloatArray,
+    P: FloatArray,
+    s_rej: FloatArray,
+    cvalid: FloatArray,
+    cfg: FloatArray,
+    n_est: int,
+    bits: IntArray,
+    ws: Any,
+) -> None:
+    """First half of ``VadEkf.update`` for every lane: the INS velocity group (resets ``bits``)."""
+    L = x.shape[1]
+    HP, S, Si, Kg, _, y, _, nis, rvec, acc, okv, _ = ws
+    for r in range(L):
+        bits[r] = 0
+        cvalid[r] = 0.0  # the cached linearisation belongs to the sample whose force update set it
+    any_v = False
+    for r in range(L):
+        okv[r] = math.isfinite(vm[0, r]) and math.isfinite(vm[1, r]) and math.isfinite(vm[2, r])
+        any_v = any_v or okv[r]
+        rvec[r] = cfg[K.C_SV, r] ** 2
+        for i in range(3):
+            y[i, r] = vm[i, r] - x[i, r] - x[st.E_N + i, r]
+    if not any_v:
+        for r in range(L):
+            bits[r] |= K.Q_MISSING
+        return
+    _hp_s_vel(P, rvec, HP, S)
+    _inv3_lanes(S, Si)
+    _nis_lanes(y, Si, nis)
+    reopened = False
+    for r in range(L):
+        if okv[r]:
+            a, b, ro = _gate_lane(0, r, nis[r], dt[r], s_rej, P, cfg)
+            acc[r] = a
+            bits[r] |= b
+            reopened = reopened or ro
+        else:
+            acc[r] = False
+            bits[r] |= K.Q_MISSING
+    if reopened:
+        _hp_s_vel(P, rvec, HP, S)
+        _inv3_lanes(S, Si)
+    _apply_gain(HP, Si, y, acc, n_est, x, P, Kg)
+
+
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def update_force_lanes(
+    dt: FloatArray,
+    u: FloatArray,
+    fm: FloatArray,
+    okf: Any,
+    fa: FloatArray,
+    x: FloatArray,
+    P: FloatArray,
+    s_rej: FloatArray,
+    cvalid: FloatArray,
+    cf: FloatArray,
+    cH: FloatArray,
+    cfg: FloatArray,
+    hcols: IntArray,
+    n_est: int,
+    bits: IntArray,
+    ws: Any,
+) -> None:
+    """Second half of ``VadEkf.update``: the specific-force group, then the low-TAS bit.
+
+    ``fa``, ``cH``: the force and its Jacobian at the current x (after the velocity group),
+    evaluated by the caller for the lanes with a finite measurement (``okf``).
+    """
+    n = x.shape[0]
+    HP, S, Si, Kg, Hf, y, xprior, nis, rvec, acc, _, uvw = ws
+    L = x.shape[1]
+    any_f = False
+    for r in range(L):
+        any_f = any_f or okf[r]
+    if any_f:
+        nh = hcols.shape[0]
+        for i in range(n):
+            for r in range(L):
+                xprior[i, r] = x[i, r]
+        for i in range(3):
+            for kk in range(nh):
+                k = hcols[kk]
+                for r in range(L):
+                    Hf[i, k, r] = cH[i, k, r]
+            for r in range(L):
+                Hf[i, st.B_X + i, r] = 1.0
+        for r in range(L):
+            fp0, fp1, fp2 = fa[0, r] + x[st.B_X, r], fa[1, r] + x[st.B_Y, r], fa[2, r] + x[st.B_Z, r]
+            rvec[r] = (
+                cfg[K.C_SF, r] ** 2 + (cfg[K.C_FREL, r] * math.sqrt(fp0 * fp0 + fp1 * fp1 + fp2 * fp2)) ** 2
+            )
+            y[0, r], y[1, r], y[2, r] = fm[0, r] - fp0, fm[1, r] - fp1, fm[2, r] - fp2
+        _hp_s_force(Hf, P, rvec, hcols, HP, S)
+        _inv3_lanes(S, Si)
+        _nis_lanes(y, Si, nis)
+        reopened = False
+        for r in range(L):
+            if okf[r]:
+                a, b, ro = _gate_lane(1, r, nis[r], dt[r], s_rej, P, cfg)
+                acc[r] = a
+                bits[r] |= b
+                reopened = reopened or ro
+                cvalid[r] = 1.0
+                for i in range(3):
+                    cf[i, r] = fa[i, r]
+            else:
+                acc[r] = False
+                bits[r] |= K.Q_MISSING
+        if reopened:
+            _hp_s_force(Hf, P, rvec, hcols, HP, S)
+            _inv3_lanes(S, Si)
+        _apply_gain(HP, Si, y, acc, n_est, x, P, Kg)
+        # first-order force at the posterior, reused by the next prediction
+        for i in range(3):
+            for r in range(L):
+                nis[r] = 0.0
+            for kk in range(nh):
+                k = hcols[kk]
+                for r in range(L):
+                    nis[r] += cH[i, k, r] * (x[k, r] - xprior[k, r])
+            for r in range(L):
+                if acc[r]:
+                    cf[i, r] = fa[i, r] + nis[r]
+    else:
+        for r in range(L):
+            bits[r] |= K.Q_MISSING
+    _tas_body_lanes(x, u, uvw)
+    for r in range(L):
+        V = math.sqrt(uvw[0, r] * uvw[0, r] + uvw[1, r] * uvw[1, r] + uvw[2, r] * uvw[2, r])
+        if V < cfg[K.C_TASMIN, r]:
+            bits[r] |= K.Q_LOW_TAS
+
+
+# --------------------------------------------------------------------------------------
+# Driver
+# --------------------------------------------------------------------------------------
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def _force_scalar(
+    r: int, x: FloatArray, urow: FloatArray, flags: Any, tas_min: float, prog: Any, others: FloatArray,
+    aw: Any, xl: FloatArray, fl: FloatArray, Hl: FloatArray, hcols: IntArray, f_out: FloatArray,
+    H_out: FloatArray,
+) -> None:  # fmt: skip
+    """The scalar ``specific_force`` of lane r (gathered, evaluated, scattered)."""
+    n = x.shape[0]
+    for i in range(n):
+        xl[i] = x[i, r]
+    K.specific_force(
+        xl, urow, flags[K.F_NAERO], flags[K.F_FORM_SCALE] != 0, tas_min, prog, others, aw, fl, Hl
+    )
+    for i in range(3):
+        f_out[i, r] = fl[i]
+        for kk in range(hcols.shape[0]):
+            H_out[i, hcols[kk], r] = Hl[i, hcols[kk]]
+
+
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def run_group(
+    runs: IntArray,
+    offsets: IntArray,
+    time: FloatArray,
+    U: FloatArray,
+    v_meas: FloatArray,
+    f_meas: FloatArray,
+    x0: FloatArray,
+    P0: FloatArray,
+    dt_nominal: FloatArray,
+    cfgs: FloatArray,
+    flags: Any,
+    prog: Any,
+    others: FloatArray,
+    n_reg: int,
+    n_vars: int,
+    sigma_t: FloatArray,
+    fptr: IntArray,
+    fcol: IntArray,
+    hcols: IntArray,
+    x_out: FloatArray,
+    Pd_out: FloatArray,
+    air_out: FloatArray,
+    L: int,
+) -> None:
+    """Filter the runs ``runs`` (indices into the concatenated arrays) ``L`` at a time.
+
+    Stores per sample, as :func:`vairdata.estimation.batch._run_air`: the state, the diagonal
+    of its covariance and the air-data row.
+    """
+    n = x0.shape[1]
+    nu = U.shape[1]
+    n_aero = flags[K.F_NAERO]
+    n_est = st.K_X if (n_aero and flags[K.F_CONSIDER] != 0) else n
+    x = np.zeros((n, L))
+    P = np.zeros((n, n, L))
+    cfg = np.zeros((K.N_CFG, L))
+    s_rej = np.zeros((2, L))
+    cvalid = np.zeros(L)
+    cf = np.zeros((3, L))
+    cH = np.zeros((3, n, L))
+    fa = np.zeros((3, L))
+    uP = np.zeros((nu, L))
+    uC = np.zeros((nu, L))
+    vm = np.zeros((3, L))
+    fm = np.zeros((3, L))
+    dtp = np.zeros(L)
+    dtu = np.zeros(L)
+    bits = np.zeros(L, dtype=np.int64)
+    lane_run = np.full(L, -1, dtype=np.int64)
+    lane_k = np.zeros(L, dtype=np.int64)
+    lane_idx = np.zeros(L, dtype=np.int64)
+    prev_idx = np.zeros(L, dtype=np.int64)
+    active = np.zeros(L, dtype=np.bool_)
+    okf = np.zeros(L, dtype=np.bool_)
+    pws = (
+        np.zeros((n, n, L)), np.zeros((n, n, L)), np.zeros((n, L)), np.zeros((3, L)), np.zeros((3, L)),
+        np.zeros((6, L)), np.zeros((1, L)), np.zeros((8, L)), np.zeros((4, L)),
+    )  # fmt: skip
+    uws = (
+        np.zeros((3, n, L)), np.zeros((3, 3, L)), np.zeros((3, 3, L)), np.zeros((n, 3, L)),
+        np.zeros((3, n, L)), np.zeros((3, L)), np.zeros((n, L)), np.zeros(L), np.zeros(L),
+        np.zeros(L, dtype=np.bool_), np.zeros(L, dtype=np.bool_), np.zeros((3, L)),
+    )  # fmt: skip
+    aw = (
+        np.zeros(n_reg), np.zeros((n_reg, 4)), np.zeros((n_vars, 5)), np.zeros(N_SCRATCH),
+        np.zeros(MAX_TABLE_DIM, dtype=np.int64), np.zeros((5, 3)), np.zeros(3), np.zeros((3, 3)),
+    )  # fmt: skip
+    xl = np.zeros(n)
+    fl = np.zeros(3)
+    Hl = np.zeros((3, n))
+    P8 = np.zeros((8, 8))
+    nxt = 0
+    n_runs = runs.shape[0]
+
+    first = -1
+    for r in range(L):
+        # first runs into the lanes (a run of no samples is skipped)
+        while nxt < n_runs and offsets[runs[nxt] + 1] == offsets[runs[nxt]]:
+            nxt += 1
+        if nxt < n_runs:
+            _load_lane(r, runs[nxt], x0, P0, cfgs, x, P, cfg, s_rej, cvalid, cf, cH, lane_run, lane_k, active)
+            lane_idx[r] = offsets[runs[nxt]]
+            if first < 0:
+                first = r
+            nxt += 1
+    if first < 0:
+        return
+    for r in range(L):  # lanes without a run idle on a copy of the first (valid, finite data)
+        if not active[r]:
+            _load_lane(r, lane_run[first], x0, P0, cfgs, x, P, cfg, s_rej, cvalid, cf, cH, lane_run, lane_k,
+                       active)  # fmt: skip
+            lane_idx[r] = lane_idx[first]
+            active[r] = False
+    while True:
+        any_active = False
+        for r in range(L):
+            any_active = any_active or active[r]
+        if not any_active:
+            break
+        for r in range(L):
+            prev_idx[r] = lane_idx[r]
+            for c in range(nu):
+                uP[c, r] = uC[c, r]
+            if active[r]:
+                run = lane_run[r]
+                k = lane_k[r]
+                idx = offsets[run] + k
+                if k == 0:
+                    dtp[r] = 0.0  # a fresh lane: the prediction is the identity
+                    dtu[r] = dt_nominal[run]
+                else:
+                    dtp[r] = time[idx] - time[idx - 1]
+                    dtu[r] = dtp[r]
+                lane_idx[r] = idx
+            else:
+                dtp[r] = 0.0
+                dtu[r] = 0.0
+            idx = lane_idx[r]
+            for c in range(nu):
+                uC[c, r] = U[idx, c]
+            for i in range(3):
+                vm[i, r] = v_meas[idx, i]
+                fm[i, r] = f_meas[idx, i]
+        for r in range(L):
+            if cvalid[r] == 0.0:
+                _force_scalar(r, x, U[prev_idx[r]], flags, cfg[K.C_TASMIN, r], prog, others, aw, xl, fl, Hl,
+                              hcols, cf, cH)  # fmt: skip
+        predict_lanes(dtp, uP, x, P, cvalid, cf, cH, cfg, fptr, fcol, hcols, n_aero, pws)
+        update_vel_lanes(dtu, vm, x, P, s_rej, cvalid, cfg, n_est, bits, uws)
+        for r in range(L):
+            okf[r] = math.isfinite(fm[0, r]) and math.isfinite(fm[1, r]) and math.isfinite(fm[2, r])
+            if okf[r]:
+                _force_scalar(r, x, U[lane_idx[r]], flags, cfg[K.C_TASMIN, r], prog, others, aw, xl, fl, Hl,
+                              hcols, fa, cH)  # fmt: skip
+        update_force_lanes(dtu, uC, fm, okf, fa, x, P, s_rej, cvalid, cf, cH, cfg, hcols, n_est, bits, uws)
+        for r in range(L):
+            if not active[r]:
+                continue
+            idx = lane_idx[r]
+            for i in range(n):
+                xl[i] = x[i, r]
+                x_out[idx, i] = x[i, r]
+                Pd_out[idx, i] = P[i, i, r]
+            for i in range(8):
+                for j in range(8):
+                    P8[i, j] = P[i, j, r]
+            air_data_out(xl, P8, U[idx], sigma_t[lane_run[r]], bits[r], air_out[idx])
+            lane_k[r] += 1
+            run = lane_run[r]
+            if offsets[run] + lane_k[r] >= offsets[run + 1]:
+                while nxt < n_runs and offsets[runs[nxt] + 1] == offsets[runs[nxt]]:
+                    nxt += 1
+                if nxt < n_runs:
+                    _load_lane(r, runs[nxt], x0, P0, cfgs, x, P, cfg, s_rej, cvalid, cf, cH, lane_run, lane_k,
+                               active)  # fmt: skip
+                    nxt += 1
+                else:
+                    active[r] = False
+
+
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def _load_lane(
+    r: int, run: int, x0: FloatArray, P0: FloatArray, cfgs: FloatArray, x: FloatArray, P: FloatArray,
+    cfg: FloatArray, s_rej: FloatArray, cvalid: FloatArray, cf: FloatArray, cH: FloatArray,
+    lane_run: IntArray, lane_k: IntArray, active: Any,
+) -> None:  # fmt: skip
+    """Put run ``run``'s prior into lane r (its cached force: zero, so that the first,
+    ``dt = 0`` prediction is exactly the identity)."""
+    n = x.shape[0]
+    for i in range(n):
+        x[i, r] = x0[run, i]
+        for j in range(n):
+            P[i, j, r] = P0[run, i, j]
+    for c in range(cfgs.shape[1]):
+        cfg[c, r] = cfgs[run, c]
+    s_rej[0, r] = 0.0
+    s_rej[1, r] = 0.0
+    cvalid[r] = 1.0
+    for i in range(3):
+        cf[i, r] = 0.0
+        for j in range(n):
+            cH[i, j, r] = 0.0
+    lane_run[r] = run
+    lane_k[r] = 0
+    active[r] = True
+
+
+@njit(cache=True, parallel=True)
+def run_groups(
+    groups: IntArray,
+    gptr: IntArray,
+    offsets: IntArray,
+    time: FloatArray,
+    U: FloatArray,
+    v_meas: FloatArray,
+    f_meas: FloatArray,
+    x0: FloatArray,
+    P0: FloatArray,
+    dt_nominal: FloatArray,
+    cfgs: FloatArray,
+    flags: Any,
+    prog: Any,
+    others: FloatArray,
+    n_reg: int,
+    n_vars: int,
+    sigma_t: FloatArray,
+    fptr: IntArray,
+    fcol: IntArray,
+    hcols: IntArray,
+    x_out: FloatArray,
+    Pd_out: FloatArray,
+    air_out: FloatArray,
+    lanes: IntArray,
+) -> None:
+    """One :func:`run_group` per ``prange`` iteration (the runs ``groups[gptr[g]:gptr[g+1]]``)."""
+    for g in prange(gptr.shape[0] - 1):
+        run_group(
+            groups[gptr[g]:gptr[g + 1]], offsets, time, U, v_meas, f_meas, x0, P0, dt_nominal, cfgs, flags,
+            prog, others, n_reg, n_vars, sigma_t, fptr, fcol, hcols, x_out, Pd_out, air_out, lanes[g],
+        )  # fmt: skip
+
+
+def split_groups(lengths: IntArray, n_groups: int) -> tuple[IntArray, IntArray]:
+    """Runs dealt into ``n_groups`` groups of about equal total length (longest first).
+
+    Returns (run indices grouped, group pointers). Within a group the runs go through the
+    lanes in the order given.
+    """
+    n_groups = max(1, min(int(n_groups), len(lengths)))
+    load = np.zeros(n_groups)
+    members: list[list[int]] = [[] for _ in range(n_groups)]
+    for r in np.argsort(-np.asarray(lengths), kind="stable"):
+        g = int(np.argmin(load))
+        members[g].append(int(r))
+        load[g] += float(lengths[r])
+    ptr = np.zeros(n_groups + 1, dtype=np.int64)
+    ptr[1:] = np.cumsum([len(m) for m in members])
+    return np.array([r for m in members for r in m], dtype=np.int64), ptr
