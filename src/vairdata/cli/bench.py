@@ -8,7 +8,10 @@ Figures (JSON keys with ``--json``):
   model (16 states, ADB surrogates, no gate: what FilterPy can express) against the kernel
   on the same configuration and log; their largest difference is reported too;
 - ``stream_p99_us``: latency of one :class:`~vairdata.estimation.streaming.StreamingVad` step;
-- ``batch_steps_per_s``: many runs at once (:func:`~vairdata.estimation.batch.run_batch`);
+- ``batch_steps_per_s``: many runs at once (:func:`~vairdata.estimation.batch.run_batch`,
+  lockstep: 16 runs per thread advanced together), default filter; ``batch16_*`` the same
+  for the 16-state filter (no aero-error states), ``batch_per_run_*`` the one-run-per-thread
+  batch;
 - ``hour_peak_memory_gb``, ``hour_time_ratio``: a one-hour 100 Hz log (360,000 samples)
   estimated in a fresh process (peak resident memory), and its time over 6x the time of
   the first ten minutes;
@@ -97,7 +100,6 @@ def measure(quick: bool = False, hour: bool = True) -> dict[str, Any]:
     import numpy as np
 
     from vairdata.aero import load_vehicle
-    from vairdata.estimation.batch import prepare_run, run_batch
     from vairdata.estimation.config import FilterConfig
     from vairdata.estimation.inputs import VehicleAero, prepare_inputs
     from vairdata.estimation.kernel import ekf as kernel
@@ -212,24 +214,12 @@ def measure(quick: bool = False, hour: bool = True) -> dict[str, Any]:
     res["stream_mean_us_cpu"] = 1e6 * c_stream / ns
 
     # --- batch ---------------------------------------------------------------------------
-    run0 = prepare_run(flight, forecast, vehicle, cfg)
-    if quick:
-        run0.time, run0.U, run0.v_meas, run0.f_meas = (
-            run0.time[:800],
-            run0.U[:800],
-            run0.v_meas[:800],
-            run0.f_meas[:800],
-        )
-    n_runs = 4 if quick else 32
-    runs = [run0] * n_runs
-    run_batch(runs[:2], vehicle, cfg, threads=2)  # compile / load
-    total = sum(r.time.shape[0] for r in runs)
-    c_b, w_b = _timed(lambda: run_batch(runs, vehicle, cfg, threads=2), repeat=2)
-    res["batch_runs"] = n_runs
-    res["batch_threads"] = 2
-    res["batch_steps_per_s"] = total / w_b
-    res["batch_steps_per_s_cpu"] = total / c_b  # per CPU-second (all threads)
-    res["batch_parallel_efficiency"] = (total / w_b) / (2.0 * res["ekf_steps_per_s"])
+    res.update(_batch_figures(flight, forecast, vehicle, cfg, quick, res["ekf_steps_per_s"]))
+    bcfg16 = FilterConfig(aero_error=False)
+    b16 = _batch_figures(flight, forecast, vehicle, bcfg16, quick, None, per_run=False)
+    res["batch16_states"] = b16["batch_states"]
+    res["batch16_steps_per_s"] = b16["batch_steps_per_s"]
+    res["batch16_step_us_cpu"] = b16["batch_step_us_cpu"]
 
     # --- one hour at 100 Hz --------------------------------------------------------------
     if hour:
@@ -270,6 +260,47 @@ def measure(quick: bool = False, hour: bool = True) -> dict[str, Any]:
         "help_s": ["<", 0.5],
     }
     return res
+
+
+def _batch_figures(
+    flight: Any, forecast: Any, vehicle: Any, cfg: Any, quick: bool, ekf_steps_per_s: float | None,
+    per_run: bool = True,
+) -> dict[str, Any]:  # fmt: skip
+    """``batch_steps_per_s``: 32 copies of the flight through :func:`run_batch` on two threads.
+
+    The default lockstep batch (16 runs per thread advanced together), best wall clock of
+    three calls, with its CPU time per step; with ``per_run`` also the one-run-per-thread
+    batch (``lockstep=False``) on the same runs. Wall clock includes the concatenation of
+    the inputs and the output arrays (everything ``run_batch`` does).
+    """
+    from vairdata.estimation.batch import prepare_run, run_batch
+
+    run0 = prepare_run(flight, forecast, vehicle, cfg)
+    if quick:
+        run0.time, run0.U, run0.v_meas, run0.f_meas = (
+            run0.time[:800],
+            run0.U[:800],
+            run0.v_meas[:800],
+            run0.f_meas[:800],
+        )
+    n_runs = 4 if quick else 32
+    runs = [run0] * n_runs
+    total = sum(r.time.shape[0] for r in runs)
+    out: dict[str, Any] = {"batch_runs": n_runs, "batch_threads": 2, "batch_states": int(run0.x0.shape[0])}
+    run_batch(runs[:2], vehicle, cfg, threads=2)  # compile / load
+    c_b, w_b = _timed(lambda: run_batch(runs, vehicle, cfg, threads=2), repeat=3)
+    out["batch_steps_per_s"] = total / w_b
+    out["batch_steps_per_s_cpu"] = total / c_b  # per CPU-second (all threads)
+    out["batch_step_us_cpu"] = 1e6 * c_b / total
+    if per_run:
+        run_batch(runs[:2], vehicle, cfg, threads=2, lockstep=False)
+        c_p, w_p = _timed(lambda: run_batch(runs, vehicle, cfg, threads=2, lockstep=False), repeat=2)
+        out["batch_per_run_steps_per_s"] = total / w_p
+        out["batch_per_run_step_us_cpu"] = 1e6 * c_p / total
+    if ekf_steps_per_s:
+        # wall-clock rate over what two cores of the single-run kernel would give
+        out["batch_vs_two_scalar_cores"] = out["batch_steps_per_s"] / (2.0 * ekf_steps_per_s)
+    return out
 
 
 def _best_child(minutes: int, repeat: int) -> dict[str, Any]:
@@ -369,7 +400,9 @@ def _report(res: dict[str, Any]) -> str:
     for key in ("ekf_step_us_cpu", "ekf_step_vs_naive_c", "filterpy_step_us_cpu",
                 "kernel_baseline_step_us_cpu",
                 "filterpy_max_rel_error_x", "filterpy_max_rel_error_P", "stream_p50_us", "stream_max_us",
-                "batch_steps_per_s_cpu", "hour_time_s_cpu", "ten_min_time_s_cpu"):  # fmt: skip
+                "batch_steps_per_s_cpu", "batch_step_us_cpu", "batch_per_run_steps_per_s",
+                "batch16_steps_per_s", "batch16_step_us_cpu",
+                "hour_time_s_cpu", "ten_min_time_s_cpu"):  # fmt: skip
         if key in res:
             lines.append(f"  {key:26s} {res[key]:14.4g}")
     return "\n".join(lines)

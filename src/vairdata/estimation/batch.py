@@ -271,9 +271,10 @@ def run_batch(
             max_lanes = LS.LANES if lanes is None else max(1, int(lanes))
             lane_counts = np.minimum(np.diff(gptr), max_lanes).astype(np.int64)
             fptr, fcol = LS.f_pattern(n)
-            LS.run_groups(
-                groups, gptr, *common, fptr, fcol, LS.h_columns(n), x_out, Pd_out, air_out, lane_counts
-            )
+            hcols, est = LS.h_columns(n), LS.estimated_states(config, n)
+            lane_adb = LS.lane_force_agrees(model, runs[0])
+            LS.run_groups(groups, gptr, *common, fptr, fcol, hcols, est, x_out, Pd_out, air_out, lane_counts,
+                          lane_adb)  # fmt: skip
         else:
             _batch(*common, x_out, Pd_out, air_out)
     finally:

@@ -46,11 +46,12 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
+from vairdata.constants import GAMMA_AIR, R_AIR
 from vairdata.estimation import state as st
 from vairdata.estimation.kernel import aero_program as ap
 from vairdata.estimation.kernel import ekf as K  # noqa: N812
 from vairdata.estimation.kernel.aero_program import MAX_TABLE_DIM, N_SCRATCH
-from vairdata.estimation.streaming import air_data_out
+from vairdata.estimation.streaming import N_OUT, N_TAS_COLS
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -60,8 +61,11 @@ LANES = 16
 
 
 #: ADB instructions :func:`eval_force_lanes` implements (the others: the scalar evaluator per lane).
-LANE_OPS = (ap.OP_CONST, ap.OP_VAR, ap.OP_MUL, ap.OP_SCALE, ap.OP_ADD, ap.OP_SUB, ap.OP_TABLE_LIN,
-            ap.OP_TABLE_NET, ap.OP_ACCUM, ap.OP_CLSQ)  # fmt: skip
+_OP_ACCUM_IND = int(getattr(ap, "OP_ACCUM_IND", -1))
+LANE_OPS: tuple[int, ...] = (ap.OP_CONST, ap.OP_VAR, ap.OP_MUL, ap.OP_SCALE, ap.OP_ADD, ap.OP_SUB,
+                             ap.OP_TABLE_LIN, ap.OP_TABLE_NET, ap.OP_ACCUM, ap.OP_CLSQ)  # fmt: skip
+if _OP_ACCUM_IND >= 0:
+    LANE_OPS = (*LANE_OPS, _OP_ACCUM_IND)
 
 
 def f_pattern(n: int) -> tuple[IntArray, IntArray]:
@@ -86,6 +90,18 @@ def h_columns(n: int) -> IntArray:
     """States the specific force depends on (columns of its Jacobian that may be nonzero)."""
     cols = list(range(st.DW + 1)) + (list(range(st.K_X, st.K_Z + 1)) if n > st.N_CORE else [])
     return np.array(cols, dtype=np.int64)
+
+
+def estimated_states(config: Any, n: int) -> IntArray:
+    """1 for the states the update changes, 0 for the Schmidt consider states (never updated)."""
+    est = np.ones(n, dtype=np.int64)
+    if n > st.N_CORE:
+        axes = getattr(config, "aero_consider_axes", None)
+        if axes is None:  # one mode for the three aero-error states
+            axes = (config.aero_error_mode == "consider",) * 3
+        for i, c in enumerate(axes):
+            est[st.K_X + i] = 0 if c else 1
+    return est
 
 
 def lane_program_ok(program: Any) -> bool:
@@ -413,30 +429,45 @@ def _hp_s_force(
 
 @njit(cache=True, boundscheck=False, error_model="numpy")
 def _apply_gain(
-    HP: FloatArray, Si: FloatArray, y: FloatArray, accept: Any, n_est: int, x: FloatArray, P: FloatArray,
+    HP: FloatArray, Si: FloatArray, y: FloatArray, accept: Any, est: IntArray, x: FloatArray, P: FloatArray,
     Kg: FloatArray,
 ) -> None:  # fmt: skip
-    """K = (HP)^T S^-1 on the estimated rows (0 on rejected lanes); P -= K HP (upper); x += K y."""
+    """K = (HP)^T S^-1 on the estimated rows (0 on rejected lanes); P -= K HP (upper); x += K y.
+
+    The upper triangle ``i <= j`` of the Joseph form with the consider rows of K zero:
+    ``P_ij - K_i (HP)_j`` when state i is estimated, ``P_ij - K_j (HP)_i`` when only j is,
+    ``P_ij`` when neither is (see the module notes).
+    """
     n = x.shape[0]
     L = x.shape[1]
-    for i in range(n_est):
-        for j in range(3):
-            for r in range(L):
-                kv = HP[0, i, r] * Si[0, j, r] + HP[1, i, r] * Si[1, j, r] + HP[2, i, r] * Si[2, j, r]
-                Kg[i, j, r] = kv if accept[r] else 0.0
-    for i in range(n_est):
-        for j in range(i, n):
-            for r in range(L):
-                P[i, j, r] -= (
-                    Kg[i, 0, r] * HP[0, j, r] + Kg[i, 1, r] * HP[1, j, r] + Kg[i, 2, r] * HP[2, j, r]
-                )
+    for i in range(n):
+        if est[i]:
+            for j in range(3):
+                for r in range(L):
+                    kv = HP[0, i, r] * Si[0, j, r] + HP[1, i, r] * Si[1, j, r] + HP[2, i, r] * Si[2, j, r]
+                    Kg[i, j, r] = kv if accept[r] else 0.0
+    for i in range(n):
+        if est[i]:
+            for j in range(i, n):
+                for r in range(L):
+                    P[i, j, r] -= (
+                        Kg[i, 0, r] * HP[0, j, r] + Kg[i, 1, r] * HP[1, j, r] + Kg[i, 2, r] * HP[2, j, r]
+                    )
+        else:
+            for j in range(i + 1, n):
+                if est[j]:
+                    for r in range(L):
+                        P[i, j, r] -= (
+                            Kg[j, 0, r] * HP[0, i, r] + Kg[j, 1, r] * HP[1, i, r] + Kg[j, 2, r] * HP[2, i, r]
+                        )
     _mirror(P)
     for r in range(L):
         y0 = y[0, r] if accept[r] else 0.0
         y1 = y[1, r] if accept[r] else 0.0
         y2 = y[2, r] if accept[r] else 0.0
-        for i in range(n_est):
-            x[i, r] += Kg[i, 0, r] * y0 + Kg[i, 1, r] * y1 + Kg[i, 2, r] * y2
+        for i in range(n):
+            if est[i]:
+                x[i, r] += Kg[i, 0, r] * y0 + Kg[i, 1, r] * y1 + Kg[i, 2, r] * y2
 
 
 @njit(cache=True, boundscheck=False, error_model="numpy")
@@ -459,7 +490,7 @@ def update_vel_lanes(
     s_rej: FloatArray,
     cvalid: FloatArray,
     cfg: FloatArray,
-    n_est: int,
+    est: IntArray,
     bits: IntArray,
     ws: Any,
 ) -> None:
@@ -496,7 +527,7 @@ def update_vel_lanes(
     if reopened:
         _hp_s_vel(P, rvec, HP, S)
         _inv3_lanes(S, Si)
-    _apply_gain(HP, Si, y, acc, n_est, x, P, Kg)
+    _apply_gain(HP, Si, y, acc, est, x, P, Kg)
 
 
 @njit(cache=True, boundscheck=False, error_model="numpy")
@@ -514,7 +545,7 @@ def update_force_lanes(
     cH: FloatArray,
     cfg: FloatArray,
     hcols: IntArray,
-    n_est: int,
+    est: IntArray,
     bits: IntArray,
     ws: Any,
 ) -> None:
@@ -566,7 +597,7 @@ def update_force_lanes(
         if reopened:
             _hp_s_force(Hf, P, rvec, hcols, HP, S)
             _inv3_lanes(S, Si)
-        _apply_gain(HP, Si, y, acc, n_est, x, P, Kg)
+        _apply_gain(HP, Si, y, acc, est, x, P, Kg)
         # first-order force at the posterior, reused by the next prediction
         for i in range(3):
             for r in range(L):
@@ -586,6 +617,453 @@ def update_force_lanes(
         V = math.sqrt(uvw[0, r] * uvw[0, r] + uvw[1, r] * uvw[1, r] + uvw[2, r] * uvw[2, r])
         if V < cfg[K.C_TASMIN, r]:
             bits[r] |= K.Q_LOW_TAS
+
+
+# --------------------------------------------------------------------------------------
+# Aerodynamic model, lanes innermost
+# --------------------------------------------------------------------------------------
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def eval_force_lanes(
+    prog: Any,
+    alpha: FloatArray,
+    beta: FloatArray,
+    mach: FloatArray,
+    tas: FloatArray,
+    u: FloatArray,
+    others: FloatArray,
+    lw: Any,
+    out: FloatArray,
+) -> None:
+    """``aero_program.eval_force_coefficients`` of every lane into ``out`` (5, 3, L).
+
+    The same register program and arithmetic, each instruction over all lanes (the table
+    look-ups per lane with the scalar routines). Only the instructions of :data:`LANE_OPS`.
+    """
+    code, pool, ipool, frame, term_scale, span, chord, _ = prog
+    var, rv, rg, c, g, parts_l, val_l, xs, parts, sc, si, trig, tmp4, ind = lw
+    L = alpha.shape[0]
+    nc = u.shape[0] - K.U_CTRL
+    for m in range(5):  # the other rows: the same entries written every call, the rest stay zero
+        for r in range(L):
+            var[ap.V_CLSQ, m, r] = 0.0
+    for r in range(L):
+        a_, b_, v_ = alpha[r], beta[r], tas[r]
+        var[ap.V_ALPHA, 0, r], var[ap.V_ALPHA, 1, r] = a_, 1.0
+        var[ap.V_BETA, 0, r], var[ap.V_BETA, 2, r] = b_, 1.0
+        var[ap.V_MACH, 0, r], var[ap.V_MACH, 3, r] = mach[r], 1.0
+        var[ap.V_TAS, 0, r], var[ap.V_TAS, 4, r] = v_, 1.0
+        var[ap.V_QBAR, 0, r] = 1.0
+        var[ap.V_ALT, 0, r], var[ap.V_P, 0, r] = u[K.U_ALT, r], u[K.U_P, r]
+        var[ap.V_Q, 0, r], var[ap.V_R, 0, r] = u[K.U_Q, r], u[K.U_R, r]
+        safe_v = v_ if v_ != 0.0 else math.inf
+        val = span / (2.0 * safe_v)
+        var[ap.V_BI2VEL, 0, r], var[ap.V_BI2VEL, 4, r] = val, -val / safe_v
+        val = chord / (2.0 * safe_v)
+        var[ap.V_CI2VEL, 0, r], var[ap.V_CI2VEL, 4, r] = val, -val / safe_v
+        ca, sa, cb, sb = math.cos(a_), math.sin(a_), math.cos(b_), math.sin(b_)
+        trig[0, r], trig[1, r], trig[2, r], trig[3, r] = ca, sa, cb, sb
+        var[ap.V_UAERO, 0, r] = v_ * ca * cb
+        var[ap.V_UAERO, 1, r], var[ap.V_UAERO, 2, r], var[ap.V_UAERO, 4, r] = (
+            -v_ * sa * cb,
+            -v_ * ca * sb,
+            ca * cb,
+        )
+        var[ap.V_VAERO, 0, r] = v_ * sb
+        var[ap.V_VAERO, 2, r], var[ap.V_VAERO, 4, r] = v_ * cb, sb
+        var[ap.V_WAERO, 0, r] = v_ * sa * cb
+        var[ap.V_WAERO, 1, r], var[ap.V_WAERO, 2, r], var[ap.V_WAERO, 4, r] = (
+            v_ * ca * cb,
+            -v_ * sa * sb,
+            sa * cb,
+        )
+        for k in range(nc):
+            var[ap.N_FIXED_VARS + k, 0, r] = u[K.U_CTRL + k, r]
+        for k in range(others.shape[0]):
+            var[ap.N_FIXED_VARS + nc + k, 0, r] = others[k]
+        for j in range(3):
+            c[j, r] = 0.0
+        for j in range(12):
+            g[j, r] = 0.0
+        for j in range(5):
+            ind[j, r] = 0.0
+    for i in range(code.shape[0]):
+        op, dst, a, b, cc = code[i, 0], code[i, 1], code[i, 2], code[i, 3], code[i, 4]
+        if op == ap.OP_CONST:
+            s = pool[a]
+            for r in range(L):
+                rv[dst, r] = s
+            for m in range(4):
+                for r in range(L):
+                    rg[dst, m, r] = 0.0
+        elif op == ap.OP_VAR:
+            s = pool[b]
+            for r in range(L):
+                rv[dst, r] = var[a, 0, r] * s
+            for m in range(4):
+                for r in range(L):
+                    rg[dst, m, r] = var[a, 1 + m, r] * s
+        elif op == ap.OP_MUL:
+            for m in range(4):
+                for r in range(L):
+                    rg[dst, m, r] = rg[a, m, r] * rv[b, r] + rg[b, m, r] * rv[a, r]
+            for r in range(L):
+                rv[dst, r] = rv[a, r] * rv[b, r]
+        elif op == ap.OP_SCALE:
+            s = pool[b]
+            for r in range(L):
+                rv[dst, r] = rv[a, r] * s
+            for m in range(4):
+                for r in range(L):
+                    rg[dst, m, r] = rg[a, m, r] * s
+        elif op == ap.OP_ADD:
+            for r in range(L):
+                rv[dst, r] = rv[a, r] + rv[b, r]
+            for m in range(4):
+                for r in range(L):
+                    rg[dst, m, r] = rg[a, m, r] + rg[b, m, r]
+        elif op == ap.OP_SUB:
+            for r in range(L):
+                rv[dst, r] = rv[a, r] - rv[b, r]
+            for m in range(4):
+                for r in range(L):
+                    rg[dst, m, r] = rg[a, m, r] - rg[b, m, r]
+        elif op == ap.OP_TABLE_LIN and ipool[a] == 1 and ipool[a + 3] > 1:
+            # one-dimensional table, all lanes at once (as aero_program._table_linear with d = 1:
+            # the same clamp, segment, weights and partial)
+            src = ipool[b]
+            voff, off, ng, stride = ipool[a + 1], ipool[a + 2], ipool[a + 3], ipool[a + 4]
+            lo, hi = pool[off], pool[off + ng - 1]
+            for r in range(L):
+                xv = rv[src, r]
+                tmp4[0, r] = min(max(xv, lo), hi)
+                tmp4[1, r] = 1.0 if (xv > lo and xv < hi) else 0.0
+                tmp4[2, r] = 0.0
+            for kg in range(ng):  # searchsorted(grid, x, "right") by counting (the grid increases)
+                gk = pool[off + kg]
+                for r in range(L):
+                    tmp4[2, r] += 1.0 if gk <= tmp4[0, r] else 0.0
+            for r in range(L):
+                i0 = min(max(int(tmp4[2, r]) - 1, 0), ng - 2)
+                g0 = pool[off + i0]
+                h = pool[off + i0 + 1] - g0
+                fr = (tmp4[0, r] - g0) / h
+                ih = 1.0 / h
+                cv0, cv1 = pool[voff + i0 * stride], pool[voff + (i0 + 1) * stride]
+                val_l[r] = (1.0 - fr) * cv0 + fr * cv1
+                parts_l[0, r] = (-ih * cv0 + ih * cv1) if tmp4[1, r] != 0.0 else 0.0
+            for m in range(4):
+                for r in range(L):
+                    rg[dst, m, r] = rg[src, m, r] * parts_l[0, r]
+            for r in range(L):
+                rv[dst, r] = val_l[r]
+        elif op == ap.OP_TABLE_LIN or op == ap.OP_TABLE_NET:
+            d = ipool[a]
+            for r in range(L):
+                for k in range(cc):
+                    xs[k] = rv[ipool[b + k], r]
+                if op == ap.OP_TABLE_LIN:
+                    val_l[r] = ap._table_linear(pool, ipool, a, xs, d, parts, sc, si)
+                else:
+                    val_l[r] = ap._table_net(pool, ipool, a, xs, d, parts, sc)
+                for k in range(cc):
+                    parts_l[k, r] = parts[k]
+            for m in range(4):
+                for r in range(L):
+                    tmp4[m, r] = 0.0
+                for k in range(cc):
+                    src = ipool[b + k]
+                    for r in range(L):
+                        tmp4[m, r] += rg[src, m, r] * parts_l[k, r]
+            for m in range(4):
+                for r in range(L):
+                    rg[dst, m, r] = tmp4[m, r]
+            for r in range(L):
+                rv[dst, r] = val_l[r]
+        elif op == ap.OP_ACCUM:
+            for r in range(L):
+                c[b, r] += rv[a, r]
+            for m in range(4):
+                for r in range(L):
+                    g[b * 4 + m, r] += rg[a, m, r]
+        elif op == _OP_ACCUM_IND:  # a drag term reading aero/cl-squared: the induced-drag slots too
+            for r in range(L):
+                ind[0, r] += rv[a, r]
+            for m in range(4):
+                for r in range(L):
+                    ind[1 + m, r] += rg[a, m, r]
+        elif op == ap.OP_CLSQ:
+            for r in range(L):
+                cl = c[2, r] * term_scale
+                var[ap.V_CLSQ, 0, r] = cl * cl
+                for m in range(4):
+                    var[ap.V_CLSQ, 1 + m, r] = 2.0 * cl * g[2 * 4 + m, r] * term_scale
+        else:
+            raise NotImplementedError("ADB instruction outside LANE_OPS")
+    for r in range(L):
+        for j in range(3):
+            c[j, r] *= term_scale
+            for m in range(4):
+                g[j * 4 + m, r] *= term_scale
+        for j in range(5):
+            ind[j, r] *= term_scale
+    if frame == 0:  # body
+        for r in range(L):
+            for j in range(3):
+                out[0, j, r] = c[j, r]
+                for m in range(4):
+                    out[1 + m, j, r] = g[j * 4 + m, r]
+        return
+    for r in range(L):
+        for j in range(3):
+            sgn = 1.0 if j == 1 else -1.0
+            c[j, r] *= sgn
+            for m in range(4):
+                g[j * 4 + m, r] *= sgn
+    if frame == 1:  # axial-normal
+        for r in range(L):
+            for j in range(3):
+                out[0, j, r] = c[j, r]
+                for m in range(4):
+                    out[1 + m, j, r] = g[j * 4 + m, r]
+        return
+    for r in range(L):
+        ca, sa, cb, sb = trig[0, r], trig[1, r], trig[2, r], trig[3, r]
+        if frame == 3:  # stability: no sideslip rotation
+            cb, sb = 1.0, 0.0
+        # T_body_from_wind applied to the coefficient and its four gradient columns
+        for col in range(5):
+            if col == 0:
+                x, y, z = c[0, r], c[1, r], c[2, r]
+            else:
+                x, y, z = g[0 * 4 + col - 1, r], g[1 * 4 + col - 1, r], g[2 * 4 + col - 1, r]
+            h = cb * x - sb * y
+            out[col, 0, r] = ca * h - sa * z
+            out[col, 1, r] = sb * x + cb * y
+            out[col, 2, r] = sa * h + ca * z
+        x, y, z = c[0, r], c[1, r], c[2, r]
+        h = cb * x - sb * y
+        out[1, 0, r] += -sa * h - ca * z
+        out[1, 2, r] += ca * h - sa * z
+        if frame == 2:
+            dh = -sb * x - cb * y
+            out[2, 0, r] += ca * dh
+            out[2, 1, r] += cb * x - sb * y
+            out[2, 2, r] += sa * dh
+
+
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def specific_force_lanes(
+    x: FloatArray,
+    u: FloatArray,
+    n_aero: int,
+    scale_form: bool,
+    cfg: FloatArray,
+    prog: Any,
+    others: FloatArray,
+    lw: Any,
+    sw: Any,
+    f: FloatArray,
+    H: FloatArray,
+) -> None:
+    """``ekf.specific_force`` of every lane: f (3, L) and the Jacobian's pattern columns in H (3, n, L)."""
+    L = x.shape[1]
+    alpha, beta, mach, tas, J, ao, uvw = sw
+    ind, trig = lw[13], lw[11]
+    _tas_body_lanes(x, u, uvw)
+    for r in range(L):
+        uu, vv, ww = uvw[0, r], uvw[1, r], uvw[2, r]
+        V2 = uu * uu + vv * vv + ww * ww
+        V = math.sqrt(V2)
+        alpha[r] = math.atan2(ww, uu)
+        beta[r] = math.asin(max(-1.0, min(1.0, vv / V))) if V > 0 else 0.0
+        v_min = cfg[K.C_TASMIN, r]
+        V2r = max(V2, v_min * v_min)
+        Vr = math.sqrt(V2r)
+        uw2 = max(uu * uu + ww * ww, v_min * v_min)
+        uw = math.sqrt(uw2)
+        J[0, r], J[1, r], J[2, r] = uu / Vr, vv / Vr, ww / Vr
+        J[3, r], J[4, r], J[5, r] = -ww / uw2, 0.0, uu / uw2
+        J[6, r], J[7, r], J[8, r] = -vv * uu / (V2r * uw), uw / V2r, -vv * ww / (V2r * uw)
+        tas[r] = V
+        mach[r] = V / u[K.U_A, r]
+    eval_force_lanes(prog, alpha, beta, mach, tas, u, others, lw, ao)
+    for r in range(L):
+        V = tas[r]
+        a_s = u[K.U_A, r]
+        qbar = u[K.U_RHO, r] * V * V
+        sm = u[K.U_SM, r]
+        ca, sa = trig[0, r], trig[1, r]  # cos, sin of alpha and beta from eval_force_lanes
+        c0, c1, c2 = ao[0, 0, r], ao[0, 1, r], ao[0, 2, r]
+        dva = ao[4, 0, r] + ao[3, 0, r] / a_s
+        dvb = ao[4, 1, r] + ao[3, 1, r] / a_s
+        dvc = ao[4, 2, r] + ao[3, 2, r] / a_s
+        r0, r1, r2 = 0.0, 0.0, 0.0
+        if n_aero:
+            cs0 = ca * c0 + sa * c2
+            cs1 = c1
+            cs2 = -sa * c0 + ca * c2
+            k0, k1, k2 = x[st.K_X, r], x[st.K_Y, r], x[st.K_Z, r]
+            if scale_form:
+                r0, r1, r2 = cs0, cs1, cs2
+                s0, s1, s2 = 1.0 + k0, 1.0 + k1, 1.0 + k2
+                e0, e1, e2 = s0 * cs0, s1 * cs1, s2 * cs2
+            else:
+                r0, r1, r2 = abs(cs0), abs(cs1), abs(cs2)
+                s0, s1, s2 = 1.0, 1.0, 1.0
+                e0, e1, e2 = cs0 + k0 * r0, cs1 + k1 * r1, cs2 + k2 * r2
+            # induced drag of the corrected lift (as ekf.specific_force; zero without the slots)
+            cdi = ind[0, r]
+            sign_cl = 1.0 if cs2 <= 0.0 else -1.0
+            if scale_form:
+                lam, dlam = 1.0 + k2, 1.0
+            else:
+                lam, dlam = 1.0 - k2 * sign_cl, -sign_cl
+            fac = lam * lam - 1.0
+            cbt, sbt = trig[2, r], trig[3, r]
+            dd = cdi * fac
+            e0 -= cbt * dd
+            e1 -= sbt * dd
+            ce0, ce1, ce2 = ca * e0 - sa * e2, e1, sa * e0 + ca * e2
+            m0, m2 = -sa * e0 - ca * e2, ca * e0 - sa * e2
+            t0, t2 = -sa * c0 + ca * c2, -ca * c0 - sa * c2
+            if scale_form:
+                a0 = t0 + (ca * ao[1, 0, r] + sa * ao[1, 2, r])
+                a1 = ao[1, 1, r]
+                a2 = t2 + (-sa * ao[1, 0, r] + ca * ao[1, 2, r])
+                dca0 = m0 + (ca * s0 * a0 - sa * s2 * a2)
+                dca1 = s1 * a1
+                dca2 = m2 + (sa * s0 * a0 + ca * s2 * a2)
+                b0 = ca * ao[2, 0, r] + sa * ao[2, 2, r]
+                b2 = -sa * ao[2, 0, r] + ca * ao[2, 2, r]
+                dcb0, dcb1, dcb2 = ca * s0 * b0 - sa * s2 * b2, s1 * ao[2, 1, r], sa * s0 * b0 + ca * s2 * b2
+                w0 = ca * dva + sa * dvc
+                w2 = -sa * dva + ca * dvc
+                dcv0, dcv1, dcv2 = ca * s0 * w0 - sa * s2 * w2, s1 * dvb, sa * s0 * w0 + ca * s2 * w2
+            else:
+                dca0 = m0 + (ca * t0 - sa * t2) + ao[1, 0, r]
+                dca1 = ao[1, 1, r]
+                dca2 = m2 + (sa * t0 + ca * t2) + ao[1, 2, r]
+                dcb0, dcb1, dcb2 = ao[2, 0, r], ao[2, 1, r], ao[2, 2, r]
+                dcv0, dcv1, dcv2 = dva, dvb, dvc
+            va = -fac * ind[1, r]
+            dca0 += ca * cbt * va
+            dca1 += sbt * va
+            dca2 += sa * cbt * va
+            vb = -fac * ind[2, r]
+            vb0, vb1 = cbt * vb + sbt * dd, sbt * vb - cbt * dd
+            dcb0 += ca * vb0
+            dcb1 += vb1
+            dcb2 += sa * vb0
+            vv = -fac * (ind[4, r] + ind[3, r] / a_s)
+            dcv0 += ca * cbt * vv
+            dcv1 += sbt * vv
+            dcv2 += sa * cbt * vv
+        else:
+            ce0, ce1, ce2 = c0, c1, c2
+            dca0, dca1, dca2 = ao[1, 0, r], ao[1, 1, r], ao[1, 2, r]
+            dcb0, dcb1, dcb2 = ao[2, 0, r], ao[2, 1, r], ao[2, 2, r]
+            dcv0, dcv1, dcv2 = dva, dvb, dvc
+        sq = sm * qbar
+        f[0, r], f[1, r], f[2, r] = sq * ce0, sq * ce1, sq * ce2
+        dq = 2.0 * u[K.U_RHO, r] * V
+        ce = (ce0, ce1, ce2)
+        dcv = (dcv0, dcv1, dcv2)
+        dca = (dca0, dca1, dca2)
+        dcb = (dcb0, dcb1, dcb2)
+        for i in range(3):
+            g0 = ce[i] * dq + qbar * dcv[i]
+            g1 = qbar * dca[i]
+            g2 = qbar * dcb[i]
+            D0 = sm * (g0 * J[0, r] + g1 * J[3, r] + g2 * J[6, r])
+            D1 = sm * (g0 * J[1, r] + g1 * J[4, r] + g2 * J[7, r])
+            D2 = sm * (g0 * J[2, r] + g1 * J[5, r] + g2 * J[8, r])
+            for j in range(3):
+                H[i, j, r] = D0 * u[j, r] + D1 * u[3 + j, r] + D2 * u[6 + j, r]
+            H[i, st.DELTA_N, r] = -H[i, 0, r]
+            H[i, st.DELTA_E, r] = -H[i, 1, r]
+            H[i, st.DU, r] = D0
+            H[i, st.DV, r] = D1
+            H[i, st.DW, r] = D2
+        if n_aero:
+            H[0, st.K_X, r], H[0, st.K_Y, r], H[0, st.K_Z, r] = sq * ca * r0, 0.0, -sq * sa * r2
+            H[1, st.K_X, r], H[1, st.K_Y, r], H[1, st.K_Z, r] = 0.0, sq * r1, 0.0
+            H[2, st.K_X, r], H[2, st.K_Y, r], H[2, st.K_Z, r] = sq * sa * r0, 0.0, sq * ca * r2
+            kz = sq * cdi * 2.0 * lam * dlam
+            H[0, st.K_Z, r] -= kz * ca * cbt
+            H[1, st.K_Z, r] -= kz * sbt
+            H[2, st.K_Z, r] -= kz * sa * cbt
+
+
+# --------------------------------------------------------------------------------------
+# Air data (streaming.air_data_out), lanes innermost
+# --------------------------------------------------------------------------------------
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def air_data_lanes(
+    x: FloatArray,
+    P: FloatArray,
+    u: FloatArray,
+    sigma_t: FloatArray,
+    bits: IntArray,
+    out: FloatArray,
+    aws: Any,
+) -> None:
+    """``streaming.air_data_out`` of every lane: air data (Eq. 17) and 1-sigma into out (N_OUT, L)."""
+    L = x.shape[1]
+    uvw, jad, g, a_s, var = aws
+    for r in range(L):
+        tn = x[0, r] - u[K.U_WN, r] - x[st.DELTA_N, r]
+        te = x[1, r] - u[K.U_WE, r] - x[st.DELTA_E, r]
+        td = x[2, r]
+        for i in range(3):
+            uvw[i, r] = u[3 * i, r] * tn + u[3 * i + 1, r] * te + u[3 * i + 2, r] * td + x[5 + i, r]
+    for r in range(L):
+        uu, vv, ww = uvw[0, r], uvw[1, r], uvw[2, r]
+        V2 = uu * uu + vv * vv + ww * ww
+        V = math.sqrt(V2)
+        out[0, r] = math.atan2(ww, uu)
+        out[1, r] = math.asin(min(1.0, max(-1.0, vv / V))) if V > 0 else 0.0
+        a_s[r] = math.sqrt(GAMMA_AIR * R_AIR * u[K.U_T, r])
+        out[2, r] = V / a_s[r]
+        out[3, r] = V
+        uw2 = uu * uu + ww * ww
+        uw = math.sqrt(uw2)
+        jad[0, r], jad[1, r], jad[2, r] = uu / V, vv / V, ww / V
+        jad[3, r], jad[4, r], jad[5, r] = -ww / uw2, 0.0, uu / uw2
+        jad[6, r], jad[7, r], jad[8, r] = -vv * uu / (V2 * uw), uw / V2, -vv * ww / (V2 * uw)
+    for q in range(3):
+        # g = J_ad[q] @ d TAS_body / d x on the states 0-7 (streaming._jrow)
+        for r in range(L):
+            j0, j1, j2 = jad[3 * q, r], jad[3 * q + 1, r], jad[3 * q + 2, r]
+            for a in range(3):
+                g[a, r] = j0 * u[a, r] + j1 * u[3 + a, r] + j2 * u[6 + a, r]
+            g[st.DELTA_N, r] = -(j0 * u[0, r] + j1 * u[3, r] + j2 * u[6, r])
+            g[st.DELTA_E, r] = -(j0 * u[1, r] + j1 * u[4, r] + j2 * u[7, r])
+            g[st.DU, r], g[st.DV, r], g[st.DW, r] = j0, j1, j2
+            var[q, r] = 0.0
+        for a in range(N_TAS_COLS):
+            for r in range(L):
+                jad[9, r] = 0.0
+            for b in range(N_TAS_COLS):
+                for r in range(L):
+                    jad[9, r] += P[a, b, r] * g[b, r]
+            for r in range(L):
+                var[q, r] += g[a, r] * jad[9, r]
+    for r in range(L):
+        tas_std = math.sqrt(max(var[0, r], 0.0))
+        T = u[K.U_T, r]
+        rel_t = sigma_t[r] / (2.0 * T) if T > 0 else 0.0
+        mach = out[2, r]
+        out[4, r] = u[K.U_WN, r] + x[st.DELTA_N, r]
+        out[5, r] = u[K.U_WE, r] + x[st.DELTA_E, r]
+        out[6, r] = math.sqrt(max(var[1, r], 0.0))
+        out[7, r] = math.sqrt(max(var[2, r], 0.0))
+        out[8, r] = math.sqrt((tas_std / a_s[r]) ** 2 + (mach * rel_t) ** 2)
+        out[9, r] = tas_std
+        out[10, r] = math.sqrt(max(P[st.DELTA_N, st.DELTA_N, r], 0.0))
+        out[11, r] = math.sqrt(max(P[st.DELTA_E, st.DELTA_E, r], 0.0))
+        out[12, r], out[13, r] = T, u[K.U_PS, r]
+        out[14, r] = 0.5 * GAMMA_AIR * u[K.U_PS, r] * mach**2
+        out[15, r] = bits[r]
 
 
 # --------------------------------------------------------------------------------------
@@ -631,10 +1109,12 @@ def run_group(
     fptr: IntArray,
     fcol: IntArray,
     hcols: IntArray,
+    est: IntArray,
     x_out: FloatArray,
     Pd_out: FloatArray,
     air_out: FloatArray,
     L: int,
+    lane_adb: bool,
 ) -> None:
     """Filter the runs ``runs`` (indices into the concatenated arrays) ``L`` at a time.
 
@@ -644,7 +1124,6 @@ def run_group(
     n = x0.shape[1]
     nu = U.shape[1]
     n_aero = flags[K.F_NAERO]
-    n_est = st.K_X if (n_aero and flags[K.F_CONSIDER] != 0) else n
     x = np.zeros((n, L))
     P = np.zeros((n, n, L))
     cfg = np.zeros((K.N_CFG, L))
@@ -679,10 +1158,14 @@ def run_group(
         np.zeros(n_reg), np.zeros((n_reg, 4)), np.zeros((n_vars, 5)), np.zeros(N_SCRATCH),
         np.zeros(MAX_TABLE_DIM, dtype=np.int64), np.zeros((5, 3)), np.zeros(3), np.zeros((3, 3)),
     )  # fmt: skip
+    lw, sw = _lane_force_workspace(n_reg, n_vars, L)
+    scale_form = flags[K.F_FORM_SCALE] != 0
     xl = np.zeros(n)
     fl = np.zeros(3)
     Hl = np.zeros((3, n))
-    P8 = np.zeros((8, 8))
+    airL = np.zeros((N_OUT, L))
+    sig_l = np.zeros(L)
+    aws = (np.zeros((3, L)), np.zeros((10, L)), np.zeros((N_TAS_COLS, L)), np.zeros(L), np.zeros((3, L)))
     nxt = 0
     n_runs = runs.shape[0]
 
@@ -730,6 +1213,7 @@ def run_group(
                 dtp[r] = 0.0
                 dtu[r] = 0.0
             idx = lane_idx[r]
+            sig_l[r] = sigma_t[lane_run[r]]
             for c in range(nu):
                 uC[c, r] = U[idx, c]
             for i in range(3):
@@ -740,25 +1224,28 @@ def run_group(
                 _force_scalar(r, x, U[prev_idx[r]], flags, cfg[K.C_TASMIN, r], prog, others, aw, xl, fl, Hl,
                               hcols, cf, cH)  # fmt: skip
         predict_lanes(dtp, uP, x, P, cvalid, cf, cH, cfg, fptr, fcol, hcols, n_aero, pws)
-        update_vel_lanes(dtu, vm, x, P, s_rej, cvalid, cfg, n_est, bits, uws)
+        update_vel_lanes(dtu, vm, x, P, s_rej, cvalid, cfg, est, bits, uws)
+        any_f = False
         for r in range(L):
             okf[r] = math.isfinite(fm[0, r]) and math.isfinite(fm[1, r]) and math.isfinite(fm[2, r])
-            if okf[r]:
+            any_f = any_f or okf[r]
+        if lane_adb and any_f:
+            specific_force_lanes(x, uC, n_aero, scale_form, cfg, prog, others, lw, sw, fa, cH)
+        for r in range(L):
+            if okf[r] and not lane_adb:
                 _force_scalar(r, x, U[lane_idx[r]], flags, cfg[K.C_TASMIN, r], prog, others, aw, xl, fl, Hl,
                               hcols, fa, cH)  # fmt: skip
-        update_force_lanes(dtu, uC, fm, okf, fa, x, P, s_rej, cvalid, cf, cH, cfg, hcols, n_est, bits, uws)
+        update_force_lanes(dtu, uC, fm, okf, fa, x, P, s_rej, cvalid, cf, cH, cfg, hcols, est, bits, uws)
+        air_data_lanes(x, P, uC, sig_l, bits, airL, aws)
         for r in range(L):
             if not active[r]:
                 continue
             idx = lane_idx[r]
             for i in range(n):
-                xl[i] = x[i, r]
                 x_out[idx, i] = x[i, r]
                 Pd_out[idx, i] = P[i, i, r]
-            for i in range(8):
-                for j in range(8):
-                    P8[i, j] = P[i, j, r]
-            air_data_out(xl, P8, U[idx], sigma_t[lane_run[r]], bits[r], air_out[idx])
+            for i in range(N_OUT):
+                air_out[idx, i] = airL[i, r]
             lane_k[r] += 1
             run = lane_run[r]
             if offsets[run] + lane_k[r] >= offsets[run + 1]:
@@ -821,16 +1308,19 @@ def run_groups(
     fptr: IntArray,
     fcol: IntArray,
     hcols: IntArray,
+    est: IntArray,
     x_out: FloatArray,
     Pd_out: FloatArray,
     air_out: FloatArray,
     lanes: IntArray,
+    lane_adb: bool,
 ) -> None:
     """One :func:`run_group` per ``prange`` iteration (the runs ``groups[gptr[g]:gptr[g+1]]``)."""
     for g in prange(gptr.shape[0] - 1):
         run_group(
             groups[gptr[g]:gptr[g + 1]], offsets, time, U, v_meas, f_meas, x0, P0, dt_nominal, cfgs, flags,
-            prog, others, n_reg, n_vars, sigma_t, fptr, fcol, hcols, x_out, Pd_out, air_out, lanes[g],
+            prog, others, n_reg, n_vars, sigma_t, fptr, fcol, hcols, est, x_out, Pd_out, air_out, lanes[g],
+            lane_adb,
         )  # fmt: skip
 
 
@@ -850,3 +1340,82 @@ def split_groups(lengths: IntArray, n_groups: int) -> tuple[IntArray, IntArray]:
     ptr = np.zeros(n_groups + 1, dtype=np.int64)
     ptr[1:] = np.cumsum([len(m) for m in members])
     return np.array([r for m in members for r in m], dtype=np.int64), ptr
+
+
+def lane_force_agrees(model: Any, run: Any, lanes: int = 8, rtol: float = 1e-12) -> bool:
+    """Whether :func:`specific_force_lanes` reproduces the scalar ``ekf.specific_force``.
+
+    Checked on ``lanes`` samples spread over ``run`` (a :class:`~vairdata.estimation.batch.
+    RunInput`) at its prior state, force and Jacobian to ``rtol``. False, with a warning,
+    if the program uses an instruction the lane evaluator lacks or the two disagree (the
+    scalar model changed and this copy did not follow): the batch then evaluates the
+    aerodynamic model lane by lane with the scalar kernel (same numbers, slower).
+    """
+    import warnings
+
+    if not lane_program_ok(model.program):
+        return False
+    n, N = model.n, run.time.shape[0]
+    if N == 0:
+        return True
+    idx = np.linspace(0, N - 1, lanes).astype(np.int64)
+    U = np.ascontiguousarray(run.U[idx].T)
+    x = np.repeat(np.asarray(run.x0, dtype=float)[:, None], lanes, axis=1)
+    x[st.K_X :, :] += 0.01 * np.arange(1, lanes + 1)[None, :] * (n > st.N_CORE)
+    cfg = np.repeat(model.cfg[:, None], lanes, axis=1)
+    f, H = np.zeros((3, lanes)), np.zeros((3, n, lanes))
+    lw, sw = _lane_force_workspace(model.program.n_reg, model.program.n_vars, lanes)
+    flags = model.flags
+    specific_force_lanes(x, U, flags[K.F_NAERO], flags[K.F_FORM_SCALE] != 0, cfg, model.prog,
+                         model.program.other_values, lw, sw, f, H)  # fmt: skip
+    aw, _ = model.workspace()
+    fl, Hl = np.zeros(3), np.zeros((3, n))
+    ok = True
+    for r in range(lanes):
+        xr = np.ascontiguousarray(x[:, r])
+        tas_min = float(model.cfg[K.C_TASMIN])
+        K.specific_force(xr, run.U[idx[r]], flags[K.F_NAERO], flags[K.F_FORM_SCALE] != 0, tas_min,
+                         model.prog, model.program.other_values, aw, fl, Hl)  # fmt: skip
+        scale_f = max(float(np.max(np.abs(fl))), 1e-300)
+        scale_H = max(float(np.max(np.abs(Hl))), 1e-300)
+        ok = ok and bool(np.all(np.abs(f[:, r] - fl) <= rtol * scale_f))
+        ok = ok and bool(np.all(np.abs(H[:, :, r] - Hl) <= rtol * scale_H))
+    if not ok:
+        warnings.warn(
+            "lockstep: the lane copy of specific_force disagrees with ekf.specific_force; "
+            "evaluating the aerodynamic model lane by lane with the scalar kernel",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+    return ok
+
+
+@njit(cache=True)
+def _lane_force_workspace(n_reg: int, n_vars: int, L: int) -> tuple[Any, Any]:
+    """Scratch of :func:`specific_force_lanes` (``lw``, ``sw``) for L lanes."""
+    lw = (
+        np.zeros((n_vars, 5, L)),
+        np.zeros((n_reg, L)),
+        np.zeros((n_reg, 4, L)),
+        np.zeros((3, L)),
+        np.zeros((12, L)),
+        np.zeros((MAX_TABLE_DIM, L)),
+        np.zeros(L),
+        np.zeros(MAX_TABLE_DIM),
+        np.zeros(MAX_TABLE_DIM),
+        np.zeros(N_SCRATCH),
+        np.zeros(MAX_TABLE_DIM, dtype=np.int64),
+        np.zeros((4, L)),
+        np.zeros((4, L)),
+        np.zeros((5, L)),
+    )
+    sw = (
+        np.zeros(L),
+        np.zeros(L),
+        np.zeros(L),
+        np.zeros(L),
+        np.zeros((9, L)),
+        np.zeros((5, 3, L)),
+        np.zeros((3, L)),
+    )
+    return lw, sw
