@@ -8,7 +8,6 @@ import xarray as xr
 
 from vairdata.errors import InputError
 from vairdata.estimation import FilterConfig, estimate, evaluate
-from vairdata.estimation import state as st
 from vairdata.estimation._synthetic import SyntheticForecast, ToyAero, forecast_wind, simulate_drop
 from vairdata.estimation.airdata import total_pressure
 from vairdata.estimation.inputs import prepare_inputs
@@ -57,15 +56,21 @@ def test_consider_aero_states_keep_bounds_honest(drop_aero_error: tuple[xr.Datas
     assert naive["alpha"]["within_2sigma"] < honest["alpha"]["within_2sigma"]
 
 
-def test_covariance_stays_symmetric_positive_definite(drop: tuple[xr.Dataset, xr.Dataset]) -> None:
+@pytest.mark.parametrize("mode", ["estimate,consider,consider", "consider", "estimate"])
+def test_covariance_stays_symmetric_positive_definite(drop: tuple[xr.Dataset, xr.Dataset], mode: str) -> None:
     flight, _ = drop
-    cfg = FilterConfig(**BASE)
+    cfg = FilterConfig(**BASE, aero_error_mode=mode)
     inp = prepare_inputs(flight, SyntheticForecast(), ToyAero(), cfg)
     ekf = VadEkf(cfg, ToyAero(), inp.wind_sigma, inp.wind_scale_m)
     run = run_ekf(ekf, inp.time, inp.step_inputs(), inp.v_meas, inp.f_meas, inp.turb_sigma)
     np.testing.assert_array_equal(run.P, np.swapaxes(run.P, 1, 2))
     assert np.all(np.linalg.eigvalsh(run.P[::50]) > 0)
-    _, Ps = rts_smooth(run, st.AERO)
+    if mode == "estimate,consider,consider":
+        # An RTS pass over a filter with some consider states is not guaranteed PD (the
+        # ``smoother`` method does not use one: docs/estimation.md); the all-consider and
+        # all-estimate cases below are.
+        return
+    _, Ps = rts_smooth(run, ekf.consider_rows)
     assert np.all(np.linalg.eigvalsh(Ps[::50]) > 0)
     # The smoother never knows less than the filter.
     assert np.all(np.trace(Ps, axis1=1, axis2=2) <= np.trace(run.P, axis1=1, axis2=2) * (1 + 1e-3))

@@ -72,6 +72,10 @@ class AeroCoefficients:
     d_tas: Arr
     c_native: Arr  # the coefficients of the native axes (e.g. C_D, C_Y, C_L), (N, 3)
     c_stability: Arr | None = None  # stability axes (Eq. 11, 13): c_body = M_s2b(alpha) c_stability
+    #: The part of the drag coefficient C_D read through ``aero/cl-squared`` (induced drag,
+    #: N,) and its derivatives in (alpha, beta, Mach, TAS), (N, 4); None without such terms.
+    c_induced: Arr | None = None
+    d_induced: Arr | None = None
 
 
 @dataclass
@@ -150,6 +154,18 @@ class Vehicle:
         self._uses_clsq = any(
             isinstance(n, Leaf) and n.name == "clsq" for t in terms for n in _walk(str(t["name"]), functions)
         )
+        #: DRAG-axis terms that read aero/cl-squared (the induced drag; wind axes only).
+        self._induced_terms = frozenset(
+            str(t["name"])
+            for t in terms
+            if int(t["axis"]) == 0
+            and any(isinstance(n, Leaf) and n.name == "clsq" for n in _walk(str(t["name"]), functions))
+        )
+
+    @property
+    def induced_drag_terms(self) -> frozenset[str]:
+        """Names of the DRAG terms that read ``aero/cl-squared`` (the induced drag)."""
+        return self._induced_terms
 
     @property
     def uses_cl_squared(self) -> bool:
@@ -273,6 +289,13 @@ class Vehicle:
         self, state: AeroState, representation: str = "surrogate", with_grad: bool = True
     ) -> tuple[Arr, Arr]:
         """Coefficients on the native axes (N, 3) and their gradients (N, 3, 4)."""
+        c, g, _, _ = self._native(state, representation, with_grad)
+        return c, g
+
+    def _native(
+        self, state: AeroState, representation: str, with_grad: bool = True
+    ) -> tuple[Arr, Arr, Arr, Arr]:
+        """Native coefficients, gradients, and the induced-drag part (N,) with its gradient (N, 4)."""
         variables = self._variables(_as_arrays(state))
         n = variables["alpha"][0].shape[0]
         cache: dict[str, tuple[Arr, list[Arr]]] = {}  # local: evaluation stays thread-safe
@@ -288,6 +311,8 @@ class Vehicle:
         )
         c = np.zeros((n, 3))
         g = np.zeros((n, 3, _NG))
+        c_ind = np.zeros(n)
+        g_ind = np.zeros((n, _NG))
         order = (2, 0, 1)  # LIFT first: aero/cl-squared needs the total lift coefficient
         for axis in order:
             for name in self._axis_terms[axis]:
@@ -295,11 +320,16 @@ class Vehicle:
                 c[:, axis] += v
                 if gr is not None:
                     g[:, axis, :] += gr
+                if name in self._induced_terms:
+                    c_ind += v
+                    if gr is not None:
+                        g_ind += gr
             if axis == 2 and self._uses_clsq and "clsq" not in variables:
                 cl = c[:, 2] * self.term_scale
                 # LIFT terms never read aero/cl-squared (checked at import), so the memo stays valid.
                 variables["clsq"] = (cl * cl, 2.0 * cl[:, None] * g[:, 2, :] * self.term_scale)
-        return c * self.term_scale, g * self.term_scale
+        ts = self.term_scale
+        return c * ts, g * ts, c_ind * ts, g_ind * ts
 
     def force_coefficients(self, state: AeroState, representation: str = "surrogate") -> AeroCoefficients:
         """Body-axis force coefficients and analytic derivatives (Eq. 13, 26-28)."""
@@ -312,7 +342,13 @@ class Vehicle:
         return out
 
     def _force_coefficients(self, state: AeroState, representation: str) -> AeroCoefficients:
-        c, g = self.native_coefficients(state, representation)
+        c, g, c_ind, g_ind = self._native(state, representation)
+        induced = (c_ind, g_ind) if self._induced_terms else (None, None)
+        out = self._rotate(c, g, state)
+        out.c_induced, out.d_induced = induced
+        return out
+
+    def _rotate(self, c: Arr, g: Arr, state: AeroState) -> AeroCoefficients:
         alpha, beta = state.alpha, state.beta
         frame = self.force_frame
         if frame == "body":

@@ -165,7 +165,7 @@ def estimate(
     inp.f_meas = f_screened
     aero = aero_model_of(vehicle, config)
     steps = inp.step_inputs()
-    consider = config.aero_error and config.aero_error_mode == "consider"
+    consider = config.aero_error and any(config.aero_consider_axes)
     ekf = VadEkf(config, aero, inp.wind_sigma, inp.wind_scale_m)
     run = run_ekf(
         ekf, inp.time, steps, inp.v_meas, inp.f_meas, inp.turb_sigma,

@@ -53,15 +53,24 @@ class FilterConfig:
     aero_error
         Carry the three aerodynamic-error states (``k_x, k_y, k_z``).
     aero_error_mode
-        ``consider`` (default): Schmidt consider states; their covariance enters every
-        gain and every stated sigma but they are never updated. ``estimate``: ordinary
-        states. Estimating them was found to be inconsistent (the lift error trades
-        against alpha and the wind error along a valley the EKF collapses; see
-        docs/estimation.md), so the default keeps the bounds honest instead.
+        ``consider``: Schmidt consider states (covariance enters every gain and every
+        stated sigma, never updated); ``estimate``: ordinary states; or one word per axis
+        (drag, side, lift). Default ``estimate,consider,consider``: the drag scale error is
+        estimated (its effect changes with Mach along the flight, so it is observable and
+        it is what sets TAS and Mach); side force and lift are consider states. Estimating
+        the lift error too (``estimate,consider,estimate``) halves the alpha error on the
+        JSBSim missions, but it trades against alpha and a persistent forecast wind error,
+        and where the wind error does not decorrelate along the flight the EKF settles
+        confidently on a wrong lift (docs/estimation.md), so it is not the default.
     aero_error_form
-        ``bias`` (default): ``C_stab + k |C_stab|`` with ``|C_stab|`` taken at the
-        prediction as an input; ``scale``: ``diag(1 + k) C_stab``. The two predict the
-        same force; ``bias`` is less nonlinear.
+        ``scale`` (default): ``diag(1 + k) C_stab``, a scale factor on each coefficient;
+        ``bias``: ``C_stab + k |C_stab|`` with ``|C_stab|`` an input. The two agree while a
+        coefficient keeps its sign; where it changes sign (lift at negative alpha after
+        release) the bias form reads a scale error as the opposite one, so ``scale``.
+    aero_error_induced_drag
+        Let the lift error ``k_z`` change the induced drag where the ADB's drag reads
+        ``aero/cl-squared`` (the drag of the actual lift, see
+        :func:`vairdata.estimation.model.specific_force`).
     sigma_aero_scale
         Prior 1-sigma of ``(k_x, k_y, k_z)``, the relative errors of the stability-axis
         force coefficients (drag, side force, lift side): 10 %, 15 %, 7 % by default
@@ -69,7 +78,8 @@ class FilterConfig:
         force worst).
     aero_scale_rw
         Random-walk intensity of each aero-error state, 1/sqrt(s) (the error may change
-        with Mach number along the flight).
+        with Mach number along the flight). Small (3e-4): a larger walk let the lift
+        error wander along its weakly observable valley with alpha and the wind error.
     wind_sigma_east, wind_sigma_north, wind_scale_east_m, wind_scale_north_m
         Gauss-Markov forecast wind-error model (Eq. 1); ``None`` takes the forecast's
         ``wind_error_model``, and the defaults below where it has none.
@@ -130,7 +140,7 @@ class FilterConfig:
     accel_noise_psd: float = 0.05
     aero_error: bool = True
     sigma_aero_scale: tuple[float, float, float] = (0.1, 0.15, 0.07)
-    aero_scale_rw: float = 0.002
+    aero_scale_rw: float = 0.0003
     wind_sigma_east: float | None = None
     wind_sigma_north: float | None = None
     wind_scale_east_m: float | None = None
@@ -148,8 +158,9 @@ class FilterConfig:
     gate_recovery_s: float = 1.0
     frozen_window_s: float = 0.25
     force_iterations: int = 1
-    aero_error_form: str = "bias"
-    aero_error_mode: str = "consider"
+    aero_error_form: str = "scale"
+    aero_error_mode: str = "estimate,consider,consider"
+    aero_error_induced_drag: bool = True
     coriolis: bool = True
     representation: str = field(default="table")
     backend: str = "kernel"
@@ -170,8 +181,13 @@ class FilterConfig:
                 f"unknown severity {self.turbulence_severity!r} (none|light|moderate|severe)",
                 field="turbulence_severity",
             )
-        if self.aero_error_mode not in ("consider", "estimate"):
-            raise InputError("must be 'consider' or 'estimate'", field="aero_error_mode")
+        modes = [m.strip() for m in self.aero_error_mode.split(",")]
+        if len(modes) not in (1, 3) or any(m not in ("consider", "estimate") for m in modes):
+            raise InputError(
+                "must be 'consider', 'estimate' or three of them for drag, side, lift "
+                "(e.g. 'estimate,estimate,consider')",
+                field="aero_error_mode",
+            )
         if self.aero_error_form not in ("bias", "scale"):
             raise InputError("must be 'bias' or 'scale'", field="aero_error_form")
         if self.backend not in ("kernel", "python"):
@@ -182,6 +198,14 @@ class FilterConfig:
             raise InputError("must be < 1", field="gate_probability")
         if self.sigma_v_meas <= 0 or self.sigma_f_meas <= 0:
             raise InputError("measurement noise must be > 0", field="sigma_v_meas/sigma_f_meas")
+
+    @property
+    def aero_consider_axes(self) -> tuple[bool, bool, bool]:
+        """Which aero-error states ``(k_x, k_y, k_z)`` are consider states (never updated)."""
+        modes = [m.strip() for m in self.aero_error_mode.split(",")]
+        if len(modes) == 1:
+            modes = modes * 3
+        return (modes[0] == "consider", modes[1] == "consider", modes[2] == "consider")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dictionary (TOML-writable: ``None`` entries dropped)."""

@@ -39,6 +39,9 @@ class VehicleAero:
         from vairdata.aero import AeroState
 
         self._state_cls = AeroState
+        #: Induced-drag part of C_D and its derivatives (alpha, beta, Mach, TAS) at the last
+        #: :meth:`coefficients` call, (5,); None when the vehicle has no aero/cl-squared terms.
+        self.last_induced: FloatArray | None = None
 
     def coefficients(
         self,
@@ -62,6 +65,11 @@ class VehicleAero:
             p=one(p), q=one(q), r=one(r), controls={k: one(v) for k, v in controls.items()},
         )
         co = self.vehicle.force_coefficients(st, self.representation)
+        self.last_induced = (
+            None
+            if co.c_induced is None or co.d_induced is None
+            else np.concatenate([np.asarray(co.c_induced, float)[:1], np.asarray(co.d_induced, float)[0]])
+        )
         return (
             np.asarray(co.c_body, dtype=float)[0],
             np.asarray(co.d_alpha, dtype=float)[0],

@@ -228,6 +228,7 @@ def specific_force(
     jacobian: bool = True,
     c_ref: FloatArray | None = None,
     auto_ref: bool = False,
+    induced_drag: bool = False,
 ) -> tuple[FloatArray, FloatArray | None]:
     """Predicted body specific force (Eq. 12-14, 19) and its Jacobian ``(3, n)``.
 
@@ -253,6 +254,14 @@ def specific_force(
         ``diag(1 + k) C_stab``.
     auto_ref
         Take ``c_ref = |C_stab|`` at this x (as an input: not differentiated).
+    induced_drag
+        Let the lift error ``k_z`` act on the induced drag too, where the ADB's drag reads
+        ``aero/cl-squared`` (``aero.last_induced``: the part ``C_Di`` of C_D read through it,
+        taken as linear in C_L^2): a lift ``lambda`` times the ADB's (``lambda = 1 - k_z
+        sign(C_L)`` in the bias form, ``1 + k_z`` in the scale form) changes the drag by
+        ``C_Di (lambda^2 - 1)``, along the wind-axis drag direction. A real vehicle whose
+        lift differs from its ADB's has the induced drag of its actual lift; without this
+        coupling the filter reads that drag change as a drag or airspeed error.
     """
     n = x.shape[0]
     uvw = tas_body(x, u.C_bn, u.wind_n, u.wind_e)
@@ -262,6 +271,7 @@ def specific_force(
         alpha, beta, mach, V, u.altitude, u.p, u.q, u.r, u.controls
     )
     qbar = u.rho_half * V * V
+    ind = getattr(aero, "last_induced", None) if (n_aero and induced_drag) else None
     if n_aero:
         M, dM = _stab(alpha)
         c_stab = M.T @ c
@@ -272,6 +282,17 @@ def specific_force(
             c_err = scale * c_stab
         else:
             c_err = c_stab + x[st.AERO] * c_ref
+        if ind is not None:
+            # Induced drag of the corrected lift (see ``induced_drag``); wind-axis drag
+            # direction in stability axes: (-cos beta, -sin beta, 0).
+            k_z = float(x[st.K_Z])
+            sign_cl = 1.0 if c_stab[2] <= 0.0 else -1.0  # C_L = -C_stab,z
+            lam = 1.0 + k_z if c_ref is None else 1.0 - k_z * sign_cl
+            dlam = 1.0 if c_ref is None else -sign_cl
+            factor = lam * lam - 1.0
+            drag_dir = np.array([-math.cos(beta), -math.sin(beta), 0.0])
+            dC_drag = float(ind[0]) * factor
+            c_err = c_err + drag_dir * dC_drag
         c_eff = M @ c_err
     else:
         c_eff = np.asarray(c, dtype=float)
@@ -291,6 +312,11 @@ def specific_force(
         dc_alpha = np.asarray(d_a, dtype=float)
         dc_beta = np.asarray(d_b, dtype=float)
         dc_V = np.asarray(d_v, dtype=float) + np.asarray(d_m, dtype=float) / u.a_sound
+    if ind is not None:
+        d_dir_beta = np.array([math.sin(beta), -math.cos(beta), 0.0])
+        dc_alpha = dc_alpha + M @ (drag_dir * (factor * ind[1]))
+        dc_beta = dc_beta + M @ (drag_dir * (factor * ind[2]) + d_dir_beta * dC_drag)
+        dc_V = dc_V + M @ (drag_dir * (factor * (ind[4] + ind[3] / u.a_sound)))
     dq = 2.0 * u.rho_half * V  # d qbar / d TAS
     df_duvw = u.s_over_m * (
         np.outer(c_eff * dq + qbar * dc_V, J_ad[0]) + qbar * np.outer(dc_alpha, J_ad[1])
@@ -299,6 +325,8 @@ def specific_force(
     Hf = df_duvw @ tas_body_jacobian(u.C_bn, n)
     if n_aero:
         Hf[:, st.AERO] = u.s_over_m * qbar * M * (c_stab if c_ref is None else c_ref)
+        if ind is not None:
+            Hf[:, st.K_Z] += u.s_over_m * qbar * (M @ drag_dir) * (float(ind[0]) * 2.0 * lam * dlam)
     return f, Hf
 
 
@@ -324,13 +352,16 @@ def ned_acceleration(
     v_min: float,
     c_ref: FloatArray | None = None,
     auto_ref: bool = False,
+    induced_drag: bool = False,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Velocity derivative of Eq. 8 and its Jacobian ``(3, n)``; also the specific force.
 
     ``dV/dt = C_ned_from_body f_body + (0, 0, g) - omega_c x V`` with
     ``omega_c = 2 w_ie + w_en`` (an input, computed from the measured trajectory).
     """
-    f, Hf = specific_force(x, u, aero, n_aero, v_min, jacobian=True, c_ref=c_ref, auto_ref=auto_ref)
+    f, Hf = specific_force(
+        x, u, aero, n_aero, v_min, jacobian=True, c_ref=c_ref, auto_ref=auto_ref, induced_drag=induced_drag
+    )
     assert Hf is not None
     C_nb = u.C_bn.T
     a = C_nb @ f

@@ -20,7 +20,9 @@ from vairdata.estimation.vad_ekf import EkfRun
 FloatArray = NDArray[np.float64]
 
 
-def rts_smooth(run: EkfRun, consider: slice | None = None) -> tuple[FloatArray, FloatArray]:
+def rts_smooth(
+    run: EkfRun, consider: slice | NDArray[np.intp] | None = None
+) -> tuple[FloatArray, FloatArray]:
     """Smoothed states ``(N, n)`` and covariances ``(N, n, n)``.
 
     Parameters

@@ -121,6 +121,10 @@ class VadEkf:
         self.quality = 0
         self._I = np.eye(self.n)
         self._bias_form = bool(self.n_aero) and config.aero_error_form == "bias"
+        #: Rows of the aero-error states carried as consider (Schmidt) states.
+        self.consider_rows = np.array(
+            [st.K_X + i for i, c in enumerate(config.aero_consider_axes) if c and self.n_aero], dtype=np.intp
+        )
         self._cache_u: StepInput | None = None
         self._cache_f: FloatArray | None = None
         self._cache_H: FloatArray | None = None
@@ -165,7 +169,8 @@ class VadEkf:
             A_v[:, st.VEL] -= skew(u.omega_c)
         else:
             a, A_v, _ = ned_acceleration(
-                x, u, self.aero, self.n_aero, cfg.tas_min, auto_ref=self._bias_form
+                x, u, self.aero, self.n_aero, cfg.tas_min, auto_ref=self._bias_form,
+                induced_drag=cfg.aero_error_induced_drag,
             )
         F = np.eye(n)
         F[st.VEL, :] += dt * A_v
@@ -200,8 +205,8 @@ class VadEkf:
     def _joseph(self, Hm: FloatArray, R: FloatArray, y: FloatArray, S_inv: FloatArray) -> None:
         P = self.P
         K = P @ Hm.T @ S_inv
-        if self.n_aero and self.config.aero_error_mode == "consider":
-            K[st.AERO, :] = 0.0
+        if self.consider_rows.size:
+            K[self.consider_rows, :] = 0.0
         IKH = self._I - K @ Hm
         P = IKH @ P @ IKH.T + K @ R @ K.T
         self.P = 0.5 * (P + P.T)
@@ -250,7 +255,8 @@ class VadEkf:
         sel = np.arange(3) if rows is None else np.asarray(rows)
         x_prior = self.x.copy()
         f_aero, H_aero = specific_force(
-            x_prior, u, self.aero, self.n_aero, cfg.tas_min, auto_ref=self._bias_form
+            x_prior, u, self.aero, self.n_aero, cfg.tas_min, auto_ref=self._bias_form,
+            induced_drag=cfg.aero_error_induced_drag,
         )
         assert H_aero is not None
         # The accelerometers read the aerodynamic specific force plus their bias.
@@ -276,7 +282,10 @@ class VadEkf:
         y = y0
         for it in range(max(1, cfg.force_iterations)):
             if it > 0:
-                f_i, H_i = specific_force(xi, u, self.aero, self.n_aero, cfg.tas_min, c_ref=c_ref)
+                f_i, H_i = specific_force(
+                    xi, u, self.aero, self.n_aero, cfg.tas_min, c_ref=c_ref,
+                    induced_drag=cfg.aero_error_induced_drag,
+                )
                 assert H_i is not None
                 Hf = H_i.copy()
                 Hf[:, st.ACC_BIAS] = np.eye(3)
@@ -284,8 +293,9 @@ class VadEkf:
                 Hf = Hf[sel]
                 y = (f_meas - f_i)[sel] - Hf @ (x_prior - xi)  # linearised about xi
             K = np.linalg.solve(Hf @ P_prior @ Hf.T + R_f, Hf @ P_prior).T
-            if self.n_aero and cfg.aero_error_mode == "consider":
-                K[st.AERO, :] = 0.0  # Schmidt (consider) states: covariance carried, never updated
+            if self.consider_rows.size:
+                # Schmidt (consider) states: covariance carried, never updated
+                K[self.consider_rows, :] = 0.0
             xi = x_prior + K @ y
         IKH = self._I - K @ Hf
         P = IKH @ P_prior @ IKH.T + K @ R_f @ K.T

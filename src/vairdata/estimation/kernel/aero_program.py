@@ -43,6 +43,8 @@ _FIXED = {
 OP_CONST, OP_VAR, OP_MUL, OP_SCALE, OP_ADD, OP_SUB, OP_DIV, OP_POW = range(8)
 OP_UNARY, OP_MIN, OP_MAX, OP_CMP, OP_AND, OP_OR, OP_NOT, OP_IFTHEN = range(8, 16)
 OP_SWITCH, OP_INTERP1, OP_TABLE_LIN, OP_TABLE_NET, OP_ACCUM, OP_CLSQ, OP_ATAN2 = range(16, 23)
+#: Accumulate a DRAG term that reads aero/cl-squared into the induced-drag slots too.
+OP_ACCUM_IND = 23
 UNARY = (
     "sqrt", "abs", "sign", "sin", "cos", "tan", "asin", "acos", "atan", "exp", "ln", "log10", "log2",
     "toradians", "todegrees", "square", "integer", "floor", "ceil", "fraction",
@@ -63,7 +65,9 @@ SC_C, SC_G, SC_XS, SC_PARTS, SC_FRAC, SC_INVH, SC_IN, SC_U, SC_DUDX, SC_DU = (
     63,
     71,
 )
-N_SCRATCH = 79
+#: Induced-drag part of C_D (value, then d alpha, d beta, d Mach, d TAS), after the call.
+SC_IND = 79
+N_SCRATCH = 84
 
 
 @dataclass
@@ -273,8 +277,12 @@ class _Builder:
         )
 
 
-def compile_vehicle(vehicle: Any, representation: str = "table") -> AeroProgram:
+def compile_vehicle(vehicle: Any, representation: str = "table", induced: bool = True) -> AeroProgram:
     """Flatten a :class:`vairdata.aero.Vehicle`'s force model into an :class:`AeroProgram`.
+
+    ``induced``: also accumulate the DRAG terms that read aero/cl-squared into the
+    induced-drag slots (``SC_IND``), which the filter uses to let the lift error act on
+    the induced drag (``FilterConfig.aero_error_induced_drag``).
 
     Raises
     ------
@@ -295,6 +303,8 @@ def compile_vehicle(vehicle: Any, representation: str = "table") -> AeroProgram:
 
             r = b.node(FuncRef(str(t["name"])))
             b.code.append((OP_ACCUM, 0, r, axis, 0))
+            if induced and str(t["name"]) in getattr(vehicle, "induced_drag_terms", ()):
+                b.code.append((OP_ACCUM_IND, 0, r, 0, 0))
         if axis == 2 and uses_clsq:
             b.code.append((OP_CLSQ, 0, 0, 0, 0))
     code = np.array(b.code, dtype=np.int64).reshape(-1, 5)
@@ -544,7 +554,9 @@ def eval_force_coefficients(
     """Body-axis force coefficient and its derivatives (as ``Vehicle.force_coefficients``).
 
     ``out`` (5, 3) receives ``c_body, d_alpha, d_beta, d_mach, d_tas``; ``rv``, ``rg``
-    and ``var`` are the workspace of :meth:`AeroProgram.workspace`.
+    and ``var`` are the workspace of :meth:`AeroProgram.workspace`. ``sc[SC_IND:SC_IND + 5]``
+    receives the induced-drag part of C_D and its four derivatives (``Vehicle``'s
+    ``c_induced``, ``d_induced``).
     """
     # variables: value in column 0, gradient (alpha, beta, mach, tas) in columns 1-4
     var[:, :] = 0.0
@@ -577,6 +589,8 @@ def eval_force_coefficients(
     parts = sc[SC_PARTS : SC_PARTS + MAX_TABLE_DIM]
     for j in range(15):
         sc[j] = 0.0
+    for j in range(5):
+        sc[SC_IND + j] = 0.0
     for i in range(code.shape[0]):
         op, dst, a, b, cc = code[i, 0], code[i, 1], code[i, 2], code[i, 3], code[i, 4]
         if op == OP_CONST:
@@ -707,6 +721,10 @@ def eval_force_coefficients(
             c[b] += rv[a]
             for m in range(4):
                 g[b * 4 + m] += rg[a, m]
+        elif op == OP_ACCUM_IND:
+            sc[SC_IND] += rv[a]
+            for m in range(4):
+                sc[SC_IND + 1 + m] += rg[a, m]
         elif op == OP_CLSQ:
             cl = c[2] * term_scale
             var[V_CLSQ, 0] = cl * cl
@@ -716,6 +734,8 @@ def eval_force_coefficients(
         c[j] *= term_scale
         for m in range(4):
             g[j * 4 + m] *= term_scale
+    for j in range(5):
+        sc[SC_IND + j] *= term_scale
     if frame == 0:  # body
         for j in range(3):
             out[0, j] = c[j]

@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 
 from vairdata.constants import GAMMA_AIR, R_AIR
 from vairdata.estimation import state as st
-from vairdata.estimation.kernel.aero_program import eval_force_coefficients
+from vairdata.estimation.kernel.aero_program import SC_IND, eval_force_coefficients
 
 FloatArray = NDArray[np.float64]
 SQRT3 = math.sqrt(3.0)
@@ -214,6 +214,21 @@ def specific_force(
             r0, r1, r2 = abs(cs0), abs(cs1), abs(cs2)
             s0, s1, s2 = 1.0, 1.0, 1.0
             e0, e1, e2 = cs0 + k0 * r0, cs1 + k1 * r1, cs2 + k2 * r2
+        # Induced drag of the corrected lift (model.specific_force, ``induced_drag``): the
+        # program left C_Di and its derivatives in sc[SC_IND:]; zero when the ADB has no
+        # aero/cl-squared terms or the program was compiled without them.
+        sc = aw[3]
+        cdi = sc[SC_IND]
+        sign_cl = 1.0 if cs2 <= 0.0 else -1.0
+        if scale_form:
+            lam, dlam = 1.0 + k2, 1.0
+        else:
+            lam, dlam = 1.0 - k2 * sign_cl, -sign_cl
+        fac = lam * lam - 1.0
+        cbt, sbt = math.cos(beta), math.sin(beta)
+        dd = cdi * fac
+        e0 -= cbt * dd
+        e1 -= sbt * dd
         ce0, ce1, ce2 = ca * e0 - sa * e2, e1, sa * e0 + ca * e2
         # dM @ c_err, dM = [[-sa, 0, -ca], [0, 0, 0], [ca, 0, -sa]]
         m0, m2 = -sa * e0 - ca * e2, ca * e0 - sa * e2
@@ -239,6 +254,20 @@ def specific_force(
             dca2 = m2 + (sa * t0 + ca * t2) + ao[1, 2]
             dcb0, dcb1, dcb2 = ao[2, 0], ao[2, 1], ao[2, 2]
             dcv0, dcv1, dcv2 = dva, dvb, dvc
+        # + M @ (drag_dir * fac * dC_Di/d.) (and the beta derivative of drag_dir)
+        va = -fac * sc[SC_IND + 1]
+        dca0 += ca * cbt * va
+        dca1 += sbt * va
+        dca2 += sa * cbt * va
+        vb = -fac * sc[SC_IND + 2]
+        vb0, vb1 = cbt * vb + sbt * dd, sbt * vb - cbt * dd
+        dcb0 += ca * vb0
+        dcb1 += vb1
+        dcb2 += sa * vb0
+        vv = -fac * (sc[SC_IND + 4] + sc[SC_IND + 3] / a_s)
+        dcv0 += ca * cbt * vv
+        dcv1 += sbt * vv
+        dcv2 += sa * cbt * vv
     else:
         ce0, ce1, ce2 = c0, c1, c2
         dca0, dca1, dca2 = ao[1, 0], ao[1, 1], ao[1, 2]
@@ -271,6 +300,10 @@ def specific_force(
         H[0, st.K_X], H[0, st.K_Y], H[0, st.K_Z] = sq * ca * r0, 0.0, -sq * sa * r2
         H[1, st.K_X], H[1, st.K_Y], H[1, st.K_Z] = 0.0, sq * r1, 0.0
         H[2, st.K_X], H[2, st.K_Y], H[2, st.K_Z] = sq * sa * r0, 0.0, sq * ca * r2
+        kz = sq * cdi * 2.0 * lam * dlam  # d(dC_drag)/dk_z along M @ drag_dir
+        H[0, st.K_Z] -= kz * ca * cbt
+        H[1, st.K_Z] -= kz * sbt
+        H[2, st.K_Z] -= kz * sa * cbt
     _ = n
 
 
@@ -460,7 +493,7 @@ def _hp_s(H: FloatArray, P: FloatArray, R: FloatArray, HP: FloatArray, S: FloatA
 
 @njit(cache=True)
 def _joseph(
-    H: FloatArray, R: FloatArray, y: FloatArray, x: FloatArray, P: FloatArray, consider: bool, w: Any
+    H: FloatArray, R: FloatArray, y: FloatArray, x: FloatArray, P: FloatArray, consider: int, w: Any
 ) -> None:
     """Gain from the current P, Joseph-form covariance (expanded, see module notes), mean."""
     n = x.shape[0]
@@ -472,9 +505,10 @@ def _joseph(
         for j in range(3):
             K[i, j] = HP[0, i] * Si[0, j] + HP[1, i] * Si[1, j] + HP[2, i] * Si[2, j]
     if consider:
-        for i in range(st.K_X, n):
-            for j in range(3):
-                K[i, j] = 0.0
+        for i in range(3):
+            if (consider >> i) & 1:
+                for j in range(3):
+                    K[st.K_X + i, j] = 0.0
     for i in range(n):
         for j in range(3):
             KS[i, j] = K[i, 0] * S[0, j] + K[i, 1] * S[1, j] + K[i, 2] * S[2, j]
@@ -512,7 +546,7 @@ def update(
     """``VadEkf.update``: INS velocity group, then the specific-force group; returns quality."""
     n = x.shape[0]
     n_aero = flags[F_NAERO]
-    consider = flags[F_CONSIDER] != 0
+    consider = flags[F_CONSIDER]
     Hm, R, y, HP, S, Si, xprior, fa = w[13], w[14], w[15], w[8], w[9], w[10], w[16], w[17]
     bits = 0
     s[S_NIS], s[S_NIS + 1] = math.nan, math.nan
@@ -702,7 +736,8 @@ def config_vectors(config: Any, wind_sigma: FloatArray, wind_scale_m: FloatArray
     flags = (
         n_aero,
         int(bool(n_aero) and config.aero_error_form == "bias"),
-        int(bool(n_aero) and config.aero_error_mode == "consider"),
+        # bit i: aero-error state i (k_x, k_y, k_z) is a consider state
+        sum(1 << i for i, c in enumerate(config.aero_consider_axes) if c) if n_aero else 0,
         int(bool(n_aero) and config.aero_error_form == "scale"),
     )
     return cfg, flags
@@ -784,7 +819,9 @@ class CompiledModel:
         from vairdata.estimation.kernel.aero_program import compile_vehicle
 
         self.config = config
-        self.program = compile_vehicle(vehicle, representation or config.representation)
+        self.program = compile_vehicle(
+            vehicle, representation or config.representation, induced=config.aero_error_induced_drag
+        )
         self.prog = prog_tuple(self.program)
         self.cfg, self.flags = config_vectors(config, wind_sigma, wind_scale_m)
         self.n = st.StateLayout(config.aero_error).n
