@@ -71,6 +71,35 @@ def test_force_and_dynamics_jacobians_match_central_differences(
         np.testing.assert_allclose(A, numA, rtol=1e-6, atol=1e-6 * np.max(np.abs(numA)))
 
 
+@pytest.mark.parametrize("form", ["scale", "bias"])
+def test_induced_drag_coupling_jacobian_matches_central_differences(
+    rng: np.random.Generator, form: str
+) -> None:
+    """X15 (its drag reads aero/cl-squared): the lift error acts on the induced drag too."""
+    from vairdata.aero import load_vehicle
+    from vairdata.estimation.inputs import VehicleAero
+
+    aero = VehicleAero(load_vehicle("X15"), "surrogate")  # smooth, for differences
+    n_aero = 3
+    checked = 0
+    for _ in range(12):
+        x, u = _random_case(rng, n_aero)
+        u.controls = {name: 0.0 for name in aero.vehicle.control_names}
+        c_ref = np.abs(rng.normal(0.0, 0.3, 3)) if form == "bias" else None
+        f, Hf = specific_force(x, u, aero, n_aero, 5.0, c_ref=c_ref, induced_drag=True)
+        assert aero.last_induced is not None and aero.last_induced[0] != 0.0
+        f_plain, _ = specific_force(x, u, aero, n_aero, 5.0, jacobian=False, c_ref=c_ref)
+        assert np.max(np.abs(f - f_plain)) > 0  # the coupling changes the force when k_z != 0
+
+        def force(z: np.ndarray, u: StepInput = u, c_ref: np.ndarray | None = c_ref) -> np.ndarray:
+            return specific_force(z, u, aero, n_aero, 5.0, jacobian=False, c_ref=c_ref, induced_drag=True)[0]
+
+        num = _central_jacobian(force, x)
+        np.testing.assert_allclose(Hf, num, rtol=1e-5, atol=1e-5 * np.max(np.abs(num)))
+        checked += 1
+    assert checked == 12
+
+
 def test_toy_aero_derivatives_match_central_differences(rng: np.random.Generator) -> None:
     aero = ToyAero()
     for _ in range(10):

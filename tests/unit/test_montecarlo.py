@@ -229,6 +229,33 @@ def test_tune_command_writes_a_config_the_estimator_reads(tmp_path: Path) -> Non
     assert again.exit_code != 0  # no overwrite without --force
 
 
+def test_tune_takes_the_aero_priors_from_the_campaign_dispersions(tmp_path: Path) -> None:
+    from vairdata.cli.main import cli
+    from vairdata.estimation.config import FilterConfig
+    from vairdata.montecarlo.tuning import aero_prior_from_dispersions
+
+    dispersions = {
+        "vehicle.aero_scale.lift": {"dist": "normal", "sigma": 0.04},
+        "vehicle.aero_scale.drag": {"dist": "uniform", "low": 0.9, "high": 1.1},
+    }
+    default = FilterConfig().sigma_aero_scale
+    prior = aero_prior_from_dispersions(dispersions)
+    assert prior is not None
+    assert prior[0] == pytest.approx(0.2 / np.sqrt(12.0))  # uniform: width / sqrt(12)
+    assert prior[1] == default[1]  # side force not dispersed: the estimator's default
+    assert prior[2] == pytest.approx(0.04)
+    assert aero_prior_from_dispersions({"launch.alt_m": {"dist": "normal", "sigma": 100.0}}) is None
+    camp = tmp_path / "mc"
+    (camp / "runs").mkdir(parents=True)
+    (camp / "campaign.json").write_text(json.dumps({"runs": 3, "definition": {"dispersions": dispersions}}))
+    for i in range(3):
+        write_record(camp, _record(i, 0.1))
+    out = tmp_path / "tuned.toml"
+    res = CliRunner().invoke(cli, ["tune", str(camp), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert FilterConfig.from_toml(out).sigma_aero_scale == pytest.approx(prior)
+
+
 def test_campaign_nc_round_trips(tmp_path: Path) -> None:
     from vairdata.montecarlo.aggregate import aggregate_campaign
 

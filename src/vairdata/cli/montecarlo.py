@@ -292,3 +292,6 @@ def tune(
             f"accel_noise_psd = {result.accel_noise_psd:.4g} m^2/s^3 "
             f"({result.statistic} over {result.runs} runs; north, east, down: {axes}); written to {path}"
         )
+        if result.sigma_aero_scale is not None:
+            prior = ", ".join(f"{v:.3g}" for v in result.sigma_aero_scale)
+            click.echo(f"sigma_aero_scale = ({prior}) (drag, side, lift: the campaign's aero dispersions)")

@@ -166,6 +166,10 @@ class TuneResult:
         Runs used.
     statistic, combine
         How runs and axes were combined.
+    sigma_aero_scale
+        1-sigma of the truth aircraft's drag, side-force and lift scale factors declared by
+        the campaign's dispersions (``vehicle.aero_scale.*``), written as the filter's
+        aero-error priors; ``None`` where the campaign did not disperse them.
     """
 
     accel_noise_psd: float
@@ -173,6 +177,44 @@ class TuneResult:
     runs: int
     statistic: str
     combine: str
+    sigma_aero_scale: tuple[float, float, float] | None = None
+
+
+def dispersion_sigma(spec: Any) -> float | None:
+    """1-sigma of one ``[dispersions]`` entry (normal: sigma; uniform: width / sqrt(12))."""
+    if not isinstance(spec, dict):
+        return None
+    dist = spec.get("dist")
+    if dist == "normal" and "sigma" in spec:
+        return float(spec["sigma"])
+    if dist == "uniform":
+        if "half_width" in spec:
+            return float(spec["half_width"]) / math.sqrt(3.0)
+        if "low" in spec and "high" in spec:
+            return (float(spec["high"]) - float(spec["low"])) / math.sqrt(12.0)
+    return None
+
+
+def aero_prior_from_dispersions(dispersions: Any) -> tuple[float, float, float] | None:
+    """The filter's ``sigma_aero_scale`` (drag, side, lift) matching a campaign's dispersions.
+
+    The filter's aero-error states (``k_x, k_y, k_z``) model exactly the scale errors the
+    campaign draws for its truth aircraft (paper Sec. IV.C: the filter tuned by a Monte Carlo
+    over every source of uncertainty), so their prior is the declared spread; an axis the
+    campaign does not disperse keeps the estimator's default.
+    """
+    if not isinstance(dispersions, dict):
+        return None
+    from vairdata.estimation.config import FilterConfig
+
+    default = FilterConfig().sigma_aero_scale
+    found = [
+        dispersion_sigma(dispersions.get(f"vehicle.aero_scale.{axis}")) for axis in ("drag", "side", "lift")
+    ]
+    if all(v is None for v in found):
+        return None
+    d, y, z = (default[i] if v is None else v for i, v in enumerate(found))
+    return (d, y, z)
 
 
 def combine_psd(per_run: ArrayLike, statistic: str = "mean", combine: str = "mean") -> TuneResult:
@@ -220,7 +262,9 @@ def tune_from_campaign(
     manifest = folder / MANIFEST
     if not manifest.is_file():
         raise InputError("not a campaign directory (no campaign.json)", folder)
-    runs = int(json.loads(manifest.read_text(encoding="utf-8")).get("runs", 0))
+    meta = json.loads(manifest.read_text(encoding="utf-8"))
+    runs = int(meta.get("runs", 0))
+    aero_prior = aero_prior_from_dispersions((meta.get("definition") or {}).get("dispersions"))
     rows = []
     for rec in load_records(folder, runs):
         if not rec or rec.get("status") != "ok":
@@ -232,7 +276,9 @@ def tune_from_campaign(
         raise InputError(
             "no run of this campaign has acceleration-model error samples", folder, "accel_error"
         )
-    return combine_psd(np.asarray(rows), statistic, combine)
+    from dataclasses import replace
+
+    return replace(combine_psd(np.asarray(rows), statistic, combine), sigma_aero_scale=aero_prior)
 
 
 def write_tuned_config(
@@ -265,6 +311,8 @@ def write_tuned_config(
             raise InputError(f"not valid TOML: {exc}", base_config) from None
         settings = dict(data.get("estimation", data))
     settings["accel_noise_psd"] = float(result.accel_noise_psd)
+    if result.sigma_aero_scale is not None:
+        settings["sigma_aero_scale"] = [float(v) for v in result.sigma_aero_scale]
     try:
         from vairdata.estimation.config import FilterConfig
     except ImportError:  # pragma: no cover - the estimator not installed
@@ -278,6 +326,12 @@ def write_tuned_config(
         + ".\n"
         + f"# accel_noise_psd: {result.statistic} over {result.runs} runs of the zero-frequency PSD of the\n"
         + f"# acceleration-model error, {result.combine} of the axes (north, east, down: {axes} m^2/s^3).\n"
+        + (
+            "# sigma_aero_scale: the campaign's declared spread of the truth aircraft's drag, side\n"
+            "# force and lift (vehicle.aero_scale dispersions).\n"
+            if result.sigma_aero_scale is not None
+            else ""
+        )
     )
     text = header + tomli_w.dumps({"estimation": settings})
     return write_bytes_atomic(text.encode("utf-8"), path, force=force)
