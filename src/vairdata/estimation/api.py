@@ -66,10 +66,19 @@ def _filter_dataset(
     P: FloatArray,
     method: str,
     tas_shift: FloatArray | None = None,
+    tas_cov_shift: FloatArray | None = None,
 ) -> xr.Dataset:
     tas_b, P_tas = _states_to_tas(inp, x, P)
     if tas_shift is not None:
         tas_b = tas_b + tas_shift
+    if tas_cov_shift is not None:
+        # The smoother's variance reduction (negative semidefinite) on the consider filter's
+        # covariance, kept positive definite: no eigenvalue below 1 % of the filter's.
+        P_new = P_tas + tas_cov_shift
+        P_new = 0.5 * (P_new + np.swapaxes(P_new, 1, 2))
+        w, Q = np.linalg.eigh(P_new)
+        floor = 1e-2 * np.linalg.eigvalsh(P_tas)[:, :1]
+        P_tas = np.einsum("kij,kj,klj->kil", Q, np.maximum(w, floor), Q)
     wind_n = inp.wind_n + x[:, st.DELTA_N]
     wind_e = inp.wind_e + x[:, st.DELTA_E]
     std = np.sqrt(np.clip(np.diagonal(P, axis1=1, axis2=2), 0.0, None))
@@ -173,8 +182,10 @@ def estimate(
     )
     run.quality = (run.quality | health_bits).astype(np.int32)
     if method == "smoother" and consider:
-        shift = _consider_smoother(inp, config, aero, steps, run)
-        return _filter_dataset(inp, config, run, run.x, run.P, method, tas_shift=shift)
+        shift, cov_shift = _consider_smoother(inp, config, aero, steps, run)
+        return _filter_dataset(
+            inp, config, run, run.x, run.P, method, tas_shift=shift, tas_cov_shift=cov_shift
+        )
     if method == "smoother":
         xs, Ps = rts_smooth(run)
         return _filter_dataset(inp, config, run, xs, Ps, method)
@@ -200,25 +211,25 @@ def run_ekf(
 
 def _consider_smoother(
     inp: FlightInputs, config: FilterConfig, aero: AeroModel, steps: list[Any], run13: EkfRun
-) -> FloatArray:
+) -> tuple[FloatArray, FloatArray]:
     """Smoothing correction of the body TAS vector for a filter with consider aero states.
 
-    An RTS pass straight over the consider (Schmidt) forward pass was found unstable with
-    a 10 % consider prior, and the RTS smoother of the filter without aero-error states is
-    as overconfident in the ADB as that filter: with a drag error it moves the airspeed
-    to the dynamic pressure the wrong drag implies. What the rest of the flight does tell
-    without leaning on the ADB's level is the direction of the airflow: so the smoother
-    takes the consider EKF's output and adds the RTS correction (of the ADB-conditioned
-    filter, same model, no aero-error states) to the lateral and normal body TAS
-    components ``v, w`` only; the along-axis component, hence TAS and Mach, and all
-    stated sigmas stay the consider filter's. Returns the (N, 3) shift of ``tas_body``.
+    An RTS pass straight over a consider (Schmidt) forward pass was found unstable (alpha
+    errors of 1.8 deg on dtft1 with a 10 % consider prior). So the smoother runs a second
+    forward pass in which the consider axes are conditioned on the ADB (their prior set to
+    ~0, the estimated axes estimated as in the filter), smooths it (RTS) and adds its
+    correction ``x_smoothed - x_filtered``, mapped to the body TAS vector, to the consider
+    EKF's output; the stated covariance is the consider EKF's plus that pass's change of
+    covariance (the variance it removes), floored at 1 % of the filter's. Returns the
+    ``(N, 3)`` shift of ``tas_body`` and the ``(N, 3, 3)`` change of its covariance.
     """
-    cfg10 = config.replace(aero_error=False)
-    ekf10 = VadEkf(cfg10, aero, inp.wind_sigma, inp.wind_scale_m)
-    run10 = run_ekf(ekf10, inp.time, steps, inp.v_meas, inp.f_meas, inp.turb_sigma, store_for_smoother=True)
-    xs10, Ps10 = rts_smooth(run10)
-    tas_s, _ = _states_to_tas(inp, xs10, Ps10)
-    tas_f, _ = _states_to_tas(inp, run10.x, run10.P)
-    shift = tas_s - tas_f
-    shift[:, 0] = 0.0
-    return shift
+    prior = tuple(
+        s if not c else 1e-6 for s, c in zip(config.sigma_aero_scale, config.aero_consider_axes, strict=True)
+    )
+    cfg_s = config.replace(aero_error_mode="estimate", sigma_aero_scale=prior)
+    ekf_s = VadEkf(cfg_s, aero, inp.wind_sigma, inp.wind_scale_m)
+    run_s = run_ekf(ekf_s, inp.time, steps, inp.v_meas, inp.f_meas, inp.turb_sigma, store_for_smoother=True)
+    xs, Ps = rts_smooth(run_s)
+    tas_s, P_s = _states_to_tas(inp, xs, Ps)
+    tas_f, P_f = _states_to_tas(inp, run_s.x, run_s.P)
+    return tas_s - tas_f, P_s - P_f
