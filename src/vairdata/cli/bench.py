@@ -9,9 +9,9 @@ Figures (JSON keys with ``--json``):
   on the same configuration and log; their largest difference is reported too;
 - ``stream_p99_us``: latency of one :class:`~vairdata.estimation.streaming.StreamingVad` step;
 - ``batch_steps_per_s``: many runs at once (:func:`~vairdata.estimation.batch.run_batch`,
-  lockstep: 16 runs per thread advanced together), default filter; ``batch16_*`` the same
-  for the 16-state filter (no aero-error states), ``batch_per_run_*`` the one-run-per-thread
-  batch;
+  lockstep: 32 runs on two threads, 16 per thread advanced together), default filter;
+  ``batch64_*`` 64 runs (32 per thread); ``batch16_*`` 32 runs of the 16-state filter (no
+  aero-error states); ``batch_per_run_*`` the one-run-per-thread batch;
 - ``hour_peak_memory_gb``, ``hour_time_ratio``: a one-hour 100 Hz log (360,000 samples)
   estimated in a fresh process (peak resident memory), and its time over 6x the time of
   the first ten minutes;
@@ -270,7 +270,8 @@ def _batch_figures(
 
     The default lockstep batch (16 runs per thread advanced together), best wall clock of
     three calls, with its CPU time per step; with ``per_run`` also the one-run-per-thread
-    batch (``lockstep=False``) on the same runs. Wall clock includes the concatenation of
+    batch (``lockstep=False``) on the same runs and the lockstep batch of 64 runs (32 per
+    thread: full groups of ``lockstep.LANES``). Wall clock includes the concatenation of
     the inputs and the output arrays (everything ``run_batch`` does).
     """
     from vairdata.estimation.batch import prepare_run, run_batch
@@ -297,6 +298,12 @@ def _batch_figures(
         c_p, w_p = _timed(lambda: run_batch(runs, vehicle, cfg, threads=2, lockstep=False), repeat=2)
         out["batch_per_run_steps_per_s"] = total / w_p
         out["batch_per_run_step_us_cpu"] = 1e6 * c_p / total
+    if per_run and not quick:
+        # twice the runs: 32 per thread, i.e. full lockstep groups of LANES = 32
+        runs64 = [run0] * (2 * n_runs)
+        c_6, w_6 = _timed(lambda: run_batch(runs64, vehicle, cfg, threads=2), repeat=3)
+        out["batch64_steps_per_s"] = 2 * total / w_6
+        out["batch64_step_us_cpu"] = 1e6 * c_6 / (2 * total)
     if ekf_steps_per_s:
         # wall-clock rate over what two cores of the single-run kernel would give
         out["batch_vs_two_scalar_cores"] = out["batch_steps_per_s"] / (2.0 * ekf_steps_per_s)
@@ -401,7 +408,7 @@ def _report(res: dict[str, Any]) -> str:
                 "kernel_baseline_step_us_cpu",
                 "filterpy_max_rel_error_x", "filterpy_max_rel_error_P", "stream_p50_us", "stream_max_us",
                 "batch_steps_per_s_cpu", "batch_step_us_cpu", "batch_per_run_steps_per_s",
-                "batch16_steps_per_s", "batch16_step_us_cpu",
+                "batch64_steps_per_s", "batch64_step_us_cpu", "batch16_steps_per_s", "batch16_step_us_cpu",
                 "hour_time_s_cpu", "ten_min_time_s_cpu"):  # fmt: skip
         if key in res:
             lines.append(f"  {key:26s} {res[key]:14.4g}")

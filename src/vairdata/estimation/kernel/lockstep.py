@@ -56,8 +56,11 @@ from vairdata.estimation.streaming import N_OUT, N_TAS_COLS
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-LANES = 16
-"""Runs advanced together by one thread (two AVX2 or one AVX-512 vector of doubles)."""
+LANES = 32
+"""Most runs advanced together by one thread (fewer if its group has fewer runs). The lane
+loops have a run-time trip count (LLVM vectorises them, 4 doubles per AVX2 instruction,
+with a scalar remainder); 32 lanes amortise the loop overheads better than 16 (measured
+about 10-20 % less CPU per step), 8 is markedly slower."""
 
 
 #: ADB instructions :func:`eval_force_lanes` implements (the others: the scalar evaluator per lane).
@@ -194,6 +197,70 @@ def _mirror(P: FloatArray) -> None:
                 P[i, j, r] = P[j, i, r]
 
 
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def _vel_row_dot(A: FloatArray, i: int, B: FloatArray, j: int, n_aero: int, out: FloatArray) -> None:
+    """out[r] = sum_k A[i, k, r] B[k, j, r] over the velocity rows' columns (0-7, 16-18), ascending."""
+    L = out.shape[0]
+    if n_aero:
+        for r in range(L):
+            out[r] = (
+                A[i, 0, r] * B[0, j, r] + A[i, 1, r] * B[1, j, r] + A[i, 2, r] * B[2, j, r]
+                + A[i, 3, r] * B[3, j, r] + A[i, 4, r] * B[4, j, r] + A[i, 5, r] * B[5, j, r]
+                + A[i, 6, r] * B[6, j, r] + A[i, 7, r] * B[7, j, r] + A[i, 16, r] * B[16, j, r]
+                + A[i, 17, r] * B[17, j, r] + A[i, 18, r] * B[18, j, r]
+            )  # fmt: skip
+    else:
+        for r in range(L):
+            out[r] = (
+                A[i, 0, r] * B[0, j, r] + A[i, 1, r] * B[1, j, r] + A[i, 2, r] * B[2, j, r]
+                + A[i, 3, r] * B[3, j, r] + A[i, 4, r] * B[4, j, r] + A[i, 5, r] * B[5, j, r]
+                + A[i, 6, r] * B[6, j, r] + A[i, 7, r] * B[7, j, r]
+            )  # fmt: skip
+
+
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def _vel_col_dot(A: FloatArray, i: int, B: FloatArray, j: int, n_aero: int, out: FloatArray) -> None:
+    """out[r] = sum_k A[i, k, r] B[j, k, r] over the velocity rows' columns (0-7, 16-18), ascending."""
+    L = out.shape[0]
+    if n_aero:
+        for r in range(L):
+            out[r] = (
+                A[i, 0, r] * B[j, 0, r] + A[i, 1, r] * B[j, 1, r] + A[i, 2, r] * B[j, 2, r]
+                + A[i, 3, r] * B[j, 3, r] + A[i, 4, r] * B[j, 4, r] + A[i, 5, r] * B[j, 5, r]
+                + A[i, 6, r] * B[j, 6, r] + A[i, 7, r] * B[j, 7, r] + A[i, 16, r] * B[j, 16, r]
+                + A[i, 17, r] * B[j, 17, r] + A[i, 18, r] * B[j, 18, r]
+            )  # fmt: skip
+    else:
+        for r in range(L):
+            out[r] = (
+                A[i, 0, r] * B[j, 0, r] + A[i, 1, r] * B[j, 1, r] + A[i, 2, r] * B[j, 2, r]
+                + A[i, 3, r] * B[j, 3, r] + A[i, 4, r] * B[j, 4, r] + A[i, 5, r] * B[j, 5, r]
+                + A[i, 6, r] * B[j, 6, r] + A[i, 7, r] * B[j, 7, r]
+            )  # fmt: skip
+
+
+@njit(cache=True, boundscheck=False, error_model="numpy")
+def _force_row_dot(Hf: FloatArray, i: int, P: FloatArray, j: int, n_aero: int, out: FloatArray) -> None:
+    """out[r] = (H P)[i, j, r] of the force group: columns 0-7, the bias B_X + i (H = 1), 16-18."""
+    L = out.shape[0]
+    b = st.B_X + i
+    if n_aero:
+        for r in range(L):
+            out[r] = (
+                Hf[i, 0, r] * P[0, j, r] + Hf[i, 1, r] * P[1, j, r] + Hf[i, 2, r] * P[2, j, r]
+                + Hf[i, 3, r] * P[3, j, r] + Hf[i, 4, r] * P[4, j, r] + Hf[i, 5, r] * P[5, j, r]
+                + Hf[i, 6, r] * P[6, j, r] + Hf[i, 7, r] * P[7, j, r] + Hf[i, b, r] * P[b, j, r]
+                + Hf[i, 16, r] * P[16, j, r] + Hf[i, 17, r] * P[17, j, r] + Hf[i, 18, r] * P[18, j, r]
+            )  # fmt: skip
+    else:
+        for r in range(L):
+            out[r] = (
+                Hf[i, 0, r] * P[0, j, r] + Hf[i, 1, r] * P[1, j, r] + Hf[i, 2, r] * P[2, j, r]
+                + Hf[i, 3, r] * P[3, j, r] + Hf[i, 4, r] * P[4, j, r] + Hf[i, 5, r] * P[5, j, r]
+                + Hf[i, 6, r] * P[6, j, r] + Hf[i, 7, r] * P[7, j, r] + Hf[i, b, r] * P[b, j, r]
+            )  # fmt: skip
+
+
 # --------------------------------------------------------------------------------------
 # Prediction
 # --------------------------------------------------------------------------------------
@@ -250,10 +317,16 @@ def predict_lanes(
     for r in range(L):
         rate_e = abs(u[K.U_VD, r]) * dt[r] / cfg[K.C_WSCALE_E, r]
         rate_n = abs(u[K.U_VD, r]) * dt[r] / cfg[K.C_WSCALE_N, r]
+        em_e = -math.expm1(-2.0 * rate_e)
         gm[0, r] = math.exp(-rate_e)
-        gm[1, r] = math.exp(-rate_n)
-        gm[2, r] = cfg[K.C_WSIG_E, r] ** 2 * -math.expm1(-2.0 * rate_e)
-        gm[3, r] = cfg[K.C_WSIG_N, r] ** 2 * -math.expm1(-2.0 * rate_n)
+        if rate_n == rate_e:  # equal scale heights (the default): the same values
+            gm[1, r] = gm[0, r]
+            em_n = em_e
+        else:
+            gm[1, r] = math.exp(-rate_n)
+            em_n = -math.expm1(-2.0 * rate_n)
+        gm[2, r] = cfg[K.C_WSIG_E, r] ** 2 * em_e
+        gm[3, r] = cfg[K.C_WSIG_N, r] ** 2 * em_n
         Fd[st.DELTA_E, st.DELTA_E, r] = gm[0, r]
         Fd[st.DELTA_N, st.DELTA_N, r] = gm[1, r]
     _tas_body_lanes(x, u, uvw)
@@ -640,7 +713,7 @@ def eval_force_lanes(
     look-ups per lane with the scalar routines). Only the instructions of :data:`LANE_OPS`.
     """
     code, pool, ipool, frame, term_scale, span, chord, _ = prog
-    var, rv, rg, c, g, parts_l, val_l, xs, parts, sc, si, trig, tmp4, ind = lw
+    var, rv, rg, c, g, parts_l, val_l, xs, parts, sc, _, trig, tmp4, ind, tidx, tfr, tih, tin = lw
     L = alpha.shape[0]
     nc = u.shape[0] - K.U_CTRL
     for m in range(5):  # the other rows: the same entries written every call, the rest stay zero
@@ -756,15 +829,92 @@ def eval_force_lanes(
                     rg[dst, m, r] = rg[src, m, r] * parts_l[0, r]
             for r in range(L):
                 rv[dst, r] = val_l[r]
-        elif op == ap.OP_TABLE_LIN or op == ap.OP_TABLE_NET:
+        elif op == ap.OP_TABLE_LIN:
+            # multilinear table of any dimension, per lane without calls (aero_program._table_linear:
+            # the same clamps, segments, corner order, weights and partials)
+            d = ipool[a]
+            voff = ipool[a + 1]
+            for k in range(d):
+                off, ng = ipool[a + 2 + 3 * k], ipool[a + 3 + 3 * k]
+                if ng == 1:
+                    for r in range(L):
+                        tidx[k, r] = 0
+                        tfr[k, r] = 0.0
+                        tih[k, r] = 0.0
+                        tin[k, r] = 0.0
+                    continue
+                src = ipool[b + k]
+                lo, hi = pool[off], pool[off + ng - 1]
+                for r in range(L):
+                    xv = rv[src, r]
+                    tfr[k, r] = min(max(xv, lo), hi)
+                    tin[k, r] = 1.0 if (xv > lo and xv < hi) else 0.0
+                    tmp4[0, r] = 0.0
+                for kg in range(ng):  # searchsorted(grid, x, "right") by counting (the grid increases)
+                    gk = pool[off + kg]
+                    for r in range(L):
+                        tmp4[0, r] += 1.0 if gk <= tfr[k, r] else 0.0
+                for r in range(L):
+                    i0 = min(max(int(tmp4[0, r]) - 1, 0), ng - 2)
+                    g0 = pool[off + i0]
+                    h = pool[off + i0 + 1] - g0
+                    tidx[k, r] = i0
+                    tfr[k, r] = (tfr[k, r] - g0) / h
+                    tih[k, r] = 1.0 / h
+            for r in range(L):
+                value = 0.0
+                for k in range(d):
+                    parts_l[k, r] = 0.0
+                for corner in range(1 << d):
+                    flat = voff
+                    for k in range(d):
+                        bit = (corner >> k) & 1
+                        flat += (tidx[k, r] + (bit if ipool[a + 3 + 3 * k] > 1 else 0)) * ipool[a + 4 + 3 * k]
+                    cv = pool[flat]
+                    weight = 1.0
+                    for k in range(d):
+                        bit = (corner >> k) & 1
+                        if ipool[a + 3 + 3 * k] == 1:
+                            fk = 1.0 if bit == 0 else 0.0
+                        else:
+                            fk = tfr[k, r] if bit else 1.0 - tfr[k, r]
+                        weight = weight * fk
+                    value += weight * cv
+                    for k in range(d):
+                        if ipool[a + 3 + 3 * k] == 1:
+                            continue
+                        w = (1.0 if (corner >> k) & 1 else -1.0) * tih[k, r]
+                        for j in range(d):
+                            if j != k:
+                                bj = (corner >> j) & 1
+                                if ipool[a + 3 + 3 * j] == 1:
+                                    fj = 1.0 if bj == 0 else 0.0
+                                else:
+                                    fj = tfr[j, r] if bj else 1.0 - tfr[j, r]
+                                w = w * fj
+                        parts_l[k, r] += w * cv
+                for k in range(d):
+                    if tin[k, r] == 0.0:
+                        parts_l[k, r] = 0.0
+                val_l[r] = value
+            for m in range(4):
+                for r in range(L):
+                    tmp4[m, r] = 0.0
+                for k in range(cc):
+                    src = ipool[b + k]
+                    for r in range(L):
+                        tmp4[m, r] += rg[src, m, r] * parts_l[k, r]
+            for m in range(4):
+                for r in range(L):
+                    rg[dst, m, r] = tmp4[m, r]
+            for r in range(L):
+                rv[dst, r] = val_l[r]
+        elif op == ap.OP_TABLE_NET:
             d = ipool[a]
             for r in range(L):
                 for k in range(cc):
                     xs[k] = rv[ipool[b + k], r]
-                if op == ap.OP_TABLE_LIN:
-                    val_l[r] = ap._table_linear(pool, ipool, a, xs, d, parts, sc, si)
-                else:
-                    val_l[r] = ap._table_net(pool, ipool, a, xs, d, parts, sc)
+                val_l[r] = ap._table_net(pool, ipool, a, xs, d, parts, sc)
                 for k in range(cc):
                     parts_l[k, r] = parts[k]
             for m in range(4):
@@ -1408,6 +1558,10 @@ def _lane_force_workspace(n_reg: int, n_vars: int, L: int) -> tuple[Any, Any]:
         np.zeros((4, L)),
         np.zeros((4, L)),
         np.zeros((5, L)),
+        np.zeros((MAX_TABLE_DIM, L), dtype=np.int64),
+        np.zeros((MAX_TABLE_DIM, L)),
+        np.zeros((MAX_TABLE_DIM, L)),
+        np.zeros((MAX_TABLE_DIM, L)),
     )
     sw = (
         np.zeros(L),
