@@ -38,12 +38,16 @@ def rts_smooth(
     N = run.x.shape[0]
     xs = run.x.copy()
     Ps = run.P.copy()
+    if N < 2:
+        return xs, Ps
+    # Gains of every step at once (they depend on the forward pass only):
+    # C_k = P_k F_{k+1}^T Pp_{k+1}^-1  <=>  C_k^T = Pp_{k+1}^-1 F_{k+1} P_k (Pp, P symmetric)
+    gains = np.swapaxes(np.linalg.solve(run.P_pred[1:], run.F[1:] @ run.P[:-1]), 1, 2)
+    if consider is not None:
+        gains[:, consider, :] = 0.0
     for k in range(N - 2, -1, -1):
         Pp = run.P_pred[k + 1]
-        # C = P F^T Pp^-1  <=>  C^T = Pp^-1 F P (Pp, P symmetric)
-        C = np.linalg.solve(Pp, run.F[k + 1] @ run.P[k]).T
-        if consider is not None:
-            C[consider, :] = 0.0
+        C = gains[k]
         xs[k] = run.x[k] + C @ (xs[k + 1] - run.x_pred[k + 1])
         P = run.P[k] + C @ (Ps[k + 1] - Pp) @ C.T
         Ps[k] = 0.5 * (P + P.T)
