@@ -188,16 +188,6 @@ def _inv3_lanes(S: FloatArray, Si: FloatArray) -> None:
 
 
 @njit(cache=True, boundscheck=False, error_model="numpy")
-def _mirror(P: FloatArray) -> None:
-    n = P.shape[0]
-    L = P.shape[2]
-    for j in range(n):
-        for i in range(j + 1, n):
-            for r in range(L):
-                P[i, j, r] = P[j, i, r]
-
-
-@njit(cache=True, boundscheck=False, error_model="numpy")
 def _vel_row_dot(A: FloatArray, i: int, B: FloatArray, j: int, n_aero: int, out: FloatArray) -> None:
     """out[r] = sum_k A[i, k, r] B[k, j, r] over the velocity rows' columns (0-7, 16-18), ascending."""
     L = out.shape[0]
@@ -372,13 +362,15 @@ def predict_lanes(
         p0 = fptr[i]
         k = fcol[p0]
         for j in range(n):
+            src = P[k, j] if j >= k else P[j, k]  # P is kept as its upper triangle
             for r in range(L):
-                FP[i, j, r] = Fd[i, k, r] * P[k, j, r]
+                FP[i, j, r] = Fd[i, k, r] * src[r]
         for p in range(p0 + 1, fptr[i + 1]):
             k = fcol[p]
             for j in range(n):
+                src = P[k, j] if j >= k else P[j, k]
                 for r in range(L):
-                    FP[i, j, r] += Fd[i, k, r] * P[k, j, r]
+                    FP[i, j, r] += Fd[i, k, r] * src[r]
     for j in range(n):  # upper triangle (i <= j)
         p0 = fptr[j]
         k = fcol[p0]
@@ -390,7 +382,6 @@ def predict_lanes(
             for i in range(j + 1):
                 for r in range(L):
                     P[i, j, r] += FP[i, k, r] * Fd[j, k, r]
-    _mirror(P)
     for r in range(L):
         qv = cfg[K.C_ACC, r] * dt[r]
         q_ins = cfg[K.C_INSRW, r] ** 2 * dt[r]
@@ -442,8 +433,10 @@ def _hp_s_vel(P: FloatArray, sv2: FloatArray, HP: FloatArray, S: FloatArray) -> 
     L = P.shape[2]
     for i in range(3):
         for j in range(n):
+            a = P[i, j] if j >= i else P[j, i]
+            b = P[st.E_N + i, j] if j >= st.E_N + i else P[j, st.E_N + i]
             for r in range(L):
-                HP[i, j, r] = P[i, j, r] + P[st.E_N + i, j, r]
+                HP[i, j, r] = a[r] + b[r]
     for i in range(3):
         for j in range(3):
             for r in range(L):
@@ -471,14 +464,16 @@ def _hp_s_force(
             else:
                 continue
             for j in range(n):
+                src = P[k, j] if j >= k else P[j, k]  # P is kept as its upper triangle
                 for r in range(L):
-                    HP[i, j, r] += Hf[i, k, r] * P[k, j, r]
+                    HP[i, j, r] += Hf[i, k, r] * src[r]
         for kk in range(nh):
             k = hcols[kk]
             if k > st.B_X:
                 for j in range(n):
+                    src = P[k, j] if j >= k else P[j, k]
                     for r in range(L):
-                        HP[i, j, r] += Hf[i, k, r] * P[k, j, r]
+                        HP[i, j, r] += Hf[i, k, r] * src[r]
     for i in range(3):
         for j in range(3):
             for r in range(L):
@@ -533,7 +528,6 @@ def _apply_gain(
                         P[i, j, r] -= (
                             Kg[j, 0, r] * HP[0, i, r] + Kg[j, 1, r] * HP[1, i, r] + Kg[j, 2, r] * HP[2, i, r]
                         )
-    _mirror(P)
     for r in range(L):
         y0 = y[0, r] if accept[r] else 0.0
         y1 = y[1, r] if accept[r] else 0.0
@@ -1195,7 +1189,7 @@ def air_data_lanes(
                 jad[9, r] = 0.0
             for b in range(N_TAS_COLS):
                 for r in range(L):
-                    jad[9, r] += P[a, b, r] * g[b, r]
+                    jad[9, r] += P[min(a, b), max(a, b), r] * g[b, r]
             for r in range(L):
                 var[q, r] += g[a, r] * jad[9, r]
     for r in range(L):
