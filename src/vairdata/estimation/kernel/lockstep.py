@@ -1,12 +1,13 @@
-"""Lockstep batch filter: ``LANES`` runs advanced together, the run index innermost.
+"""Lockstep batch filter: up to ``LANES`` runs advanced together, the run index innermost.
 
 The per-run batch (:func:`vairdata.estimation.batch.run_batch` with ``lockstep=False``)
 runs the scalar kernel of :mod:`vairdata.estimation.kernel.ekf` once per run. Here the
 same filter (``VadEkf.predict`` / ``update``) is written over structure-of-arrays: every
-per-run quantity carries a last axis of length :data:`LANES` (``x[i, r]``,
-``P[i, j, r]``), so each covariance operation is a loop over the lanes with a fixed trip
-count that LLVM vectorises (AVX2/AVX-512: 4-8 doubles per instruction). The things that
-differ between runs become per-lane masks:
+per-run quantity carries a last axis over the lanes (``x[i, r]``, ``P[i, j, r]``), so each
+covariance operation is a loop over the lanes that LLVM vectorises (AVX2: 4 doubles per
+instruction). The lane count is a run-time value on purpose: numba fully unrolls loops of
+a small constant trip count and does not run LLVM's SLP vectoriser, so a constant 8 lanes
+compiled to scalar code. The things that differ between runs become per-lane masks:
 
 - a missing or gated measurement group gets a zero gain and a zero innovation for its
   lane (``P - 0`` and ``x + 0`` are exact: that lane is left as it was);
@@ -20,21 +21,28 @@ Structure exploited (the results equal the scalar kernel's to rounding):
 
 - ``F`` has a fixed pattern (identity plus the velocity rows, the Gauss-Markov, Dryden and
   INS blocks): ``F P F^T`` runs over that pattern's 60 nonzeros instead of testing
-  each entry, in the scalar kernel's order of summation;
+  each entry, in the scalar kernel's order of summation (bit for bit the same prediction);
 - the measurement matrices have fixed patterns too (velocity: two identities; force:
   11 columns per row);
+- the covariance is kept as its upper triangle only (readers take ``P[min, max]``);
 - the covariance update: with ``K = P H^T S^-1`` and the consider rows of ``K`` set to
-  zero (they are the last states), the Joseph form ``(I-KH)P(I-KH)^T + K R K^T`` equals
-  ``P - K (H P)`` on the upper triangle ``i <= j`` exactly in exact arithmetic
-  (``K_i S K_j^T = K_i (H P)_j`` for two estimated states; the other terms vanish with
-  ``K_j = 0``), which is 3 products per entry instead of 27. The scalar kernel keeps the
-  expanded Joseph form; the two agree to about 1e-13 relative over a whole flight
+  zero, the Joseph form ``(I-KH)P(I-KH)^T + K R K^T`` equals, entry by entry on the upper
+  triangle, ``P_ij - K_i (H P)_j`` (i estimated), ``P_ij - K_j (H P)_i`` (only j
+  estimated) or ``P_ij`` (both consider states), exactly in exact arithmetic
+  (``K_i S K_j^T = K_i (H P)_j`` for two estimated states; the other terms vanish), which
+  is 3 products per entry instead of 27. The scalar kernel keeps the expanded Joseph form;
+  the two agree to about 1e-13 relative over a whole flight
   (``tests/unit/test_kernel_lockstep.py``).
 
-The aerodynamic model is evaluated per lane by the scalar
-:func:`~vairdata.estimation.kernel.ekf.specific_force` (gathers into the ADB tables) or,
-when the ADB program only uses the arithmetic and table instructions (the X15's), by
-:func:`eval_force_lanes`, the same register program with the lanes innermost.
+The aerodynamic model: when the ADB program uses only the arithmetic, table and
+accumulation instructions (:data:`LANE_OPS`; the X15's does), :func:`eval_force_lanes`
+runs the same register program with the lanes innermost (the arithmetic vectorised, the
+table look-ups per lane without calls: bit for bit the scalar evaluator) and
+:func:`specific_force_lanes` is a copy of ``ekf.specific_force`` over the lanes. Because
+it is a copy, :func:`lane_force_agrees` checks it against the scalar function at the start
+of every batch and falls back (with a warning) to the scalar ``specific_force`` per lane
+if the two differ. The air data are :func:`air_data_lanes`, a copy of
+``streaming.air_data_out`` (tested against it through ``run_long``).
 """
 
 from __future__ import annotations
