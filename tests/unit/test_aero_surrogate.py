@@ -94,3 +94,19 @@ def test_stacked_evaluation_equals_each_network(shipped, rng: np.random.Generato
         for k, p in enumerate(parts):
             np.testing.assert_allclose(part[:, m + k], p, rtol=1e-10, atol=1e-12)
         m += len(parts)
+
+
+def test_adb_sources_carry_no_machine_paths() -> None:
+    """Term and table sources of an imported or shipped ADB name JSBSim files portably."""
+    import jsbsim
+
+    from vairdata.aero import load_vehicle
+    from vairdata.aero.jsbsim_import import _portable_where
+
+    root = Path(jsbsim.get_default_root_dir()).resolve()
+    assert _portable_where(f"{root}/aircraft/X15/X15.xml:342") == "jsbsim:aircraft/X15/X15.xml:342"
+    assert _portable_where("/elsewhere/my.xml:7") == "/elsewhere/my.xml:7"
+    for use_bundled in (True, False):
+        v = load_vehicle("X15", use_bundled=use_bundled)
+        sources = [str(t["source"]) for t in v.terms] + [e.source for e in v.tables.values()]
+        assert sources and all(s.startswith("jsbsim:aircraft/X15/X15.xml:") for s in sources), sources

@@ -393,7 +393,7 @@ class _Importer:
             names.append(node.name.split(":")[-1] if isinstance(node, Leaf) else f"in{k}")
         tid = self._table_id(owner)
         grid = GridTable([np.asarray(b, dtype=float) for b in bps], np.asarray(values, dtype=float))
-        self.tables[tid] = (tuple(inputs), grid, el.where, names)
+        self.tables[tid] = (tuple(inputs), grid, _portable_where(el.where), names)
         return TableRef(tid)
 
     def run(self) -> dict[str, object]:
@@ -449,7 +449,7 @@ class _Importer:
                 expr = self.parse_function(fn)
                 self.functions[name] = expr
                 self.function_el[name] = fn
-                terms.append({"name": name, "axis": _FORCE_AXES[axis], "source": fn.where})
+                terms.append({"name": name, "axis": _FORCE_AXES[axis], "source": _portable_where(fn.where)})
             for other in child.children:
                 if other.tag not in ("function", *_FUNCTION_SKIP):
                     raise other.error("element not supported in a force <axis>")
@@ -522,6 +522,27 @@ def _walk_all(node: Node, functions: dict[str, Node]) -> list[Node]:
     from vairdata.aero.expr import walk
 
     return walk(node, functions)
+
+
+def _portable_where(where: str) -> str:
+    """``file:line`` with a file inside JSBSim's bundled root written ``jsbsim:<relative>``.
+
+    Keeps an ADB built on one machine free of that machine's absolute paths.
+    """
+    try:
+        import jsbsim
+
+        root = str(Path(jsbsim.get_default_root_dir()).resolve())
+    except ImportError:  # pragma: no cover
+        return where
+    file, sep, line = where.rpartition(":")
+    if not sep:
+        return where
+    try:
+        rel = Path(file).resolve().relative_to(root)
+    except ValueError:
+        return where
+    return f"jsbsim:{rel.as_posix()}:{line}"
 
 
 def _source_name(path: Path) -> str:
