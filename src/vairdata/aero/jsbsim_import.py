@@ -27,6 +27,7 @@ is an *other input* with a documented default (``OTHER_DEFAULTS``, else 0).
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from pathlib import Path
@@ -524,19 +525,24 @@ def _walk_all(node: Node, functions: dict[str, Node]) -> list[Node]:
     return walk(node, functions)
 
 
+@functools.lru_cache(maxsize=1)
+def _jsbsim_root() -> Path | None:
+    """JSBSim's bundled data root (resolved), or None without JSBSim."""
+    try:
+        import jsbsim
+    except ImportError:  # pragma: no cover
+        return None
+    return Path(jsbsim.get_default_root_dir()).resolve()
+
+
 def _portable_where(where: str) -> str:
     """``file:line`` with a file inside JSBSim's bundled root written ``jsbsim:<relative>``.
 
     Keeps an ADB built on one machine free of that machine's absolute paths.
     """
-    try:
-        import jsbsim
-
-        root = str(Path(jsbsim.get_default_root_dir()).resolve())
-    except ImportError:  # pragma: no cover
-        return where
+    root = _jsbsim_root()
     file, sep, line = where.rpartition(":")
-    if not sep:
+    if root is None or not sep:
         return where
     try:
         rel = Path(file).resolve().relative_to(root)
@@ -547,16 +553,11 @@ def _portable_where(where: str) -> str:
 
 def _source_name(path: Path) -> str:
     """``jsbsim:<name>`` for an aircraft bundled with JSBSim, else the absolute path."""
-    try:
-        import jsbsim
-
-        root = (Path(jsbsim.get_default_root_dir()) / "aircraft").resolve()
-        rp = path.resolve()
-        if rp.parent.parent == root and rp.parent.name == rp.stem:
-            return f"jsbsim:{rp.stem}"
-    except ImportError:  # pragma: no cover
-        pass
-    return str(path.resolve())
+    root = _jsbsim_root()
+    rp = path.resolve()
+    if root is not None and rp.parent.parent == root / "aircraft" and rp.parent.name == rp.stem:
+        return f"jsbsim:{rp.stem}"
+    return str(rp)
 
 
 def import_jsbsim(name_or_path: str | Path) -> dict[str, object]:

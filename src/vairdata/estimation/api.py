@@ -24,7 +24,7 @@ from vairdata.estimation.basic import algebraic_tas
 from vairdata.estimation.config import FilterConfig
 from vairdata.estimation.health import Q_GAP, screen
 from vairdata.estimation.inputs import FlightInputs, VehicleAero, prepare_inputs
-from vairdata.estimation.model import AeroModel
+from vairdata.estimation.model import N_TAS_STATES, AeroModel, tas_body_jacobian_block
 from vairdata.estimation.smoother import rts_smooth
 from vairdata.estimation.vad_ekf import Q_LOW_TAS, Q_MISSING, EkfRun, VadEkf
 from vairdata.estimation.vad_ekf import run_ekf as run_ekf_python
@@ -43,7 +43,6 @@ def aero_model_of(vehicle: Any, config: FilterConfig) -> AeroModel:
 
 def _states_to_tas(inp: FlightInputs, x: FloatArray, P: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Body TAS vector (N, 3) and covariance (N, 3, 3) from filter states (Eq. 15-16)."""
-    N = x.shape[0]
     tas_ned = np.stack(
         [
             x[:, st.V_N] - inp.wind_n - x[:, st.DELTA_N],
@@ -53,15 +52,10 @@ def _states_to_tas(inp: FlightInputs, x: FloatArray, P: FloatArray) -> tuple[Flo
         axis=1,
     )
     tas_b = np.einsum("kij,kj->ki", inp.C_bn, tas_ned) + x[:, st.TURB_BODY]
-    # d TAS_body / d x (tas_body_jacobian) is zero outside V, delta and the body gusts
-    # (states 0-7): propagate only that block, vectorised over samples.
-    J = np.zeros((N, 3, 8))
-    J[:, :, 0:3] = inp.C_bn
-    J[:, :, st.DELTA_N] = -inp.C_bn[:, :, 0]
-    J[:, :, st.DELTA_E] = -inp.C_bn[:, :, 1]
-    J[:, 0, st.DU] = J[:, 1, st.DV] = J[:, 2, st.DW] = 1.0
-    P8 = P[:, :8, :8]
-    P_tas = np.einsum("kia,kab,kjb->kij", J, P8, J, optimize=True)
+    # d TAS_body / d x is zero outside its leading block: propagate only that block.
+    J = tas_body_jacobian_block(inp.C_bn)
+    m = N_TAS_STATES
+    P_tas = np.einsum("kia,kab,kjb->kij", J, P[:, :m, :m], J, optimize=True)
     return tas_b, P_tas
 
 

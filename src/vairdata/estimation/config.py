@@ -181,7 +181,7 @@ class FilterConfig:
                 f"unknown severity {self.turbulence_severity!r} (none|light|moderate|severe)",
                 field="turbulence_severity",
             )
-        modes = [m.strip() for m in self.aero_error_mode.split(",")]
+        modes = self._aero_modes()
         if len(modes) not in (1, 3) or any(m not in ("consider", "estimate") for m in modes):
             raise InputError(
                 "must be 'consider', 'estimate' or three of them for drag, side, lift "
@@ -199,10 +199,14 @@ class FilterConfig:
         if self.sigma_v_meas <= 0 or self.sigma_f_meas <= 0:
             raise InputError("measurement noise must be > 0", field="sigma_v_meas/sigma_f_meas")
 
+    def _aero_modes(self) -> list[str]:
+        """The words of ``aero_error_mode`` (one for all axes, or drag, side, lift)."""
+        return [m.strip() for m in self.aero_error_mode.split(",")]
+
     @property
     def aero_consider_axes(self) -> tuple[bool, bool, bool]:
         """Which aero-error states ``(k_x, k_y, k_z)`` are consider states (never updated)."""
-        modes = [m.strip() for m in self.aero_error_mode.split(",")]
+        modes = self._aero_modes()
         if len(modes) == 1:
             modes = modes * 3
         return (modes[0] == "consider", modes[1] == "consider", modes[2] == "consider")

@@ -123,13 +123,28 @@ def tas_body(x: FloatArray, C_bn: FloatArray, wind_n: float, wind_e: float) -> F
     return C_bn @ tas_ned + x[st.TURB_BODY]
 
 
+#: Number of leading states TAS_body depends on (V, delta_e, delta_n, du, dv, dw).
+N_TAS_STATES: int = st.DW + 1
+
+
+def tas_body_jacobian_block(C_bn: FloatArray) -> FloatArray:
+    """``d TAS_body / d x[:N_TAS_STATES]`` (Eq. 15-16) for ``C_bn`` of shape (..., 3, 3).
+
+    The rest of the Jacobian is zero. Returns shape (..., 3, N_TAS_STATES).
+    """
+    C_bn = np.asarray(C_bn, dtype=float)
+    J = np.zeros((*C_bn.shape[:-2], 3, N_TAS_STATES))
+    J[..., st.VEL] = C_bn
+    J[..., st.DELTA_N] = -C_bn[..., 0]
+    J[..., st.DELTA_E] = -C_bn[..., 1]
+    J[..., 0, st.DU] = J[..., 1, st.DV] = J[..., 2, st.DW] = 1.0
+    return J
+
+
 def tas_body_jacobian(C_bn: FloatArray, n: int) -> FloatArray:
     """``d TAS_body / d x``, shape (3, n) (Eq. 15-16)."""
     J = np.zeros((3, n))
-    J[:, st.VEL] = C_bn
-    J[:, st.DELTA_N] = -C_bn[:, 0]
-    J[:, st.DELTA_E] = -C_bn[:, 1]
-    J[0, st.DU] = J[1, st.DV] = J[2, st.DW] = 1.0
+    J[:, :N_TAS_STATES] = tas_body_jacobian_block(C_bn)
     return J
 
 

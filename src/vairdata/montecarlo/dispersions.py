@@ -80,6 +80,19 @@ class Dispersion:
     dist: str
     spec: Mapping[str, Any]
 
+    @property
+    def sigma(self) -> float | None:
+        """1-sigma of the values :meth:`draw` gives (normal: ``sigma``, before clipping to
+        ``low``/``high``; uniform: width / sqrt(12)); ``None`` for ``choice``."""
+        s = self.spec
+        if self.dist == "normal":
+            return float(s["sigma"])
+        if self.dist == "uniform":
+            if "half_width" in s:
+                return float(s["half_width"]) / math.sqrt(3.0)
+            return (float(s["high"]) - float(s["low"])) / math.sqrt(12.0)
+        return None
+
     def draw(self, nominal: Any, rng: np.random.Generator) -> Any:
         """One value of the parameter; ``nominal`` is the scenario's own value."""
         s = self.spec

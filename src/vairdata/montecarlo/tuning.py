@@ -180,21 +180,6 @@ class TuneResult:
     sigma_aero_scale: tuple[float, float, float] | None = None
 
 
-def dispersion_sigma(spec: Any) -> float | None:
-    """1-sigma of one ``[dispersions]`` entry (normal: sigma; uniform: width / sqrt(12))."""
-    if not isinstance(spec, dict):
-        return None
-    dist = spec.get("dist")
-    if dist == "normal" and "sigma" in spec:
-        return float(spec["sigma"])
-    if dist == "uniform":
-        if "half_width" in spec:
-            return float(spec["half_width"]) / math.sqrt(3.0)
-        if "low" in spec and "high" in spec:
-            return (float(spec["high"]) - float(spec["low"])) / math.sqrt(12.0)
-    return None
-
-
 def aero_prior_from_dispersions(dispersions: Any) -> tuple[float, float, float] | None:
     """The filter's ``sigma_aero_scale`` (drag, side, lift) matching a campaign's dispersions.
 
@@ -206,11 +191,11 @@ def aero_prior_from_dispersions(dispersions: Any) -> tuple[float, float, float] 
     if not isinstance(dispersions, dict):
         return None
     from vairdata.estimation.config import FilterConfig
+    from vairdata.montecarlo.dispersions import parse_dispersions
 
+    sigma = {d.key: d.sigma for d in parse_dispersions(dispersions)}
     default = FilterConfig().sigma_aero_scale
-    found = [
-        dispersion_sigma(dispersions.get(f"vehicle.aero_scale.{axis}")) for axis in ("drag", "side", "lift")
-    ]
+    found = [sigma.get(f"vehicle.aero_scale.{axis}") for axis in ("drag", "side", "lift")]
     if all(v is None for v in found):
         return None
     d, y, z = (default[i] if v is None else v for i, v in enumerate(found))

@@ -217,7 +217,6 @@ def specific_force(
         # Induced drag of the corrected lift (model.specific_force, ``induced_drag``): the
         # program left C_Di and its derivatives in sc[SC_IND:]; zero when the ADB has no
         # aero/cl-squared terms or the program was compiled without them.
-        sc = aw[3]
         cdi = sc[SC_IND]
         sign_cl = 1.0 if cs2 <= 0.0 else -1.0
         if scale_form:
