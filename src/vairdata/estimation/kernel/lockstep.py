@@ -64,6 +64,46 @@ from vairdata.estimation.streaming import N_OUT, N_TAS_COLS
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
+
+def _noalias_pipeline() -> Any:
+    """numba's compiler with the ``noalias`` flag set on the compiled function's array arguments.
+
+    numba sets this flag itself only for the gufuncs of ``parallel=True`` loops whose arrays
+    cannot alias; without it LLVM must guard every vectorised lane loop with run-time
+    overlap checks of its arrays (and cannot keep their pointers in registers), which at
+    16-32 lanes costs about as much as the arithmetic. Every function compiled with it is
+    only ever called with distinct arrays for its written arguments (the workspaces are
+    separate allocations). ``None`` (numba's default pipeline) if this numba lacks the flag.
+    """
+    try:
+        from numba.core.compiler import Compiler, Flags
+    except ImportError:  # pragma: no cover - numba's internals moved
+        return None
+    if not hasattr(Flags, "noalias"):  # pragma: no cover
+        return None
+
+    class NoAliasCompiler(Compiler):
+        def __init__(self, typingctx: Any, targetctx: Any, library: Any, args: Any, return_type: Any,
+                     flags: Any, locals: Any) -> None:  # fmt: skip
+            flags = flags.copy()
+            flags.noalias = True
+            super().__init__(typingctx, targetctx, library, args, return_type, flags, locals)
+
+    return NoAliasCompiler
+
+
+_FASTMATH = {"contract"}
+"""LLVM fast-math flags of the lane loops: only ``contract`` (a multiply and an add may fuse into
+one FMA, rounding once). No reassociation, no finite-math or NaN assumptions: the NaN tests of
+missing groups and the summation order stay as written."""
+_JIT: dict[str, Any] = {
+    "cache": True,
+    "boundscheck": False,
+    "error_model": "numpy",
+    "fastmath": _FASTMATH,
+    "pipeline_class": _noalias_pipeline(),
+}
+
 LANES = 32
 """Most runs advanced together by one thread (fewer if its group has fewer runs). The lane
 loops have a run-time trip count (LLVM vectorises them, 4 doubles per AVX2 instruction,
@@ -92,6 +132,10 @@ def f_pattern(n: int) -> tuple[IntArray, IntArray]:
             rows.append([i, st.B_X, st.B_Y, st.B_Z])
         else:
             rows.append([i])
+    # what predict_lanes relies on: rows from B_X on are the identity's, the others from 3 on
+    # start at their diagonal
+    assert all(rows[i] == [i] for i in range(st.B_X, n))
+    assert all(min(rows[i]) == i for i in range(3, n))
     ptr = np.zeros(n + 1, dtype=np.int64)
     ptr[1:] = np.cumsum([len(r) for r in rows])
     return ptr, np.array([c for r in rows for c in r], dtype=np.int64)
@@ -123,7 +167,7 @@ def lane_program_ok(program: Any) -> bool:
 # --------------------------------------------------------------------------------------
 # Small lane helpers
 # --------------------------------------------------------------------------------------
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def _tas_body_lanes(x: FloatArray, u: FloatArray, uvw: FloatArray) -> None:
     """Body TAS (``ekf._tas_body``) of every lane into uvw (3, L)."""
     L = x.shape[1]
@@ -135,7 +179,7 @@ def _tas_body_lanes(x: FloatArray, u: FloatArray, uvw: FloatArray) -> None:
             uvw[i, r] = u[3 * i, r] * tn + u[3 * i + 1, r] * te + u[3 * i + 2, r] * td + x[5 + i, r]
 
 
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def _dryden_lanes(
     dt: FloatArray, tas: FloatArray, sigma: FloatArray, length: FloatArray, dry: FloatArray, tmp: FloatArray
 ) -> None:
@@ -179,7 +223,7 @@ def _dryden_lanes(
         dry[5, r] = s2 * t0[r]
 
 
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def _inv3_lanes(S: FloatArray, Si: FloatArray) -> None:
     """``ekf._inv3`` per lane (adjugate)."""
     L = S.shape[2]
@@ -195,7 +239,7 @@ def _inv3_lanes(S: FloatArray, Si: FloatArray) -> None:
         Si[2, 0, r], Si[2, 1, r], Si[2, 2, r] = C * inv, -(a * h - b * g) * inv, (a * e - b * d) * inv
 
 
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def _vel_row_dot(A: FloatArray, i: int, B: FloatArray, j: int, n_aero: int, out: FloatArray) -> None:
     """out[r] = sum_k A[i, k, r] B[k, j, r] over the velocity rows' columns (0-7, 16-18), ascending."""
     L = out.shape[0]
@@ -216,7 +260,7 @@ def _vel_row_dot(A: FloatArray, i: int, B: FloatArray, j: int, n_aero: int, out:
             )  # fmt: skip
 
 
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def _vel_col_dot(A: FloatArray, i: int, B: FloatArray, j: int, n_aero: int, out: FloatArray) -> None:
     """out[r] = sum_k A[i, k, r] B[j, k, r] over the velocity rows' columns (0-7, 16-18), ascending."""
     L = out.shape[0]
@@ -237,7 +281,7 @@ def _vel_col_dot(A: FloatArray, i: int, B: FloatArray, j: int, n_aero: int, out:
             )  # fmt: skip
 
 
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def _force_row_dot(Hf: FloatArray, i: int, P: FloatArray, j: int, n_aero: int, out: FloatArray) -> None:
     """out[r] = (H P)[i, j, r] of the force group: columns 0-7, the bias B_X + i (H = 1), 16-18."""
     L = out.shape[0]
@@ -262,7 +306,7 @@ def _force_row_dot(Hf: FloatArray, i: int, P: FloatArray, j: int, n_aero: int, o
 # --------------------------------------------------------------------------------------
 # Prediction
 # --------------------------------------------------------------------------------------
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def predict_lanes(
     dt: FloatArray,
     u: FloatArray,
@@ -365,29 +409,37 @@ def predict_lanes(
             x[st.E_N + i, r] = xo[st.E_N + i, r] + dt[r] * (
                 u[i, r] * xo[st.B_X, r] + u[3 + i, r] * xo[st.B_Y, r] + u[6 + i, r] * xo[st.B_Z, r]
             )
-    # P = F P F^T + Q over the pattern of F (columns ascending, as the scalar kernel sums)
-    for i in range(n):
+    # P = F P F^T + Q over the pattern of F (columns ascending, as the scalar kernel sums).
+    # The rows from B_X on (biases, aero errors) are rows of the identity (f_pattern checks
+    # it): their block of F P F^T is P's own, left as it is (the same numbers: 1 * p * 1).
+    # Only the entries of F P that the second product reads are formed: every column for
+    # the velocity rows, columns k >= i for the rows 3 <= i < B_X (the pattern of a row
+    # j >= 3 lies in [j, n), and only rows j >= i meet row i in the upper triangle).
+    n_id = st.B_X
+    for i in range(n_id):
+        j0 = 0 if i < 3 else i
         p0 = fptr[i]
         k = fcol[p0]
-        for j in range(n):
+        for j in range(j0, n):
             src = P[k, j] if j >= k else P[j, k]  # P is kept as its upper triangle
             for r in range(L):
                 FP[i, j, r] = Fd[i, k, r] * src[r]
         for p in range(p0 + 1, fptr[i + 1]):
             k = fcol[p]
-            for j in range(n):
+            for j in range(j0, n):
                 src = P[k, j] if j >= k else P[j, k]
                 for r in range(L):
                     FP[i, j, r] += Fd[i, k, r] * src[r]
-    for j in range(n):  # upper triangle (i <= j)
+    for j in range(n):  # upper triangle (i <= j), rows i < B_X (the identity block stays P)
         p0 = fptr[j]
         k = fcol[p0]
-        for i in range(j + 1):
+        i_end = min(j + 1, n_id)
+        for i in range(i_end):
             for r in range(L):
                 P[i, j, r] = FP[i, k, r] * Fd[j, k, r]
         for p in range(p0 + 1, fptr[j + 1]):
             k = fcol[p]
-            for i in range(j + 1):
+            for i in range(i_end):
                 for r in range(L):
                     P[i, j, r] += FP[i, k, r] * Fd[j, k, r]
     for r in range(L):
@@ -415,7 +467,7 @@ def predict_lanes(
 # --------------------------------------------------------------------------------------
 # Update
 # --------------------------------------------------------------------------------------
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def _gate_lane(
     g: int, r: int, nis: float, dt: float, s_rej: FloatArray, P: FloatArray, cfg: FloatArray
 ) -> tuple[bool, int, bool]:
@@ -434,7 +486,7 @@ def _gate_lane(
     return True, K.Q_DIVERGED, True
 
 
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def _hp_s_vel(P: FloatArray, sv2: FloatArray, HP: FloatArray, S: FloatArray) -> None:
     """H P and S = H P H^T + R for the velocity group (H = [I, 0, I at E_N])."""
     n = P.shape[0]
@@ -451,7 +503,7 @@ def _hp_s_vel(P: FloatArray, sv2: FloatArray, HP: FloatArray, S: FloatArray) -> 
                 S[i, j, r] = HP[i, j, r] + HP[i, st.E_N + j, r] + (sv2[r] if i == j else 0.0)
 
 
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def _hp_s_force(
     Hf: FloatArray, P: FloatArray, rf: FloatArray, hcols: IntArray, HP: FloatArray, S: FloatArray
 ) -> None:
@@ -503,7 +555,7 @@ def _hp_s_force(
                     S[i, j, r] += rf[r]
 
 
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def _apply_gain(
     HP: FloatArray, Si: FloatArray, y: FloatArray, accept: Any, est: IntArray, x: FloatArray, P: FloatArray,
     Kg: FloatArray,
@@ -545,7 +597,7 @@ def _apply_gain(
                 x[i, r] += Kg[i, 0, r] * y0 + Kg[i, 1, r] * y1 + Kg[i, 2, r] * y2
 
 
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def _nis_lanes(y: FloatArray, Si: FloatArray, nis: FloatArray) -> None:
     L = y.shape[1]
     for r in range(L):
@@ -556,7 +608,7 @@ def _nis_lanes(y: FloatArray, Si: FloatArray, nis: FloatArray) -> None:
         nis[r] = acc
 
 
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def update_vel_lanes(
     dt: FloatArray,
     vm: FloatArray,
@@ -605,7 +657,7 @@ def update_vel_lanes(
     _apply_gain(HP, Si, y, acc, est, x, P, Kg)
 
 
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def update_force_lanes(
     dt: FloatArray,
     u: FloatArray,
@@ -697,7 +749,7 @@ def update_force_lanes(
 # --------------------------------------------------------------------------------------
 # Aerodynamic model, lanes innermost
 # --------------------------------------------------------------------------------------
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def eval_force_lanes(
     prog: Any,
     alpha: FloatArray,
@@ -1003,7 +1055,7 @@ def eval_force_lanes(
             out[2, 2, r] += sa * dh
 
 
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def specific_force_lanes(
     x: FloatArray,
     u: FloatArray,
@@ -1149,7 +1201,7 @@ def specific_force_lanes(
 # --------------------------------------------------------------------------------------
 # Air data (streaming.air_data_out), lanes innermost
 # --------------------------------------------------------------------------------------
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def air_data_lanes(
     x: FloatArray,
     P: FloatArray,
@@ -1221,7 +1273,7 @@ def air_data_lanes(
 # --------------------------------------------------------------------------------------
 # Driver
 # --------------------------------------------------------------------------------------
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def _force_scalar(
     r: int, x: FloatArray, urow: FloatArray, flags: Any, tas_min: float, prog: Any, others: FloatArray,
     aw: Any, xl: FloatArray, fl: FloatArray, Hl: FloatArray, hcols: IntArray, f_out: FloatArray,
@@ -1240,7 +1292,7 @@ def _force_scalar(
             H_out[i, hcols[kk], r] = Hl[i, hcols[kk]]
 
 
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def run_group(
     runs: IntArray,
     offsets: IntArray,
@@ -1411,7 +1463,7 @@ def run_group(
                     active[r] = False
 
 
-@njit(cache=True, boundscheck=False, error_model="numpy")
+@njit(**_JIT)
 def _load_lane(
     r: int, run: int, x0: FloatArray, P0: FloatArray, cfgs: FloatArray, x: FloatArray, P: FloatArray,
     cfg: FloatArray, s_rej: FloatArray, cvalid: FloatArray, cf: FloatArray, cH: FloatArray,
