@@ -1,10 +1,11 @@
 """Batch estimation: many runs (Monte Carlo) through the compiled kernel at once.
 
-The runs are concatenated into one set of arrays with offsets and filtered in parallel
-(numba threads, no pickling, no process start-up): by default one group of runs per
-thread, each group advanced several runs at a time in lockstep with the run index as the
-innermost, vectorised dimension (:mod:`vairdata.estimation.kernel.lockstep`); or
-(``lockstep=False``) one run per ``prange`` iteration, each the forward pass of
+The runs are filtered in parallel (numba threads, no pickling, no process start-up) into
+one set of output arrays with offsets: by default one group of runs per thread, each
+group advanced several runs at a time in lockstep with the run index as the innermost,
+vectorised dimension (:mod:`vairdata.estimation.kernel.lockstep`, reading every run's
+input arrays in place); or (``lockstep=False``, the inputs concatenated first) one run
+per ``prange`` iteration, each the forward pass of
 :func:`vairdata.estimation.kernel.ekf.run_kernel`. Both are the prediction and update of
 ``VadEkf`` and store only what a campaign needs per sample:
 the state, the diagonal of its covariance and the air-data row of
@@ -247,40 +248,63 @@ def run_batch(
     if not runs:
         return []
     model = K.CompiledModel(vehicle, config, runs[0].wind_sigma, runs[0].wind_scale_m)
-    lengths = np.array([r.time.shape[0] for r in runs])
+    lengths = np.array([r.time.shape[0] for r in runs], dtype=np.int64)
     offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
     total, n = int(offsets[-1]), model.n
-    cat = np.concatenate
-    time, U = cat([r.time for r in runs]), cat([r.U for r in runs])
-    v_meas, f_meas = cat([r.v_meas for r in runs]), cat([r.f_meas for r in runs])
     x0, P0 = np.stack([r.x0 for r in runs]), np.stack([r.P0 for r in runs])
-    dt_nom = np.array([float(np.median(np.diff(r.time))) if r.time.size > 1 else 0.01 for r in runs])
-    cfgs = np.stack([K.config_vectors(config, r.wind_sigma, r.wind_scale_m)[0] for r in runs])
+    # per-run scalars, computed once per distinct array (Monte Carlo runs often share them)
+    dt_memo: dict[int, float] = {}
+    cfg_memo: dict[bytes, FloatArray] = {}
+    dt_nom, cfg_rows = np.empty(len(runs)), []
+    for q, r in enumerate(runs):
+        if id(r.time) not in dt_memo:
+            dt_memo[id(r.time)] = float(np.median(np.diff(r.time))) if r.time.size > 1 else 0.01
+        dt_nom[q] = dt_memo[id(r.time)]
+        key = (
+            np.asarray(r.wind_sigma, dtype=float).tobytes()
+            + np.asarray(r.wind_scale_m, dtype=float).tobytes()
+        )
+        if key not in cfg_memo:
+            cfg_memo[key] = K.config_vectors(config, r.wind_sigma, r.wind_scale_m)[0]
+        cfg_rows.append(cfg_memo[key])
+    cfgs = np.stack(cfg_rows)
     sig_t = np.array([r.sigma_temperature for r in runs])
     x_out, Pd_out, air_out = np.empty((total, n)), np.empty((total, n)), np.empty((total, N_OUT))
     old = numba.get_num_threads()
     n_threads = old if threads is None else max(1, min(int(threads), int(numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
     numba.set_num_threads(n_threads)
     try:
-        common = (
-            offsets, time, U, v_meas, f_meas, x0, P0, dt_nom, cfgs, model.flags, model.prog,
-            model.program.other_values, model.program.n_reg, model.program.n_vars, sig_t,
-        )  # fmt: skip
+        model_args = (
+            model.flags,
+            model.prog,
+            model.program.other_values,
+            model.program.n_reg,
+            model.program.n_vars,
+        )
         if lockstep:
+            # the kernel reads each run's arrays where they are (no concatenated copy of the inputs)
+            addr, keep = LS.run_addresses(runs)
+            nu = int(runs[0].U.shape[1])
             groups, gptr = LS.split_groups(lengths, n_threads)
             max_lanes = LS.LANES if lanes is None else max(1, int(lanes))
             lane_counts = np.minimum(np.diff(gptr), max_lanes).astype(np.int64)
             fptr, fcol = LS.f_pattern(n)
             hcols, est = LS.h_columns(n), LS.estimated_states(config, n)
             lane_adb = LS.lane_force_agrees(model, runs[0])
-            LS.run_groups(groups, gptr, *common, fptr, fcol, hcols, est, x_out, Pd_out, air_out, lane_counts,
-                          lane_adb)  # fmt: skip
+            LS.run_groups(groups, gptr, offsets, addr, nu, x0, P0, dt_nom, cfgs, *model_args, sig_t, fptr,
+                          fcol, hcols, est, x_out, Pd_out, air_out, lane_counts, lane_adb)  # fmt: skip
+            del keep
         else:
-            _batch(*common, x_out, Pd_out, air_out)
+            cat = np.concatenate
+            time, U = cat([r.time for r in runs]), cat([r.U for r in runs])
+            v_meas, f_meas = cat([r.v_meas for r in runs]), cat([r.f_meas for r in runs])
+            _batch(offsets, time, U, v_meas, f_meas, x0, P0, dt_nom, cfgs, *model_args, sig_t, x_out, Pd_out,
+                   air_out)  # fmt: skip
     finally:
         numba.set_num_threads(old)
     return [
-        RunResult(time[a:b], x_out[a:b], Pd_out[a:b], air_out[a:b]) for a, b in itertools.pairwise(offsets)
+        RunResult(r.time, x_out[a:b], Pd_out[a:b], air_out[a:b])
+        for r, (a, b) in zip(runs, itertools.pairwise(offsets), strict=True)
     ]
 
 

@@ -51,7 +51,9 @@ import math
 from typing import Any
 
 import numpy as np
-from numba import njit, prange
+from llvmlite import ir
+from numba import njit, prange, types
+from numba.extending import intrinsic
 from numpy.typing import NDArray
 
 from vairdata.constants import GAMMA_AIR, R_AIR
@@ -92,7 +94,7 @@ def _noalias_pipeline() -> Any:
     return NoAliasCompiler
 
 
-_FASTMATH = {"contract"}
+_FASTMATH = {"contract", "arcp"}
 """LLVM fast-math flags of the lane loops: only ``contract`` (a multiply and an add may fuse into
 one FMA, rounding once). No reassociation, no finite-math or NaN assumptions: the NaN tests of
 missing groups and the summation order stay as written."""
@@ -157,6 +159,38 @@ def estimated_states(config: Any, n: int) -> IntArray:
         for i, c in enumerate(axes):
             est[st.K_X + i] = 0 if c else 1
     return est
+
+
+def _load_f64_typing(typingctx: Any, addr: Any, index: Any) -> Any:
+    sig = types.float64(types.int64, types.int64)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        ptr = builder.inttoptr(args[0], ir.PointerType(ir.DoubleType()))
+        return builder.load(builder.gep(ptr, [args[1]], inbounds=True))
+
+    return sig, codegen
+
+
+_load_f64: Any = intrinsic(_load_f64_typing)
+"""``_load_f64(addr, index)``: element ``index`` (flat) of the C-contiguous float64 array whose
+data address is ``addr`` (int64), in compiled code."""
+
+
+def run_addresses(runs: Any) -> tuple[IntArray, list[FloatArray]]:
+    """Data addresses of each run's (time, U, v_meas, f_meas) for :func:`run_group`.
+
+    Returns the (n_runs, 4) address table and the arrays it points into (C-contiguous
+    float64: the runs' own arrays when they already are, else copies); keep that list
+    alive while the addresses are used. Runs that share arrays share them here too.
+    """
+    keep: list[FloatArray] = []
+    addr = np.zeros((len(runs), 4), dtype=np.int64)
+    for q, r in enumerate(runs):
+        for c, a in enumerate((r.time, r.U, r.v_meas, r.f_meas)):
+            arr = np.ascontiguousarray(a, dtype=np.float64)
+            keep.append(arr)
+            addr[q, c] = arr.ctypes.data
+    return addr, keep
 
 
 def lane_program_ok(program: Any) -> bool:
@@ -1296,10 +1330,8 @@ def _force_scalar(
 def run_group(
     runs: IntArray,
     offsets: IntArray,
-    time: FloatArray,
-    U: FloatArray,
-    v_meas: FloatArray,
-    f_meas: FloatArray,
+    addr: IntArray,
+    nu: int,
     x0: FloatArray,
     P0: FloatArray,
     dt_nominal: FloatArray,
@@ -1320,13 +1352,16 @@ def run_group(
     L: int,
     lane_adb: bool,
 ) -> None:
-    """Filter the runs ``runs`` (indices into the concatenated arrays) ``L`` at a time.
+    """Filter the runs ``runs`` ``L`` at a time.
 
-    Stores per sample, as :func:`vairdata.estimation.batch._run_air`: the state, the diagonal
-    of its covariance and the air-data row.
+    Run ``q``'s inputs are read where they are: ``addr[q]`` holds the data addresses of its
+    C-contiguous float64 arrays time (N,), U (N, nu), v_meas (N, 3) and f_meas (N, 3)
+    (:func:`run_addresses`; the caller keeps the arrays alive). Its outputs go to the rows
+    ``offsets[q]:offsets[q + 1]`` of the concatenated outputs: per sample, as
+    :func:`vairdata.estimation.batch._run_air`, the state, the diagonal of its covariance and
+    the air-data row.
     """
     n = x0.shape[1]
-    nu = U.shape[1]
     n_aero = flags[K.F_NAERO]
     x = np.zeros((n, L))
     P = np.zeros((n, n, L))
@@ -1346,7 +1381,6 @@ def run_group(
     lane_run = np.full(L, -1, dtype=np.int64)
     lane_k = np.zeros(L, dtype=np.int64)
     lane_idx = np.zeros(L, dtype=np.int64)
-    prev_idx = np.zeros(L, dtype=np.int64)
     active = np.zeros(L, dtype=np.bool_)
     okf = np.zeros(L, dtype=np.bool_)
     pws = (
@@ -1365,6 +1399,7 @@ def run_group(
     lw, sw = _lane_force_workspace(n_reg, n_vars, L)
     scale_form = flags[K.F_FORM_SCALE] != 0
     xl = np.zeros(n)
+    ul = np.zeros(nu)
     fl = np.zeros(3)
     Hl = np.zeros((3, n))
     airL = np.zeros((N_OUT, L))
@@ -1399,34 +1434,35 @@ def run_group(
         if not any_active:
             break
         for r in range(L):
-            prev_idx[r] = lane_idx[r]
             for c in range(nu):
                 uP[c, r] = uC[c, r]
+            run = lane_run[r]
+            k = lane_k[r]  # an idle lane (active False) keeps reading the sample it stopped at
             if active[r]:
-                run = lane_run[r]
-                k = lane_k[r]
-                idx = offsets[run] + k
                 if k == 0:
                     dtp[r] = 0.0  # a fresh lane: the prediction is the identity
                     dtu[r] = dt_nominal[run]
                 else:
-                    dtp[r] = time[idx] - time[idx - 1]
+                    dtp[r] = _load_f64(addr[run, 0], k) - _load_f64(addr[run, 0], k - 1)
                     dtu[r] = dtp[r]
-                lane_idx[r] = idx
+                lane_idx[r] = offsets[run] + k
             else:
                 dtp[r] = 0.0
                 dtu[r] = 0.0
-            idx = lane_idx[r]
-            sig_l[r] = sigma_t[lane_run[r]]
+            sig_l[r] = sigma_t[run]
+            au, av, af = addr[run, 1], addr[run, 2], addr[run, 3]
             for c in range(nu):
-                uC[c, r] = U[idx, c]
+                uC[c, r] = _load_f64(au, k * nu + c)
             for i in range(3):
-                vm[i, r] = v_meas[idx, i]
-                fm[i, r] = f_meas[idx, i]
+                vm[i, r] = _load_f64(av, 3 * k + i)
+                fm[i, r] = _load_f64(af, 3 * k + i)
         for r in range(L):
-            if cvalid[r] == 0.0:
-                _force_scalar(r, x, U[prev_idx[r]], flags, cfg[K.C_TASMIN, r], prog, others, aw, xl, fl, Hl,
-                              hcols, cf, cH)  # fmt: skip
+            if cvalid[r] == 0.0:  # the force at the previous sample's inputs (uP)
+                for c in range(nu):
+                    ul[c] = uP[c, r]
+                _force_scalar(
+                    r, x, ul, flags, cfg[K.C_TASMIN, r], prog, others, aw, xl, fl, Hl, hcols, cf, cH
+                )
         predict_lanes(dtp, uP, x, P, cvalid, cf, cH, cfg, fptr, fcol, hcols, n_aero, pws)
         update_vel_lanes(dtu, vm, x, P, s_rej, cvalid, cfg, est, bits, uws)
         any_f = False
@@ -1437,8 +1473,11 @@ def run_group(
             specific_force_lanes(x, uC, n_aero, scale_form, cfg, prog, others, lw, sw, fa, cH)
         for r in range(L):
             if okf[r] and not lane_adb:
-                _force_scalar(r, x, U[lane_idx[r]], flags, cfg[K.C_TASMIN, r], prog, others, aw, xl, fl, Hl,
-                              hcols, fa, cH)  # fmt: skip
+                for c in range(nu):
+                    ul[c] = uC[c, r]
+                _force_scalar(
+                    r, x, ul, flags, cfg[K.C_TASMIN, r], prog, others, aw, xl, fl, Hl, hcols, fa, cH
+                )
         update_force_lanes(dtu, uC, fm, okf, fa, x, P, s_rej, cvalid, cf, cH, cfg, hcols, est, bits, uws)
         air_data_lanes(x, P, uC, sig_l, bits, airL, aws)
         for r in range(L):
@@ -1450,9 +1489,8 @@ def run_group(
                 Pd_out[idx, i] = P[i, i, r]
             for i in range(N_OUT):
                 air_out[idx, i] = airL[i, r]
-            lane_k[r] += 1
             run = lane_run[r]
-            if offsets[run] + lane_k[r] >= offsets[run + 1]:
+            if offsets[run] + lane_k[r] + 1 >= offsets[run + 1]:
                 while nxt < n_runs and offsets[runs[nxt] + 1] == offsets[runs[nxt]]:
                     nxt += 1
                 if nxt < n_runs:
@@ -1460,7 +1498,9 @@ def run_group(
                                active)  # fmt: skip
                     nxt += 1
                 else:
-                    active[r] = False
+                    active[r] = False  # lane_k stays on the run's last sample (read while idle)
+            else:
+                lane_k[r] += 1
 
 
 @njit(**_JIT)
@@ -1495,10 +1535,8 @@ def run_groups(
     groups: IntArray,
     gptr: IntArray,
     offsets: IntArray,
-    time: FloatArray,
-    U: FloatArray,
-    v_meas: FloatArray,
-    f_meas: FloatArray,
+    addr: IntArray,
+    nu: int,
     x0: FloatArray,
     P0: FloatArray,
     dt_nominal: FloatArray,
@@ -1522,7 +1560,7 @@ def run_groups(
     """One :func:`run_group` per ``prange`` iteration (the runs ``groups[gptr[g]:gptr[g+1]]``)."""
     for g in prange(gptr.shape[0] - 1):
         run_group(
-            groups[gptr[g]:gptr[g + 1]], offsets, time, U, v_meas, f_meas, x0, P0, dt_nominal, cfgs, flags,
+            groups[gptr[g]:gptr[g + 1]], offsets, addr, nu, x0, P0, dt_nominal, cfgs, flags,
             prog, others, n_reg, n_vars, sigma_t, fptr, fcol, hcols, est, x_out, Pd_out, air_out, lanes[g],
             lane_adb,
         )  # fmt: skip
