@@ -134,8 +134,8 @@ def f_pattern(n: int) -> tuple[IntArray, IntArray]:
             rows.append([i, st.B_X, st.B_Y, st.B_Z])
         else:
             rows.append([i])
-    # what predict_lanes relies on: rows from B_X on are the identity's, the others from 3 on
-    # start at their diagonal
+    # what predict_lanes relies on: the velocity rows' pattern is hcols, rows from B_X on are
+    # the identity's, the others from 3 on start at their diagonal
     assert all(rows[i] == [i] for i in range(st.B_X, n))
     assert all(min(rows[i]) == i for i in range(3, n))
     ptr = np.zeros(n + 1, dtype=np.int64)
@@ -450,8 +450,25 @@ def predict_lanes(
     # the velocity rows, columns k >= i for the rows 3 <= i < B_X (the pattern of a row
     # j >= 3 lies in [j, n), and only rows j >= i meet row i in the upper triangle).
     n_id = st.B_X
-    for i in range(n_id):
-        j0 = 0 if i < 3 else i
+    # the three velocity rows share their pattern (hcols): one pass over it, each P entry
+    # loaded once for the three rows (each row still summed over its columns in ascending order)
+    nh = hcols.shape[0]
+    for kk in range(nh):
+        k = hcols[kk]
+        for j in range(n):
+            src = P[k, j] if j >= k else P[j, k]
+            if kk == 0:
+                for r in range(L):
+                    FP[0, j, r] = Fd[0, k, r] * src[r]
+                    FP[1, j, r] = Fd[1, k, r] * src[r]
+                    FP[2, j, r] = Fd[2, k, r] * src[r]
+            else:
+                for r in range(L):
+                    FP[0, j, r] += Fd[0, k, r] * src[r]
+                    FP[1, j, r] += Fd[1, k, r] * src[r]
+                    FP[2, j, r] += Fd[2, k, r] * src[r]
+    for i in range(3, n_id):
+        j0 = i
         p0 = fptr[i]
         k = fcol[p0]
         for j in range(j0, n):
@@ -490,7 +507,6 @@ def predict_lanes(
         for m, aa in ((1, 3), (2, 4)):
             P[5 + m, 5 + m, r] += dry[3, r]
             P[5 + m, 5 + aa, r] += dry[4, r]
-            P[5 + aa, 5 + m, r] += dry[4, r]
             P[5 + aa, 5 + aa, r] += dry[5, r]
         if n_aero:
             q_k = cfg[K.C_AERORW, r] ** 2 * dt[r]
@@ -541,52 +557,76 @@ def _hp_s_vel(P: FloatArray, sv2: FloatArray, HP: FloatArray, S: FloatArray) -> 
 def _hp_s_force(
     Hf: FloatArray, P: FloatArray, rf: FloatArray, hcols: IntArray, HP: FloatArray, S: FloatArray
 ) -> None:
-    """H P and S for the force group; H = cache_H + I on the bias, over its column pattern."""
+    """H P and S for the force group; H = cache_H + I on the bias, over its column pattern.
+
+    The three rows share the columns ``hcols`` (one pass over them for the three rows, each
+    P entry loaded once); row i alone has its bias column B_X + i. Each row is summed in the
+    ascending order of its columns: hcols below B_X, the bias, hcols above.
+    """
     n = P.shape[0]
     L = P.shape[2]
     nh = hcols.shape[0]
-    for i in range(3):
+    for kk in range(nh):  # hcols[0] = 0 < B_X: the first term sets HP
+        k = hcols[kk]
+        if k >= st.B_X:
+            continue
         for j in range(n):
-            for r in range(L):
-                HP[i, j, r] = 0.0
-        for kk in range(nh + 1):
-            # pattern of row i, ascending: hcols below the bias, the bias column B_X + i, the aero errors
-            if kk < nh and hcols[kk] < st.B_X:
-                k = hcols[kk]
-            elif kk == nh:
-                k = st.B_X + i
-            else:
-                continue
-            for j in range(n):
-                src = P[k, j] if j >= k else P[j, k]  # P is kept as its upper triangle
+            src = P[k, j] if j >= k else P[j, k]  # P is kept as its upper triangle
+            if kk == 0:
                 for r in range(L):
-                    HP[i, j, r] += Hf[i, k, r] * src[r]
+                    HP[0, j, r] = Hf[0, k, r] * src[r]
+                    HP[1, j, r] = Hf[1, k, r] * src[r]
+                    HP[2, j, r] = Hf[2, k, r] * src[r]
+            else:
+                for r in range(L):
+                    HP[0, j, r] += Hf[0, k, r] * src[r]
+                    HP[1, j, r] += Hf[1, k, r] * src[r]
+                    HP[2, j, r] += Hf[2, k, r] * src[r]
+    for i in range(3):
+        k = st.B_X + i
+        for j in range(n):
+            src = P[k, j] if j >= k else P[j, k]
+            for r in range(L):
+                HP[i, j, r] += Hf[i, k, r] * src[r]
+    for kk in range(nh):
+        k = hcols[kk]
+        if k < st.B_X:
+            continue
+        for j in range(n):
+            src = P[k, j] if j >= k else P[j, k]
+            for r in range(L):
+                HP[0, j, r] += Hf[0, k, r] * src[r]
+                HP[1, j, r] += Hf[1, k, r] * src[r]
+                HP[2, j, r] += Hf[2, k, r] * src[r]
+    for i in range(3):  # S[i, j] = sum_k HP[i, k] H[j, k] + R, in the same column order
         for kk in range(nh):
             k = hcols[kk]
-            if k > st.B_X:
-                for j in range(n):
-                    src = P[k, j] if j >= k else P[j, k]
-                    for r in range(L):
-                        HP[i, j, r] += Hf[i, k, r] * src[r]
-    for i in range(3):
-        for j in range(3):
-            for r in range(L):
-                S[i, j, r] = 0.0
-            for kk in range(nh):
-                k = hcols[kk]
-                if k < st.B_X:
-                    for r in range(L):
-                        S[i, j, r] += HP[i, k, r] * Hf[j, k, r]
-            for r in range(L):
-                S[i, j, r] += HP[i, st.B_X + j, r]
-            for kk in range(nh):
-                k = hcols[kk]
-                if k > st.B_X:
-                    for r in range(L):
-                        S[i, j, r] += HP[i, k, r] * Hf[j, k, r]
-            if i == j:
+            if k >= st.B_X:
+                continue
+            if kk == 0:
                 for r in range(L):
-                    S[i, j, r] += rf[r]
+                    S[i, 0, r] = HP[i, k, r] * Hf[0, k, r]
+                    S[i, 1, r] = HP[i, k, r] * Hf[1, k, r]
+                    S[i, 2, r] = HP[i, k, r] * Hf[2, k, r]
+            else:
+                for r in range(L):
+                    S[i, 0, r] += HP[i, k, r] * Hf[0, k, r]
+                    S[i, 1, r] += HP[i, k, r] * Hf[1, k, r]
+                    S[i, 2, r] += HP[i, k, r] * Hf[2, k, r]
+        for r in range(L):
+            S[i, 0, r] += HP[i, st.B_X, r]
+            S[i, 1, r] += HP[i, st.B_X + 1, r]
+            S[i, 2, r] += HP[i, st.B_X + 2, r]
+        for kk in range(nh):
+            k = hcols[kk]
+            if k < st.B_X:
+                continue
+            for r in range(L):
+                S[i, 0, r] += HP[i, k, r] * Hf[0, k, r]
+                S[i, 1, r] += HP[i, k, r] * Hf[1, k, r]
+                S[i, 2, r] += HP[i, k, r] * Hf[2, k, r]
+        for r in range(L):
+            S[i, i, r] += rf[r]
 
 
 @njit(**_JIT)
@@ -596,6 +636,8 @@ def _apply_gain(
 ) -> None:  # fmt: skip
     """K = (HP)^T S^-1 on the estimated rows (0 on rejected lanes); P -= K HP (upper); x += K y.
 
+    ``y`` is overwritten (zero on the rejected lanes).
+
     The upper triangle ``i <= j`` of the Joseph form with the consider rows of K zero:
     ``P_ij - K_i (HP)_j`` when state i is estimated, ``P_ij - K_j (HP)_i`` when only j is,
     ``P_ij`` when neither is (see the module notes).
@@ -604,10 +646,14 @@ def _apply_gain(
     L = x.shape[1]
     for i in range(n):
         if est[i]:
-            for j in range(3):
-                for r in range(L):
-                    kv = HP[0, i, r] * Si[0, j, r] + HP[1, i, r] * Si[1, j, r] + HP[2, i, r] * Si[2, j, r]
-                    Kg[i, j, r] = kv if accept[r] else 0.0
+            for r in range(L):
+                h0, h1, h2 = HP[0, i, r], HP[1, i, r], HP[2, i, r]
+                k0 = h0 * Si[0, 0, r] + h1 * Si[1, 0, r] + h2 * Si[2, 0, r]
+                k1 = h0 * Si[0, 1, r] + h1 * Si[1, 1, r] + h2 * Si[2, 1, r]
+                k2 = h0 * Si[0, 2, r] + h1 * Si[1, 2, r] + h2 * Si[2, 2, r]
+                Kg[i, 0, r] = k0 if accept[r] else 0.0
+                Kg[i, 1, r] = k1 if accept[r] else 0.0
+                Kg[i, 2, r] = k2 if accept[r] else 0.0
     for i in range(n):
         if est[i]:
             for j in range(i, n):
@@ -622,13 +668,13 @@ def _apply_gain(
                         P[i, j, r] -= (
                             Kg[j, 0, r] * HP[0, i, r] + Kg[j, 1, r] * HP[1, i, r] + Kg[j, 2, r] * HP[2, i, r]
                         )
-    for r in range(L):
-        y0 = y[0, r] if accept[r] else 0.0
-        y1 = y[1, r] if accept[r] else 0.0
-        y2 = y[2, r] if accept[r] else 0.0
-        for i in range(n):
-            if est[i]:
-                x[i, r] += Kg[i, 0, r] * y0 + Kg[i, 1, r] * y1 + Kg[i, 2, r] * y2
+    for r in range(L):  # y is not read after the gain: masked in place
+        for m in range(3):
+            y[m, r] = y[m, r] if accept[r] else 0.0
+    for i in range(n):
+        if est[i]:
+            for r in range(L):
+                x[i, r] += Kg[i, 0, r] * y[0, r] + Kg[i, 1, r] * y[1, r] + Kg[i, 2, r] * y[2, r]
 
 
 @njit(**_JIT)
