@@ -840,11 +840,15 @@ def eval_force_lanes(
     others: FloatArray,
     lw: Any,
     out: FloatArray,
+    given_trig: bool = False,
 ) -> None:
     """``aero_program.eval_force_coefficients`` of every lane into ``out`` (5, 3, L).
 
     The same register program and arithmetic, each instruction over all lanes (the table
     look-ups per lane with the scalar routines). Only the instructions of :data:`LANE_OPS`.
+    ``given_trig``: the cosines and sines of alpha and beta are already in ``lw[11]`` (rows
+    cos a, sin a, cos b, sin b; :func:`specific_force_lanes` forms them from the velocity);
+    otherwise they are computed here with the library functions, as the scalar evaluator.
     """
     code, pool, ipool, frame, term_scale, span, chord, _ = prog
     var, rv, rg, c, g, parts_l, val_l, xs, parts, sc, _, trig, tmp4, ind, tidx, tfr, tih, tin = lw
@@ -867,8 +871,10 @@ def eval_force_lanes(
         var[ap.V_BI2VEL, 0, r], var[ap.V_BI2VEL, 4, r] = val, -val / safe_v
         val = chord / (2.0 * safe_v)
         var[ap.V_CI2VEL, 0, r], var[ap.V_CI2VEL, 4, r] = val, -val / safe_v
-        ca, sa, cb, sb = math.cos(a_), math.sin(a_), math.cos(b_), math.sin(b_)
-        trig[0, r], trig[1, r], trig[2, r], trig[3, r] = ca, sa, cb, sb
+        if not given_trig:
+            trig[0, r], trig[1, r] = math.cos(a_), math.sin(a_)
+            trig[2, r], trig[3, r] = math.cos(b_), math.sin(b_)
+        ca, sa, cb, sb = trig[0, r], trig[1, r], trig[2, r], trig[3, r]
         var[ap.V_UAERO, 0, r] = v_ * ca * cb
         var[ap.V_UAERO, 1, r], var[ap.V_UAERO, 2, r], var[ap.V_UAERO, 4, r] = (
             -v_ * sa * cb,
@@ -1154,15 +1160,20 @@ def specific_force_lanes(
     alpha, beta, mach, tas, J, ao, uvw = sw
     ind, trig = lw[13], lw[11]
     _tas_body_lanes(x, u, uvw)
+    for r in range(L):  # the library calls (scalar), apart from the loop below (vectorised)
+        uu, vv, ww = uvw[0, r], uvw[1, r], uvw[2, r]
+        V = math.sqrt(uu * uu + vv * vv + ww * ww)
+        alpha[r] = math.atan2(ww, uu)
+        beta[r] = math.asin(max(-1.0, min(1.0, vv / V))) if V > 0 else 0.0
+    degenerate = False
     for r in range(L):
         uu, vv, ww = uvw[0, r], uvw[1, r], uvw[2, r]
         V2 = uu * uu + vv * vv + ww * ww
         V = math.sqrt(V2)
-        alpha[r] = math.atan2(ww, uu)
-        beta[r] = math.asin(max(-1.0, min(1.0, vv / V))) if V > 0 else 0.0
         v_min = cfg[K.C_TASMIN, r]
         V2r = max(V2, v_min * v_min)
         Vr = math.sqrt(V2r)
+        uw0 = math.sqrt(uu * uu + ww * ww)
         uw2 = max(uu * uu + ww * ww, v_min * v_min)
         uw = math.sqrt(uw2)
         J[0, r], J[1, r], J[2, r] = uu / Vr, vv / Vr, ww / Vr
@@ -1170,7 +1181,18 @@ def specific_force_lanes(
         J[6, r], J[7, r], J[8, r] = -vv * uu / (V2r * uw), uw / V2r, -vv * ww / (V2r * uw)
         tas[r] = V
         mach[r] = V / u[K.U_A, r]
-    eval_force_lanes(prog, alpha, beta, mach, tas, u, others, lw, ao)
+        # cos, sin of alpha = atan2(w, u) and of beta = asin(v / V), without the library calls
+        # (the same values to rounding): u / |(u, w)|, w / |(u, w)|, |(u, w)| / V, v / V
+        trig[0, r], trig[1, r] = uu / uw0, ww / uw0
+        trig[2, r], trig[3, r] = uw0 / V, max(-1.0, min(1.0, vv / V))
+        degenerate = degenerate or not (uw0 > 0.0)
+    if degenerate:  # u = w = 0 (or V = 0): the library's values of the angles set above
+        for r in range(L):
+            uu, ww = uvw[0, r], uvw[2, r]
+            if not (uu * uu + ww * ww > 0.0):
+                trig[0, r], trig[1, r] = math.cos(alpha[r]), math.sin(alpha[r])
+                trig[2, r], trig[3, r] = math.cos(beta[r]), math.sin(beta[r])
+    eval_force_lanes(prog, alpha, beta, mach, tas, u, others, lw, ao, True)
     for r in range(L):
         V = tas[r]
         a_s = u[K.U_A, r]
