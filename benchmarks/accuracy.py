@@ -7,6 +7,13 @@ first 15 s (mean over runs of the RMS error; worst run's share inside 2 sigma; t
 ratio of RMS error to RMS stated sigma).
 
     .venv/bin/python benchmarks/accuracy.py --seeds 1 2 3 [--json out.json]
+
+Robustness runs (docs/estimation.md, "Robustness"): ``--aero-sets 4`` cycles the four
+error sets below over the seeds (the first two are the default; the last two move
+lift and drag the same way, +10 %/+10 % and -10 %/-5 %); ``--filter '{"aero_error_mode":
+"estimate,consider,estimate"}'`` overrides filter settings (``FilterConfig`` keys);
+``--weather '{"weather.wind_error.sigma_east_m_s": 4.0}'`` overrides scenario keys of
+the simulated truth (the filter keeps its defaults: a forecast it was not told about).
 """
 
 from __future__ import annotations
@@ -27,10 +34,20 @@ QUANTITIES = ("alpha", "beta", "mach", "tas")
 AERO_ERRORS = (
     {"vehicle.aero_scale.lift": 0.93, "vehicle.aero_scale.drag": 1.08, "vehicle.aero_scale.side": 0.92},
     {"vehicle.aero_scale.lift": 1.06, "vehicle.aero_scale.drag": 0.92, "vehicle.aero_scale.side": 1.10},
+    {"vehicle.aero_scale.lift": 1.10, "vehicle.aero_scale.drag": 1.10, "vehicle.aero_scale.side": 0.90},
+    {"vehicle.aero_scale.lift": 0.90, "vehicle.aero_scale.drag": 0.95, "vehicle.aero_scale.side": 1.05},
 )
 
 
-def run_case(scenario_name: str, seed: int, aero_error: bool, workdir: Path) -> dict[str, Any]:
+def run_case(
+    scenario_name: str,
+    seed: int,
+    aero_error: bool,
+    workdir: Path,
+    aero_sets: int = 2,
+    filter_overrides: dict[str, Any] | None = None,
+    weather_overrides: dict[str, Any] | None = None,
+) -> dict[str, Any]:
     from vairdata.aero import load_vehicle
     from vairdata.estimation import FilterConfig, estimate, evaluate
     from vairdata.io.forecast import open_forecast
@@ -39,7 +56,10 @@ def run_case(scenario_name: str, seed: int, aero_error: bool, workdir: Path) -> 
 
     scenario = load_scenario(scenario_name)
     if aero_error:
-        scenario = scenario.with_overrides(AERO_ERRORS[seed % 2])
+        scenario = scenario.with_overrides(AERO_ERRORS[seed % aero_sets])
+    if weather_overrides:
+        scenario = scenario.with_overrides(weather_overrides)
+    config = FilterConfig.from_mapping(filter_overrides or {})
     res = simulate(scenario, seed=seed)
     out = workdir / f"{scenario_name}_{seed}_{int(aero_error)}"
     write_result(res, out, force=True)
@@ -48,7 +68,7 @@ def run_case(scenario_name: str, seed: int, aero_error: bool, workdir: Path) -> 
     results: dict[str, Any] = {}
     for method in METHODS:
         t0 = time.perf_counter()
-        est = estimate(res.flight, forecast, vehicle, method=method, config=FilterConfig())
+        est = estimate(res.flight, forecast, vehicle, method=method, config=config)
         r = evaluate(est, res.truth, t_start=15.0)
         r["seconds"] = time.perf_counter() - t0
         r["flagged"] = int((est["quality"].values != 0).sum())
@@ -102,6 +122,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     parser.add_argument("--scenarios", nargs="+", default=["dtft1", "dtft2"])
     parser.add_argument("--json", type=Path, default=None, help="write all figures here")
+    parser.add_argument(
+        "--aero-sets", type=int, default=2, choices=range(1, len(AERO_ERRORS) + 1),
+        help="cycle the first N aerodynamic error sets over the seeds (default 2)",
+    )
+    parser.add_argument("--filter", type=json.loads, default={}, help="FilterConfig overrides, JSON")
+    parser.add_argument("--weather", type=json.loads, default={}, help="scenario overrides, JSON")
     args = parser.parse_args(argv)
     all_cases: dict[str, list[dict[str, Any]]] = {"exact": [], "aero-error": []}
     per_run: list[dict[str, Any]] = []
@@ -110,7 +136,9 @@ def main(argv: list[str] | None = None) -> int:
             for name in args.scenarios:
                 for seed in args.seeds:
                     t0 = time.perf_counter()
-                    res = run_case(name, seed, aero_error, Path(tmp))
+                    res = run_case(
+                        name, seed, aero_error, Path(tmp), args.aero_sets, args.filter, args.weather
+                    )
                     key = "aero-error" if aero_error else "exact"
                     all_cases[key].append(res)
                     per_run.append({"scenario": name, "seed": seed, "aero": key, "results": res})
@@ -125,6 +153,8 @@ def main(argv: list[str] | None = None) -> int:
     summaries = {k: summarise(v) for k, v in all_cases.items() if v}
     for key, summary in summaries.items():
         title = f"{key} aerodynamics: {', '.join(args.scenarios)}, seeds {args.seeds}, after 15 s"
+        if args.filter or args.weather or args.aero_sets != 2:
+            title += f" (aero sets {args.aero_sets}, filter {args.filter}, weather {args.weather})"
         print_table(title, summary)
     if args.json:
         args.json.write_text(json.dumps({"summary": summaries, "runs": per_run}, indent=1, default=float))
