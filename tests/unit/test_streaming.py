@@ -158,3 +158,28 @@ def test_streaming_from_a_forecast_field(sim: Any, vehicle: Any, column: Any) ->
     b = StreamingVad(vehicle, column, cfg)
     rows = _rows(sim.flight, a)[:300]
     np.testing.assert_array_equal(_stream(a, rows), _stream(b, rows))
+
+
+def test_streaming_screens_like_estimate(sim: Any, vehicle: Any, column: Any) -> None:
+    """A frozen accelerometer axis and a data gap: withheld and flagged as ``estimate`` does."""
+    from vairdata.estimation.health import Q_FROZEN, Q_GAP
+
+    cfg = FilterConfig(turbulence_sigma=0.5)
+    flight = sim.flight.isel(time=slice(0, 2000))
+    f_y = flight["f_y"].values.copy()
+    f_y[700:780] = f_y[700]  # stuck for 0.8 s: frozen from 0.25 s on
+    flight = flight.assign(f_y=(("time",), f_y, dict(flight["f_y"].attrs)))
+    keep = np.r_[0:1200, 1230:2000]  # 0.3 s of rows missing
+    flight = flight.isel(time=keep)
+    ref = estimate(flight, column, vehicle, "ekf", cfg)
+    q_ref = ref["quality"].values
+    assert np.count_nonzero(q_ref & Q_FROZEN) == 55 and np.count_nonzero(q_ref & Q_GAP) == 1
+    dt = float(np.median(np.diff(flight["time"].values)))
+    vad = StreamingVad(vehicle, column, cfg, dt=dt)
+    out = _stream(vad, _rows(flight, vad))
+    np.testing.assert_array_equal(out[:, vad.index["quality"]].astype(int), q_ref)
+    for name in ("alpha", "tas", "mach", "alpha_std"):
+        np.testing.assert_allclose(out[:, vad.index[name]], ref[name].values, rtol=1e-9, atol=1e-12)
+    # without the screening the frozen axis would have been used: the results differ
+    plain = estimate(flight, column, vehicle, "ekf", FilterConfig(turbulence_sigma=0.5, frozen_window_s=0.0))
+    assert np.max(np.abs(plain["alpha"].values - ref["alpha"].values)) > 1e-9

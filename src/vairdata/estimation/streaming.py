@@ -50,7 +50,9 @@ from vairdata.constants import (
 from vairdata.errors import InputError
 from vairdata.estimation import state as st
 from vairdata.estimation.config import FilterConfig
+from vairdata.estimation.health import Q_FROZEN, Q_GAP
 from vairdata.estimation.kernel import ekf as K  # noqa: N812
+from vairdata.io.flight_log import GAP_FACTOR
 
 FloatArray = NDArray[np.float64]
 
@@ -323,6 +325,47 @@ def _jrow(j0: float, j1: float, j2: float, u: FloatArray, a: int) -> float:
 
 
 @njit(cache=True)
+def screen_sample(
+    sample: FloatArray,
+    first: bool,
+    t_prev: float,
+    dt_nominal: float,
+    window_s: float,
+    hold_value: FloatArray,
+    hold_start: FloatArray,
+    work: FloatArray,
+) -> int:
+    """Causal measurement screening of one sample, as :func:`vairdata.estimation.health.screen`.
+
+    Copies ``sample`` into ``work`` and withholds (NaN) an accelerometer axis that has
+    repeated exactly one value for ``window_s`` while another axis has not (a frozen
+    axis, quality bit 64); flags a step longer than ``GAP_FACTOR`` nominal steps (bit 32).
+    ``hold_value`` / ``hold_start``: per axis, the value being repeated and the time it
+    was first seen (state kept between samples; NaN never repeats).
+    """
+    for i in range(sample.shape[0]):
+        work[i] = sample[i]
+    t = sample[I_TIME]
+    bits = 0
+    if not first and t - t_prev > GAP_FACTOR * dt_nominal:
+        bits |= Q_GAP
+    n_stuck = 0
+    for i in range(3):
+        v = sample[I_FX + i]
+        if v != hold_value[i]:
+            hold_value[i] = v
+            hold_start[i] = t
+        if window_s > 0.0 and t - hold_start[i] >= window_s * (1.0 - 1e-9):
+            n_stuck += 1
+    if 0 < n_stuck < 3:
+        for i in range(3):
+            if t - hold_start[i] >= window_s * (1.0 - 1e-9):
+                work[I_FX + i] = np.nan
+        bits |= Q_FROZEN
+    return bits
+
+
+@njit(cache=True)
 def stream_step(
     sample: FloatArray,
     first: bool,
@@ -356,8 +399,13 @@ def stream_step(
     w: Any,
     sigma_t: float,
     out: FloatArray,
+    screen_bits: int = 0,
 ) -> int:
-    """One streaming step: inputs, predict (after the first sample), update, air data."""
+    """One streaming step: inputs, predict (after the first sample), update, air data.
+
+    ``screen_bits``: quality bits of the measurement screening (:func:`screen_sample`),
+    added to the filter's.
+    """
     if not first:
         for i in range(u.shape[0]):
             u_prev[i] = u[i]
@@ -400,6 +448,7 @@ def stream_step(
         aw,
         w,
     )
+    q |= screen_bits
     air_data_out(x, P, u, sigma_t, q, out)
     return q
 
@@ -525,6 +574,11 @@ class StreamingVad:
         self.out = np.full(N_OUT, np.nan)
         self._k = 0
         self._sigma_t = float(config.sigma_temperature)
+        # Measurement screening state (frozen accelerometer axis, data gap): as ``estimate``.
+        self._hold_value = np.full(3, np.nan)
+        self._hold_start = np.zeros(3)
+        self._work = np.full(len(self.fields), np.nan)
+        self._frozen_window_s = float(config.frozen_window_s)
 
     def new_sample(self) -> FloatArray:
         """A preallocated input row (fields :attr:`fields`, NaN for unknown)."""
@@ -535,6 +589,7 @@ class StreamingVad:
         field, samples a new column there)."""
         self._k = 0
         self._s[:] = 0.0
+        self._hold_value[:] = np.nan
         if self._forecast is not None:
             self._column = None
 
@@ -542,7 +597,10 @@ class StreamingVad:
         """Process one sample (row in :attr:`fields` order); returns :attr:`out` (same array each call).
 
         A NaN velocity or specific-force group skips that update (quality bit 8); the
-        attitude, position and time must be finite.
+        attitude, position and time must be finite. The sample is screened as
+        :func:`~vairdata.estimation.api.estimate` screens a log (frozen accelerometer axis
+        withheld, bit 64; a step longer than twice ``dt``, bit 32): the same numbers
+        as ``estimate`` for the same log when ``dt`` is the log's median step.
         """
         first = self._k == 0
         if self._callback is not None:
@@ -552,8 +610,12 @@ class StreamingVad:
         if first:
             self._start(sample)
         m = self.model
+        bits = screen_sample(
+            sample, first, self._t_prev[0], self.dt, self._frozen_window_s,
+            self._hold_value, self._hold_start, self._work,
+        )
         stream_step(
-            sample,
+            self._work,
             first,
             self.dt,
             self._t_prev,
@@ -585,6 +647,7 @@ class StreamingVad:
             self._w,
             self._sigma_t,
             self.out,
+            bits,
         )
         self._k += 1
         return self.out
