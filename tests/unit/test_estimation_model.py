@@ -87,7 +87,8 @@ def test_induced_drag_coupling_jacobian_matches_central_differences(
         u.controls = {name: 0.0 for name in aero.vehicle.control_names}
         c_ref = np.abs(rng.normal(0.0, 0.3, 3)) if form == "bias" else None
         f, Hf = specific_force(x, u, aero, n_aero, 5.0, c_ref=c_ref, induced_drag=True)
-        assert aero.last_induced is not None and aero.last_induced[0] != 0.0
+        induced = aero.coefficients_and_induced(0.1, 0.0, 0.8, 250.0, 1e4, 0.0, 0.0, 0.0, u.controls)[5]
+        assert induced is not None and induced[0] != 0.0
         f_plain, _ = specific_force(x, u, aero, n_aero, 5.0, jacobian=False, c_ref=c_ref)
         assert np.max(np.abs(f - f_plain)) > 0  # the coupling changes the force when k_z != 0
 

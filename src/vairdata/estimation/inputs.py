@@ -39,9 +39,6 @@ class VehicleAero:
         from vairdata.aero import AeroState
 
         self._state_cls = AeroState
-        #: Induced-drag part of C_D and its derivatives (alpha, beta, Mach, TAS) at the last
-        #: :meth:`coefficients` call, (5,); None when the vehicle has no aero/cl-squared terms.
-        self.last_induced: FloatArray | None = None
 
     def coefficients(
         self,
@@ -56,6 +53,25 @@ class VehicleAero:
         controls: Mapping[str, float],
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
         """Force coefficient and its derivatives at one sample (shapes (3,))."""
+        return self.coefficients_and_induced(alpha, beta, mach, tas, altitude, p, q, r, controls)[:5]
+
+    def coefficients_and_induced(
+        self,
+        alpha: float,
+        beta: float,
+        mach: float,
+        tas: float,
+        altitude: float,
+        p: float,
+        q: float,
+        r: float,
+        controls: Mapping[str, float],
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray | None]:
+        """:meth:`coefficients`, and the induced-drag part of C_D with its derivatives.
+
+        The sixth element is ``(C_Di, dC_Di/d alpha, d beta, d Mach, d TAS)``, (5,): the
+        part of the drag read through ``aero/cl-squared``; None when the vehicle has none.
+        """
 
         def one(v: float) -> FloatArray:
             return np.array([v], dtype=float)
@@ -65,7 +81,7 @@ class VehicleAero:
             p=one(p), q=one(q), r=one(r), controls={k: one(v) for k, v in controls.items()},
         )
         co = self.vehicle.force_coefficients(st, self.representation)
-        self.last_induced = (
+        induced = (
             None
             if co.c_induced is None or co.d_induced is None
             else np.concatenate([np.asarray(co.c_induced, float)[:1], np.asarray(co.d_induced, float)[0]])
@@ -76,6 +92,7 @@ class VehicleAero:
             np.asarray(co.d_beta, dtype=float)[0],
             np.asarray(co.d_mach, dtype=float)[0],
             np.asarray(co.d_tas, dtype=float)[0],
+            induced,
         )
 
 

@@ -271,7 +271,8 @@ def specific_force(
         Take ``c_ref = |C_stab|`` at this x (as an input: not differentiated).
     induced_drag
         Let the lift error ``k_z`` act on the induced drag too, where the ADB's drag reads
-        ``aero/cl-squared`` (``aero.last_induced``: the part ``C_Di`` of C_D read through it,
+        ``aero/cl-squared`` (``aero.coefficients_and_induced``, where the aero model has it:
+        the part ``C_Di`` of C_D read through it,
         taken as linear in C_L^2): a lift ``lambda`` times the ADB's (``lambda = 1 - k_z
         sign(C_L)`` in the bias form, ``1 + k_z`` in the scale form) changes the drag by
         ``C_Di (lambda^2 - 1)``, along the wind-axis drag direction. A real vehicle whose
@@ -282,11 +283,14 @@ def specific_force(
     uvw = tas_body(x, u.C_bn, u.wind_n, u.wind_e)
     V, alpha, beta, J_ad = air_data_scalar(uvw, v_min)
     mach = V / u.a_sound
-    c, d_a, d_b, d_m, d_v = aero.coefficients(
-        alpha, beta, mach, V, u.altitude, u.p, u.q, u.r, u.controls
-    )
+    with_induced = getattr(aero, "coefficients_and_induced", None) if (n_aero and induced_drag) else None
+    ind: FloatArray | None
+    if with_induced is not None:
+        c, d_a, d_b, d_m, d_v, ind = with_induced(alpha, beta, mach, V, u.altitude, u.p, u.q, u.r, u.controls)
+    else:
+        c, d_a, d_b, d_m, d_v = aero.coefficients(alpha, beta, mach, V, u.altitude, u.p, u.q, u.r, u.controls)
+        ind = None
     qbar = u.rho_half * V * V
-    ind = getattr(aero, "last_induced", None) if (n_aero and induced_drag) else None
     if n_aero:
         M, dM = _stab(alpha)
         c_stab = M.T @ c
