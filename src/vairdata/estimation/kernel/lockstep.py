@@ -857,7 +857,11 @@ def eval_force_lanes(
     for m in range(5):  # the other rows: the same entries written every call, the rest stay zero
         for r in range(L):
             var[ap.V_CLSQ, m, r] = 0.0
-    for r in range(L):
+    if not given_trig:
+        for r in range(L):
+            trig[0, r], trig[1, r] = math.cos(alpha[r]), math.sin(alpha[r])
+            trig[2, r], trig[3, r] = math.cos(beta[r]), math.sin(beta[r])
+    for r in range(L):  # no library calls and no inner loops: vectorised
         a_, b_, v_ = alpha[r], beta[r], tas[r]
         var[ap.V_ALPHA, 0, r], var[ap.V_ALPHA, 1, r] = a_, 1.0
         var[ap.V_BETA, 0, r], var[ap.V_BETA, 2, r] = b_, 1.0
@@ -871,9 +875,6 @@ def eval_force_lanes(
         var[ap.V_BI2VEL, 0, r], var[ap.V_BI2VEL, 4, r] = val, -val / safe_v
         val = chord / (2.0 * safe_v)
         var[ap.V_CI2VEL, 0, r], var[ap.V_CI2VEL, 4, r] = val, -val / safe_v
-        if not given_trig:
-            trig[0, r], trig[1, r] = math.cos(a_), math.sin(a_)
-            trig[2, r], trig[3, r] = math.cos(b_), math.sin(b_)
         ca, sa, cb, sb = trig[0, r], trig[1, r], trig[2, r], trig[3, r]
         var[ap.V_UAERO, 0, r] = v_ * ca * cb
         var[ap.V_UAERO, 1, r], var[ap.V_UAERO, 2, r], var[ap.V_UAERO, 4, r] = (
@@ -889,57 +890,71 @@ def eval_force_lanes(
             -v_ * sa * sb,
             sa * cb,
         )
-        for k in range(nc):
+    for k in range(nc):
+        for r in range(L):
             var[ap.N_FIXED_VARS + k, 0, r] = u[K.U_CTRL + k, r]
-        for k in range(others.shape[0]):
+    for k in range(others.shape[0]):
+        for r in range(L):
             var[ap.N_FIXED_VARS + nc + k, 0, r] = others[k]
-        for j in range(3):
+    for j in range(3):
+        for r in range(L):
             c[j, r] = 0.0
-        for j in range(12):
+    for j in range(12):
+        for r in range(L):
             g[j, r] = 0.0
-        for j in range(5):
+    for j in range(5):
+        for r in range(L):
             ind[j, r] = 0.0
     for i in range(code.shape[0]):
         op, dst, a, b, cc = code[i, 0], code[i, 1], code[i, 2], code[i, 3], code[i, 4]
+        # each instruction: one lane loop for the value and its four derivative columns
         if op == ap.OP_CONST:
             s = pool[a]
             for r in range(L):
                 rv[dst, r] = s
-            for m in range(4):
-                for r in range(L):
-                    rg[dst, m, r] = 0.0
+                rg[dst, 0, r] = 0.0
+                rg[dst, 1, r] = 0.0
+                rg[dst, 2, r] = 0.0
+                rg[dst, 3, r] = 0.0
         elif op == ap.OP_VAR:
             s = pool[b]
             for r in range(L):
                 rv[dst, r] = var[a, 0, r] * s
-            for m in range(4):
-                for r in range(L):
-                    rg[dst, m, r] = var[a, 1 + m, r] * s
+                rg[dst, 0, r] = var[a, 1, r] * s
+                rg[dst, 1, r] = var[a, 2, r] * s
+                rg[dst, 2, r] = var[a, 3, r] * s
+                rg[dst, 3, r] = var[a, 4, r] * s
         elif op == ap.OP_MUL:
-            for m in range(4):
-                for r in range(L):
-                    rg[dst, m, r] = rg[a, m, r] * rv[b, r] + rg[b, m, r] * rv[a, r]
             for r in range(L):
-                rv[dst, r] = rv[a, r] * rv[b, r]
+                va, vb = rv[a, r], rv[b, r]
+                g0 = rg[a, 0, r] * vb + rg[b, 0, r] * va
+                g1 = rg[a, 1, r] * vb + rg[b, 1, r] * va
+                g2 = rg[a, 2, r] * vb + rg[b, 2, r] * va
+                g3 = rg[a, 3, r] * vb + rg[b, 3, r] * va
+                rg[dst, 0, r], rg[dst, 1, r], rg[dst, 2, r], rg[dst, 3, r] = g0, g1, g2, g3
+                rv[dst, r] = va * vb
         elif op == ap.OP_SCALE:
             s = pool[b]
             for r in range(L):
                 rv[dst, r] = rv[a, r] * s
-            for m in range(4):
-                for r in range(L):
-                    rg[dst, m, r] = rg[a, m, r] * s
+                rg[dst, 0, r] = rg[a, 0, r] * s
+                rg[dst, 1, r] = rg[a, 1, r] * s
+                rg[dst, 2, r] = rg[a, 2, r] * s
+                rg[dst, 3, r] = rg[a, 3, r] * s
         elif op == ap.OP_ADD:
             for r in range(L):
                 rv[dst, r] = rv[a, r] + rv[b, r]
-            for m in range(4):
-                for r in range(L):
-                    rg[dst, m, r] = rg[a, m, r] + rg[b, m, r]
+                rg[dst, 0, r] = rg[a, 0, r] + rg[b, 0, r]
+                rg[dst, 1, r] = rg[a, 1, r] + rg[b, 1, r]
+                rg[dst, 2, r] = rg[a, 2, r] + rg[b, 2, r]
+                rg[dst, 3, r] = rg[a, 3, r] + rg[b, 3, r]
         elif op == ap.OP_SUB:
             for r in range(L):
                 rv[dst, r] = rv[a, r] - rv[b, r]
-            for m in range(4):
-                for r in range(L):
-                    rg[dst, m, r] = rg[a, m, r] - rg[b, m, r]
+                rg[dst, 0, r] = rg[a, 0, r] - rg[b, 0, r]
+                rg[dst, 1, r] = rg[a, 1, r] - rg[b, 1, r]
+                rg[dst, 2, r] = rg[a, 2, r] - rg[b, 2, r]
+                rg[dst, 3, r] = rg[a, 3, r] - rg[b, 3, r]
         elif op == ap.OP_TABLE_LIN and ipool[a] == 1 and ipool[a + 3] > 1:
             # one-dimensional table, all lanes at once (as aero_program._table_linear with d = 1:
             # the same clamp, segment, weights and partial)
@@ -969,6 +984,62 @@ def eval_force_lanes(
                     rg[dst, m, r] = rg[src, m, r] * parts_l[0, r]
             for r in range(L):
                 rv[dst, r] = val_l[r]
+        elif op == ap.OP_TABLE_LIN and ipool[a] == 2 and cc == 2 and ipool[a + 3] > 1 and ipool[a + 6] > 1:
+            # two-dimensional table: the general path below written out for d = 2 (the same
+            # clamps, segments, corner order, weights and partials), its lanes vectorised
+            voff = ipool[a + 1]
+            for k in range(2):
+                off, ng = ipool[a + 2 + 3 * k], ipool[a + 3 + 3 * k]
+                src = ipool[b + k]
+                lo, hi = pool[off], pool[off + ng - 1]
+                for r in range(L):
+                    xv = rv[src, r]
+                    tfr[k, r] = min(max(xv, lo), hi)
+                    tin[k, r] = 1.0 if (xv > lo and xv < hi) else 0.0
+                    tmp4[0, r] = 0.0
+                for kg in range(ng):  # searchsorted(grid, x, "right") by counting (the grid increases)
+                    gk = pool[off + kg]
+                    for r in range(L):
+                        tmp4[0, r] += 1.0 if gk <= tfr[k, r] else 0.0
+                for r in range(L):
+                    i0 = min(max(int(tmp4[0, r]) - 1, 0), ng - 2)
+                    g0 = pool[off + i0]
+                    h = pool[off + i0 + 1] - g0
+                    tidx[k, r] = i0
+                    tfr[k, r] = (tfr[k, r] - g0) / h
+                    tih[k, r] = 1.0 / h
+            st0, st1 = ipool[a + 4], ipool[a + 7]
+            src0, src1 = ipool[b], ipool[b + 1]
+            for r in range(L):
+                base = voff + tidx[0, r] * st0 + tidx[1, r] * st1
+                c00, c10 = pool[base], pool[base + st0]
+                c01, c11 = pool[base + st1], pool[base + st0 + st1]
+                f0, f1 = tfr[0, r], tfr[1, r]
+                e0, e1 = 1.0 - f0, 1.0 - f1
+                ih0, ih1 = tih[0, r], tih[1, r]
+                value = 0.0  # corners (0, 0), (1, 0), (0, 1), (1, 1)
+                value += e0 * e1 * c00
+                value += f0 * e1 * c10
+                value += e0 * f1 * c01
+                value += f0 * f1 * c11
+                p0 = 0.0
+                p0 += -ih0 * e1 * c00
+                p0 += ih0 * e1 * c10
+                p0 += -ih0 * f1 * c01
+                p0 += ih0 * f1 * c11
+                p1 = 0.0
+                p1 += -ih1 * e0 * c00
+                p1 += -ih1 * f0 * c10
+                p1 += ih1 * e0 * c01
+                p1 += ih1 * f0 * c11
+                p0 = p0 if tin[0, r] != 0.0 else 0.0
+                p1 = p1 if tin[1, r] != 0.0 else 0.0
+                d0 = 0.0 + rg[src0, 0, r] * p0 + rg[src1, 0, r] * p1
+                d1 = 0.0 + rg[src0, 1, r] * p0 + rg[src1, 1, r] * p1
+                d2 = 0.0 + rg[src0, 2, r] * p0 + rg[src1, 2, r] * p1
+                d3 = 0.0 + rg[src0, 3, r] * p0 + rg[src1, 3, r] * p1
+                rg[dst, 0, r], rg[dst, 1, r], rg[dst, 2, r], rg[dst, 3, r] = d0, d1, d2, d3
+                rv[dst, r] = value
         elif op == ap.OP_TABLE_LIN:
             # multilinear table of any dimension, per lane without calls (aero_program._table_linear:
             # the same clamps, segments, corner order, weights and partials)
@@ -1072,15 +1143,17 @@ def eval_force_lanes(
         elif op == ap.OP_ACCUM:
             for r in range(L):
                 c[b, r] += rv[a, r]
-            for m in range(4):
-                for r in range(L):
-                    g[b * 4 + m, r] += rg[a, m, r]
+                g[b * 4, r] += rg[a, 0, r]
+                g[b * 4 + 1, r] += rg[a, 1, r]
+                g[b * 4 + 2, r] += rg[a, 2, r]
+                g[b * 4 + 3, r] += rg[a, 3, r]
         elif op == _OP_ACCUM_IND:  # a drag term reading aero/cl-squared: the induced-drag slots too
             for r in range(L):
                 ind[0, r] += rv[a, r]
-            for m in range(4):
-                for r in range(L):
-                    ind[1 + m, r] += rg[a, m, r]
+                ind[1, r] += rg[a, 0, r]
+                ind[2, r] += rg[a, 1, r]
+                ind[3, r] += rg[a, 2, r]
+                ind[4, r] += rg[a, 3, r]
         elif op == ap.OP_CLSQ:
             for r in range(L):
                 cl = c[2, r] * term_scale
@@ -1089,26 +1162,27 @@ def eval_force_lanes(
                     var[ap.V_CLSQ, 1 + m, r] = 2.0 * cl * g[2 * 4 + m, r] * term_scale
         else:
             raise NotImplementedError("ADB instruction outside LANE_OPS")
-    for r in range(L):
-        for j in range(3):
-            c[j, r] *= term_scale
-            for m in range(4):
-                g[j * 4 + m, r] *= term_scale
-        for j in range(5):
+    for j in range(3):
+        # term_scale, and for the frames other than body the sign flip of the axial and normal
+        # coefficients (a multiplication by -1: exact, so one product is the same as two)
+        sgn = 1.0 if (j == 1 or frame == 0) else -1.0
+        f = term_scale * sgn
+        for r in range(L):
+            c[j, r] *= f
+        for m in range(4):
+            for r in range(L):
+                g[j * 4 + m, r] *= f
+    for j in range(5):
+        for r in range(L):
             ind[j, r] *= term_scale
     if frame == 0:  # body
-        for r in range(L):
-            for j in range(3):
+        for j in range(3):
+            for r in range(L):
                 out[0, j, r] = c[j, r]
-                for m in range(4):
+            for m in range(4):
+                for r in range(L):
                     out[1 + m, j, r] = g[j * 4 + m, r]
         return
-    for r in range(L):
-        for j in range(3):
-            sgn = 1.0 if j == 1 else -1.0
-            c[j, r] *= sgn
-            for m in range(4):
-                g[j * 4 + m, r] *= sgn
     if frame == 1:  # axial-normal
         for r in range(L):
             for j in range(3):
