@@ -47,11 +47,21 @@ def _machine() -> dict[str, Any]:
                 model = line.split(":", 1)[1].strip()
     except (OSError, subprocess.SubprocessError):
         pass
+    commit = None
+    try:  # the source's commit when run from a git checkout (None otherwise)
+        src = os.path.dirname(os.path.abspath(__file__))
+        rev = subprocess.run(["git", "-C", src, "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, timeout=10)  # fmt: skip
+        commit = rev.stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        pass
     return {
         "cpu_model": model,
         "cpus": os.cpu_count(),
         "load_average": [round(x, 2) for x in os.getloadavg()],
         "python": platform.python_version(),
+        "utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
+        "commit": commit,
     }
 
 
@@ -271,8 +281,9 @@ def _batch_figures(
     The default lockstep batch (16 runs per thread advanced together), best wall clock of
     three calls, with its CPU time per step; with ``per_run`` also the one-run-per-thread
     batch (``lockstep=False``) on the same runs and the lockstep batch of 64 runs (32 per
-    thread: full groups of ``lockstep.LANES``). Wall clock includes the concatenation of
-    the inputs and the output arrays (everything ``run_batch`` does).
+    thread: full groups of ``lockstep.LANES``). Wall clock includes everything ``run_batch``
+    does: its set-up (compiled ADB, per-run configuration, the lane self-check) and the
+    fresh output arrays (the lockstep batch reads the runs' inputs in place).
     """
     from vairdata.estimation.batch import prepare_run, run_batch
 
