@@ -125,3 +125,26 @@ def test_patterns_cover_the_scalar_transition(flights: list[Any]) -> None:
             seen |= F != 0
         assert not np.any(seen & ~pattern)
         assert seen[:3, :8].all()  # the pattern is not much wider than what occurs
+        # predict_lanes leaves the block of the bias and aero-error rows as it is: identity rows
+        from vairdata.estimation import state as st
+
+        np.testing.assert_array_equal(F[st.B_X :], np.eye(n)[st.B_X :])
+
+
+def test_lockstep_reads_inputs_in_place_any_layout(flights: list[Any]) -> None:
+    """Inputs that are views or not C-contiguous (copied for the kernel) give the same numbers."""
+    import copy
+
+    vehicle = load_vehicle("X15")
+    cfg = FilterConfig()
+    f1, fc1 = flights[0]
+    run = batch.prepare_run(f1.isel(time=slice(0, 600)), fc1, vehicle, cfg)
+    odd = copy.copy(run)
+    odd.U = np.asfortranarray(run.U)
+    odd.v_meas = np.repeat(run.v_meas, 2, axis=0)[::2]  # a strided view
+    odd.f_meas = np.asfortranarray(run.f_meas)
+    odd.time = np.stack([run.time, run.time], axis=1)[:, 0]  # a strided view
+    a, b = batch.run_batch([run, odd, run], vehicle, cfg, threads=2, lanes=2)[:2]
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.P_diag, b.P_diag)
+    np.testing.assert_array_equal(a.air, b.air)
