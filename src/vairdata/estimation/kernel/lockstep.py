@@ -557,7 +557,7 @@ def _hp_s_vel(P: FloatArray, sv2: FloatArray, HP: FloatArray, S: FloatArray) -> 
 def _hp_s_force(
     Hf: FloatArray, P: FloatArray, rf: FloatArray, hcols: IntArray, HP: FloatArray, S: FloatArray
 ) -> None:
-    """H P and S for the force group; H = cache_H + I on the bias, over its column pattern.
+    """H P and S for the force group; H = cache_H (``Hf``, its ``hcols`` columns) + I on the bias.
 
     The three rows share the columns ``hcols`` (one pass over them for the three rows, each
     P entry loaded once); row i alone has its bias column B_X + i. Each row is summed in the
@@ -582,12 +582,12 @@ def _hp_s_force(
                     HP[0, j, r] += Hf[0, k, r] * src[r]
                     HP[1, j, r] += Hf[1, k, r] * src[r]
                     HP[2, j, r] += Hf[2, k, r] * src[r]
-    for i in range(3):
+    for i in range(3):  # the bias column of row i: H = 1 there (1 * p = p, exactly)
         k = st.B_X + i
         for j in range(n):
             src = P[k, j] if j >= k else P[j, k]
             for r in range(L):
-                HP[i, j, r] += Hf[i, k, r] * src[r]
+                HP[i, j, r] += src[r]
     for kk in range(nh):
         k = hcols[kk]
         if k < st.B_X:
@@ -762,30 +762,24 @@ def update_force_lanes(
     evaluated by the caller for the lanes with a finite measurement (``okf``).
     """
     n = x.shape[0]
-    HP, S, Si, Kg, Hf, y, xprior, nis, rvec, acc, _, uvw = ws
+    HP, S, Si, Kg, _, y, xprior, nis, rvec, acc, _, uvw = ws
     L = x.shape[1]
     any_f = False
     for r in range(L):
         any_f = any_f or okf[r]
     if any_f:
         nh = hcols.shape[0]
-        for i in range(n):
+        for kk in range(nh):  # the states the posterior force correction below reads
+            k = hcols[kk]
             for r in range(L):
-                xprior[i, r] = x[i, r]
-        for i in range(3):
-            for kk in range(nh):
-                k = hcols[kk]
-                for r in range(L):
-                    Hf[i, k, r] = cH[i, k, r]
-            for r in range(L):
-                Hf[i, st.B_X + i, r] = 1.0
+                xprior[k, r] = x[k, r]
         for r in range(L):
             fp0, fp1, fp2 = fa[0, r] + x[st.B_X, r], fa[1, r] + x[st.B_Y, r], fa[2, r] + x[st.B_Z, r]
             rvec[r] = (
                 cfg[K.C_SF, r] ** 2 + (cfg[K.C_FREL, r] * math.sqrt(fp0 * fp0 + fp1 * fp1 + fp2 * fp2)) ** 2
             )
             y[0, r], y[1, r], y[2, r] = fm[0, r] - fp0, fm[1, r] - fp1, fm[2, r] - fp2
-        _hp_s_force(Hf, P, rvec, hcols, HP, S)
+        _hp_s_force(cH, P, rvec, hcols, HP, S)
         _inv3_lanes(S, Si)
         _nis_lanes(y, Si, nis)
         reopened = False
@@ -802,20 +796,26 @@ def update_force_lanes(
                 acc[r] = False
                 bits[r] |= K.Q_MISSING
         if reopened:
-            _hp_s_force(Hf, P, rvec, hcols, HP, S)
+            _hp_s_force(cH, P, rvec, hcols, HP, S)
             _inv3_lanes(S, Si)
         _apply_gain(HP, Si, y, acc, est, x, P, Kg)
-        # first-order force at the posterior, reused by the next prediction
-        for i in range(3):
+        # first-order force at the posterior, reused by the next prediction (the three rows in
+        # one pass over hcols; y, no longer needed, holds the sums)
+        for m in range(3):
             for r in range(L):
-                nis[r] = 0.0
-            for kk in range(nh):
-                k = hcols[kk]
-                for r in range(L):
-                    nis[r] += cH[i, k, r] * (x[k, r] - xprior[k, r])
+                y[m, r] = 0.0
+        for kk in range(nh):
+            k = hcols[kk]
             for r in range(L):
-                if acc[r]:
-                    cf[i, r] = fa[i, r] + nis[r]
+                d = x[k, r] - xprior[k, r]
+                y[0, r] += cH[0, k, r] * d
+                y[1, r] += cH[1, k, r] * d
+                y[2, r] += cH[2, k, r] * d
+        for r in range(L):
+            if acc[r]:
+                cf[0, r] = fa[0, r] + y[0, r]
+                cf[1, r] = fa[1, r] + y[1, r]
+                cf[2, r] = fa[2, r] + y[2, r]
     else:
         for r in range(L):
             bits[r] |= K.Q_MISSING
