@@ -761,7 +761,6 @@ def update_force_lanes(
     ``fa``, ``cH``: the force and its Jacobian at the current x (after the velocity group),
     evaluated by the caller for the lanes with a finite measurement (``okf``).
     """
-    n = x.shape[0]
     HP, S, Si, Kg, _, y, xprior, nis, rvec, acc, _, uvw = ws
     L = x.shape[1]
     any_f = False
