@@ -113,9 +113,9 @@ class FilterConfig:
         axis changes is frozen: withheld from the filter, quality bit 64
         (:mod:`vairdata.estimation.health`). 0 disables the check.
     force_iterations
-        Gauss-Newton iterations of the specific-force update (1: plain EKF; more: the
-        iterated EKF, which keeps the update consistent when the airspeed is low and
-        the wind error large compared with it).
+        Gauss-Newton iterations of the specific-force update (1: plain EKF, default; more:
+        the iterated EKF, Python backend). Experimental: on the toy drop of the tests it
+        made every estimate worse (docs/estimation.md, "Which k are estimated"); keep 1.
     coriolis
         Include the Coriolis and transport-rate terms in the velocity dynamics.
     representation
