@@ -7,7 +7,11 @@ per-run quantity carries a last axis over the lanes (``x[i, r]``, ``P[i, j, r]``
 covariance operation is a loop over the lanes that LLVM vectorises (AVX2: 4 doubles per
 instruction). The lane count is a run-time value on purpose: numba fully unrolls loops of
 a small constant trip count and does not run LLVM's SLP vectoriser, so a constant 8 lanes
-compiled to scalar code. The things that differ between runs become per-lane masks:
+compiled to scalar code. The lane functions are compiled with ``noalias`` array arguments
+(:func:`_noalias_pipeline`: no run-time overlap checks around every lane loop) and
+``fastmath={"contract", "arcp"}`` (FMA, reciprocals of loop constants; no reassociation,
+NaN tests intact). The run's inputs are read in place (:func:`run_addresses`). The things
+that differ between runs become per-lane masks:
 
 - a missing or gated measurement group gets a zero gain and a zero innovation for its
   lane (``P - 0`` and ``x + 0`` are exact: that lane is left as it was);
@@ -21,7 +25,10 @@ Structure exploited (the results equal the scalar kernel's to rounding):
 
 - ``F`` has a fixed pattern (identity plus the velocity rows, the Gauss-Markov, Dryden and
   INS blocks): ``F P F^T`` runs over that pattern's 60 nonzeros instead of testing
-  each entry, in the scalar kernel's order of summation (bit for bit the same prediction);
+  each entry, in the scalar kernel's order of summation (the same prediction up to FMA
+  rounding), forms only the entries of ``F P`` it reads and leaves the identity block of
+  the bias and aero-error rows as it is; the three velocity rows (and the three force
+  rows of ``H P``) share their columns and are formed in one pass over them;
 - the measurement matrices have fixed patterns too (velocity: two identities; force:
   11 columns per row);
 - the covariance is kept as its upper triangle only (readers take ``P[min, max]``);
@@ -37,7 +44,8 @@ Structure exploited (the results equal the scalar kernel's to rounding):
 The aerodynamic model: when the ADB program uses only the arithmetic, table and
 accumulation instructions (:data:`LANE_OPS`; the X15's does), :func:`eval_force_lanes`
 runs the same register program with the lanes innermost (the arithmetic vectorised, the
-table look-ups per lane without calls: bit for bit the scalar evaluator) and
+table look-ups without calls, two-dimensional tables written out; the scalar evaluator's
+numbers up to FMA rounding and the cos/sin of alpha, beta formed from the velocity) and
 :func:`specific_force_lanes` is a copy of ``ekf.specific_force`` over the lanes. Because
 it is a copy, :func:`lane_force_agrees` checks it against the scalar function at the start
 of every batch and falls back (with a warning) to the scalar ``specific_force`` per lane
@@ -109,8 +117,8 @@ _JIT: dict[str, Any] = {
 LANES = 32
 """Most runs advanced together by one thread (fewer if its group has fewer runs). The lane
 loops have a run-time trip count (LLVM vectorises them, 4 doubles per AVX2 instruction,
-with a scalar remainder); 32 lanes amortise the loop overheads better than 16 (measured
-about 10-20 % less CPU per step), 8 is markedly slower."""
+with a scalar remainder); 32 lanes amortise the loop overheads better than 16 (1.26 vs
+1.42 us CPU per step on one thread), 8 is markedly slower (1.87 us)."""
 
 
 #: ADB instructions :func:`eval_force_lanes` implements (the others: the scalar evaluator per lane).
