@@ -148,3 +148,7 @@ def test_lockstep_reads_inputs_in_place_any_layout(flights: list[Any]) -> None:
     np.testing.assert_array_equal(a.x, b.x)
     np.testing.assert_array_equal(a.P_diag, b.P_diag)
     np.testing.assert_array_equal(a.air, b.air)
+    short = copy.copy(run)
+    short.f_meas = run.f_meas[:-1]  # inconsistent lengths are refused, not read past the end
+    with pytest.raises(ValueError, match="run 1"):
+        batch.run_batch([run, short], vehicle, cfg, threads=1)

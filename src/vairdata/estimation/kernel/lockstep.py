@@ -193,7 +193,15 @@ def run_addresses(runs: Any) -> tuple[IntArray, list[FloatArray]]:
     """
     keep: list[FloatArray] = []
     addr = np.zeros((len(runs), 4), dtype=np.int64)
+    nu = np.shape(runs[0].U)[1] if runs else 0
     for q, r in enumerate(runs):
+        N = np.shape(r.time)[0]
+        # the kernel reads these shapes blindly: refuse anything else (as concatenation would)
+        if np.shape(r.U) != (N, nu) or np.shape(r.v_meas) != (N, 3) or np.shape(r.f_meas) != (N, 3):
+            raise ValueError(
+                f"run {q}: U {np.shape(r.U)}, v_meas {np.shape(r.v_meas)}, f_meas {np.shape(r.f_meas)} "
+                f"do not match time ({N},) and {nu} input columns"
+            )
         for c, a in enumerate((r.time, r.U, r.v_meas, r.f_meas)):
             arr = np.ascontiguousarray(a, dtype=np.float64)
             keep.append(arr)
