@@ -103,9 +103,10 @@ def _noalias_pipeline() -> Any:
 
 
 _FASTMATH = {"contract", "arcp"}
-"""LLVM fast-math flags of the lane loops: only ``contract`` (a multiply and an add may fuse into
-one FMA, rounding once). No reassociation, no finite-math or NaN assumptions: the NaN tests of
-missing groups and the summation order stay as written."""
+"""LLVM fast-math flags of the lane loops: ``contract`` (a multiply and an add may fuse into one
+FMA, rounding once) and ``arcp`` (a division may become a multiplication by the reciprocal). No
+reassociation, no finite-math or NaN assumptions: the NaN tests of missing groups and the
+summation order stay as written."""
 _JIT: dict[str, Any] = {
     "cache": True,
     "boundscheck": False,
@@ -287,70 +288,6 @@ def _inv3_lanes(S: FloatArray, Si: FloatArray) -> None:
         Si[0, 0, r], Si[0, 1, r], Si[0, 2, r] = A * inv, -(b * i - c * h) * inv, (b * f - c * e) * inv
         Si[1, 0, r], Si[1, 1, r], Si[1, 2, r] = B * inv, (a * i - c * g) * inv, -(a * f - c * d) * inv
         Si[2, 0, r], Si[2, 1, r], Si[2, 2, r] = C * inv, -(a * h - b * g) * inv, (a * e - b * d) * inv
-
-
-@njit(**_JIT)
-def _vel_row_dot(A: FloatArray, i: int, B: FloatArray, j: int, n_aero: int, out: FloatArray) -> None:
-    """out[r] = sum_k A[i, k, r] B[k, j, r] over the velocity rows' columns (0-7, 16-18), ascending."""
-    L = out.shape[0]
-    if n_aero:
-        for r in range(L):
-            out[r] = (
-                A[i, 0, r] * B[0, j, r] + A[i, 1, r] * B[1, j, r] + A[i, 2, r] * B[2, j, r]
-                + A[i, 3, r] * B[3, j, r] + A[i, 4, r] * B[4, j, r] + A[i, 5, r] * B[5, j, r]
-                + A[i, 6, r] * B[6, j, r] + A[i, 7, r] * B[7, j, r] + A[i, 16, r] * B[16, j, r]
-                + A[i, 17, r] * B[17, j, r] + A[i, 18, r] * B[18, j, r]
-            )  # fmt: skip
-    else:
-        for r in range(L):
-            out[r] = (
-                A[i, 0, r] * B[0, j, r] + A[i, 1, r] * B[1, j, r] + A[i, 2, r] * B[2, j, r]
-                + A[i, 3, r] * B[3, j, r] + A[i, 4, r] * B[4, j, r] + A[i, 5, r] * B[5, j, r]
-                + A[i, 6, r] * B[6, j, r] + A[i, 7, r] * B[7, j, r]
-            )  # fmt: skip
-
-
-@njit(**_JIT)
-def _vel_col_dot(A: FloatArray, i: int, B: FloatArray, j: int, n_aero: int, out: FloatArray) -> None:
-    """out[r] = sum_k A[i, k, r] B[j, k, r] over the velocity rows' columns (0-7, 16-18), ascending."""
-    L = out.shape[0]
-    if n_aero:
-        for r in range(L):
-            out[r] = (
-                A[i, 0, r] * B[j, 0, r] + A[i, 1, r] * B[j, 1, r] + A[i, 2, r] * B[j, 2, r]
-                + A[i, 3, r] * B[j, 3, r] + A[i, 4, r] * B[j, 4, r] + A[i, 5, r] * B[j, 5, r]
-                + A[i, 6, r] * B[j, 6, r] + A[i, 7, r] * B[j, 7, r] + A[i, 16, r] * B[j, 16, r]
-                + A[i, 17, r] * B[j, 17, r] + A[i, 18, r] * B[j, 18, r]
-            )  # fmt: skip
-    else:
-        for r in range(L):
-            out[r] = (
-                A[i, 0, r] * B[j, 0, r] + A[i, 1, r] * B[j, 1, r] + A[i, 2, r] * B[j, 2, r]
-                + A[i, 3, r] * B[j, 3, r] + A[i, 4, r] * B[j, 4, r] + A[i, 5, r] * B[j, 5, r]
-                + A[i, 6, r] * B[j, 6, r] + A[i, 7, r] * B[j, 7, r]
-            )  # fmt: skip
-
-
-@njit(**_JIT)
-def _force_row_dot(Hf: FloatArray, i: int, P: FloatArray, j: int, n_aero: int, out: FloatArray) -> None:
-    """out[r] = (H P)[i, j, r] of the force group: columns 0-7, the bias B_X + i (H = 1), 16-18."""
-    L = out.shape[0]
-    b = st.B_X + i
-    if n_aero:
-        for r in range(L):
-            out[r] = (
-                Hf[i, 0, r] * P[0, j, r] + Hf[i, 1, r] * P[1, j, r] + Hf[i, 2, r] * P[2, j, r]
-                + Hf[i, 3, r] * P[3, j, r] + Hf[i, 4, r] * P[4, j, r] + Hf[i, 5, r] * P[5, j, r]
-                + Hf[i, 6, r] * P[6, j, r] + Hf[i, 7, r] * P[7, j, r] + Hf[i, b, r] * P[b, j, r]
-                + Hf[i, 16, r] * P[16, j, r] + Hf[i, 17, r] * P[17, j, r] + Hf[i, 18, r] * P[18, j, r]
-            )  # fmt: skip
-    else:
-        for r in range(L):
-            out[r] = (
-                Hf[i, 0, r] * P[0, j, r] + Hf[i, 1, r] * P[1, j, r] + Hf[i, 2, r] * P[2, j, r]
-                + Hf[i, 3, r] * P[3, j, r] + Hf[i, 4, r] * P[4, j, r] + Hf[i, 5, r] * P[5, j, r]
-                + Hf[i, 6, r] * P[6, j, r] + Hf[i, 7, r] * P[7, j, r] + Hf[i, b, r] * P[b, j, r]
-            )  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------
