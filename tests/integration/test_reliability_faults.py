@@ -54,8 +54,9 @@ def run(mission: SimulationResult, faulted: Any) -> tuple[xr.Dataset, EkfRun]:
         est = estimate(faulted.flight, open_forecast(mission.forecast_grid), load_vehicle("X15"), "ekf")
     finally:
         mp.undo()
-    assert len(runs) == 1
-    return est, runs[0]
+    # The last pass is the estimate's (the ones before it fit the turbulence intensity).
+    assert len(runs) >= 1
+    return est, runs[-1]
 
 
 def test_faults_are_where_the_mask_says(mission: SimulationResult, faulted: Any) -> None:

@@ -28,7 +28,7 @@ def runs() -> list[Any]:
 
 def test_batch_equals_estimate_for_every_run(runs: list[Any]) -> None:
     vehicle = load_vehicle("X15")
-    cfg = FilterConfig()
+    cfg = FilterConfig(turbulence_fit=False)  # the batch uses the configured intensity
     prepared = [batch.prepare_run(f, fc, vehicle, cfg) for f, fc in runs]
     results = batch.run_batch(prepared, vehicle, cfg, threads=2)
     assert len(results) == len(runs)
@@ -49,7 +49,7 @@ def test_batch_equals_estimate_for_every_run(runs: list[Any]) -> None:
 
 def test_estimate_long_in_chunks_equals_one_run(runs: list[Any]) -> None:
     vehicle = load_vehicle("X15")
-    cfg = FilterConfig()
+    cfg = FilterConfig(turbulence_fit=False)  # the batch uses the configured intensity
     flight, fc = runs[0]
     whole = batch.run_long(batch.prepare_run(flight, fc, vehicle, cfg), vehicle, cfg)
     for chunk in (500, 749):  # 1500 samples: even chunks; a last chunk of 2 samples

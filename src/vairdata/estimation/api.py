@@ -176,6 +176,21 @@ def estimate(
     aero = aero_model_of(vehicle, config)
     steps = inp.step_inputs()
     consider = config.aero_error and any(config.aero_consider_axes)
+    turbulence_scale = 1.0
+    if config.turbulence_fit and config.turbulence_sigma is None:
+        # Dryden intensity fitted to the log (covariance matching, docs/estimation.md).
+        from vairdata.estimation.turbulence_fit import applied_scale, fit_turbulence_scale
+
+        fitted, _passes = fit_turbulence_scale(
+            lambda: VadEkf(config, aero, inp.wind_sigma, inp.wind_scale_m),
+            inp.time, steps, inp.v_meas, inp.f_meas, inp.turb_sigma, config.turbulence_sigma_min,
+        )
+        turbulence_scale = applied_scale(fitted)
+        if turbulence_scale != 1.0:
+            inp.turb_sigma = np.maximum(inp.turb_sigma * turbulence_scale, config.turbulence_sigma_min)
+        inp.attrs = {
+            **inp.attrs, "turbulence_scale_fitted": float(fitted), "turbulence_scale": float(turbulence_scale)
+        }
     ekf = VadEkf(config, aero, inp.wind_sigma, inp.wind_scale_m)
     run = run_ekf(
         ekf, inp.time, steps, inp.v_meas, inp.f_meas, inp.turb_sigma,

@@ -89,6 +89,16 @@ class FilterConfig:
         ``none``, ``light``, ``moderate`` or ``severe`` (MIL-F-8785C, Eq. 5).
     turbulence_sigma
         Fixed Dryden intensity, m/s, instead of the altitude curve (``None``: curve).
+    turbulence_fit
+        Post-flight (``estimate``, methods ``ekf`` and ``smoother``) with the altitude
+        curve: scale the curve by one factor fitted to the log by covariance matching
+        (:mod:`vairdata.estimation.turbulence_fit`, a few extra filter passes), so that a
+        flight in lighter or heavier turbulence than ``turbulence_severity`` gets honest
+        bounds. The configured class is kept while the fitted factor is within a factor
+        1.6 of 1 (the fit's spread on the built-in missions). The estimate's attributes
+        ``turbulence_scale_fitted`` and ``turbulence_scale`` (applied) record it.
+        Streaming, the Monte Carlo batch and a fixed ``turbulence_sigma`` use the
+        intensity as configured.
     turbulence_sigma_min
         Floor of the Dryden intensity, m/s (keeps a little turbulence where the
         MIL-F-8785C curve is zero).
@@ -149,6 +159,7 @@ class FilterConfig:
     default_wind_scale_m: float = 3000.0
     turbulence_severity: str = "moderate"
     turbulence_sigma: float | None = None
+    turbulence_fit: bool = True
     turbulence_sigma_min: float = 0.05
     turbulence_length_m: float = 1750.0 * 0.3048
     tas_min: float = 5.0

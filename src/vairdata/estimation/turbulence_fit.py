@@ -1,0 +1,122 @@
+"""Fit the Dryden intensity to a flight log (post-flight, before the filter's final pass).
+
+The filter's turbulence model (Eq. 5, 29-32) takes its intensity from the MIL-F-8785C
+curve of a severity class (``FilterConfig.turbulence_severity``). A flight in lighter or
+heavier turbulence than that class gets bounds that are too wide or too narrow
+(docs/estimation.md, "Robustness": light turbulence against the moderate curve gave an
+RMS-error / RMS-sigma ratio of 0.24, severe turbulence 23-33 % of the samples inside
+2 sigma). Post-flight the whole log is there, so :func:`fit_turbulence_scale` scales the
+curve by one factor ``s`` chosen by covariance matching: for a stationary Gauss-Markov
+(Dryden) state of variance ``sigma^2``, the filtered estimate and its variance satisfy
+``E[x_hat^2] + E[P] = sigma^2``. With ``r(s)`` the mean over the log and the three
+channels of ``(x_hat^2 + P) / (s sigma)^2``, the fit solves ``log r(s) = 0`` by the secant
+method in ``log s`` (a few filter passes).
+
+The fit is not exact: the turbulence states also absorb other model errors. On the
+built-in missions in moderate turbulence (the filter's own class) it returned 0.69-1.52
+(JSBSim's gusts: 0.92-1.07 of the curve). So the configured class is kept unless the log
+contradicts it by more than that spread, a factor :data:`KEEP_WITHIN` (1.6) either way
+(:func:`applied_scale`); beyond it the fitted factor is used. Measured (dtft1/dtft2,
+docs/estimation.md): light turbulence 0.05-0.6, severe 3.2, and 2.0-2.2 where the truth's
+lift and drag were both 10 % above the ADB (the inflation then also covers that error).
+The streaming filter and the Monte Carlo batch use the curve as configured (they cannot
+look ahead).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vairdata.estimation import state as st
+
+FloatArray = NDArray[np.float64]
+
+#: Range of the fitted scale of the intensity curve.
+SCALE_MIN, SCALE_MAX = 0.02, 20.0
+#: Stop when ``|log r| <`` this (2 % in variance).
+TOLERANCE = 0.02
+#: Most filter passes of the fit.
+MAX_PASSES = 8
+#: The configured severity class is kept while the fitted factor is within this factor of 1.
+KEEP_WITHIN = 1.6
+#: Samples whose curve intensity is below this (m/s) do not enter the statistic (above
+#: about 65 kft the moderate curve is zero and only the floor remains).
+MIN_CURVE_SIGMA = 0.2
+
+
+def _passes(ekf_factory: Any, time: FloatArray, steps: list[Any], v_meas: FloatArray,
+            f_meas: FloatArray, base_sigma: FloatArray, floor: float) -> Any:  # fmt: skip
+    """A function ``scale -> log r(scale)`` running one forward pass per call."""
+    from vairdata.estimation.api import run_ekf
+
+    mask = base_sigma > MIN_CURVE_SIGMA
+    cols = np.arange(st.DU, st.DW + 1)
+
+    def log_ratio(scale: float) -> float:
+        sigma = np.maximum(base_sigma * scale, floor)
+        run = run_ekf(ekf_factory(), time, steps, v_meas, f_meas, sigma, store_for_smoother=False)
+        x = run.x[mask][:, cols]
+        P = run.P[mask][:, cols, cols] if run.P.ndim == 3 else run.P[mask][:, cols]
+        ratio = float(np.mean((x * x + P) / (sigma[mask, None] ** 2)))
+        return math.log(max(ratio, 1e-12))
+
+    return log_ratio
+
+
+def fit_turbulence_scale(
+    ekf_factory: Any,
+    time: FloatArray,
+    steps: list[Any],
+    v_meas: FloatArray,
+    f_meas: FloatArray,
+    base_sigma: FloatArray,
+    floor: float,
+) -> tuple[float, int]:
+    """Scale of the Dryden intensity curve that matches the log (module docstring).
+
+    Parameters
+    ----------
+    ekf_factory
+        Returns a fresh :class:`~vairdata.estimation.vad_ekf.VadEkf` for each pass.
+    time, steps, v_meas, f_meas
+        As for :func:`vairdata.estimation.api.run_ekf` (``f_meas`` screened).
+    base_sigma
+        The configured intensity per sample, m/s (N,).
+    floor
+        ``FilterConfig.turbulence_sigma_min``.
+
+    Returns
+    -------
+    scale, passes
+        The factor (1.0 when the log has no sample with ``base_sigma > 0.2`` m/s) and
+        the number of filter passes it took.
+    """
+    if not np.any(base_sigma > MIN_CURVE_SIGMA) or time.shape[0] < 100:
+        return 1.0, 0
+    g = _passes(ekf_factory, time, steps, v_meas, f_meas, base_sigma, floor)
+    lo, hi = math.log(SCALE_MIN), math.log(SCALE_MAX)
+    ls0, g0 = 0.0, g(1.0)
+    passes = 1
+    if abs(g0) < TOLERANCE:
+        return 1.0, passes
+    # First step: the fixed-point update s <- s sqrt(r); then secant steps in log s.
+    ls1 = min(max(0.5 * g0, lo), hi)
+    g1 = g(math.exp(ls1))
+    passes += 1
+    while abs(g1) >= TOLERANCE and passes < MAX_PASSES:
+        step = -g1 * (ls1 - ls0) / (g1 - g0) if g1 != g0 else 0.5 * g1
+        step = min(max(step, -1.4), 1.4)  # at most x4 per pass
+        ls0, g0 = ls1, g1
+        ls1 = min(max(ls1 + step, lo), hi)
+        g1 = g(math.exp(ls1))
+        passes += 1
+    return math.exp(ls1), passes
+
+
+def applied_scale(fitted: float) -> float:
+    """The factor applied to the intensity curve: 1 while ``fitted`` is within :data:`KEEP_WITHIN`."""
+    return 1.0 if abs(math.log(fitted)) < math.log(KEEP_WITHIN) else fitted

@@ -1,0 +1,71 @@
+"""The Dryden intensity fitted to a log (``FilterConfig.turbulence_fit``) against JSBSim's own gusts.
+
+JSBSim flies dtft1 through its Milspec turbulence (``atmosphere/turb-type`` 3) of a
+severity the filter is not told; the truth file holds JSBSim's gust components. The fit
+must find the ratio of the truth's gust power to the filter's moderate curve (an
+independent reference: JSBSim's turbulence, not the filter's) and give honest alpha bounds.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from vairdata.atmosphere.turbulence import dryden_sigma
+from vairdata.estimation import FilterConfig, estimate, evaluate
+
+
+@pytest.fixture(scope="module")
+def vehicle() -> Any:
+    from vairdata.aero import load_vehicle
+
+    return load_vehicle("X15")
+
+
+def _run(severity: str) -> Any:
+    from vairdata.atmosphere.forecast_field import GridForecastField
+    from vairdata.simulation.scenario import load_scenario
+    from vairdata.simulation.simulate import simulate
+
+    scenario = load_scenario("dtft1").with_overrides({"weather.turbulence.severity": severity})
+    res = simulate(scenario, seed=1)
+    return res, GridForecastField.from_grid(res.forecast_grid)
+
+
+@pytest.mark.parametrize("severity", ["light", "severe"])
+def test_fitted_intensity_follows_jsbsim_turbulence(vehicle: Any, severity: str) -> None:
+    res, forecast = _run(severity)
+    truth = res.truth
+    est = estimate(res.flight, forecast, vehicle, "ekf", FilterConfig())
+    scale = float(est.attrs["turbulence_scale"])
+    assert scale == float(est.attrs["turbulence_scale_fitted"])  # outside the kept band
+    # The truth's gust power relative to the filter's (moderate) curve, where it is defined.
+    curve = np.asarray(dryden_sigma(truth["alt"].values, "moderate"), dtype=float)
+    m = curve > 0.2
+    gusts = np.stack([truth[f"turbulence_{c}"].values for c in "uvw"], axis=1)
+    true_scale = float(np.sqrt(np.mean(gusts[m] ** 2 / curve[m, None] ** 2)))
+    assert abs(np.log(scale / true_scale)) < np.log(2.5), (scale, true_scale)
+    # and the bounds follow: alpha inside 2 sigma, and not inflated
+    fixed = estimate(res.flight, forecast, vehicle, "ekf", FilterConfig(turbulence_fit=False))
+    r_fit, r_fixed = evaluate(est, truth, 15.0), evaluate(fixed, truth, 15.0)
+    assert r_fit["alpha"]["within_2sigma"] >= 0.85
+    ratio = r_fit["alpha"]["rms"] / r_fit["alpha"]["sigma_rms"]
+    ratio_fixed = r_fixed["alpha"]["rms"] / r_fixed["alpha"]["sigma_rms"]
+    if severity == "light":
+        assert ratio > 1.5 * ratio_fixed  # the moderate curve's bounds were too wide
+    else:
+        assert r_fit["alpha"]["within_2sigma"] > r_fixed["alpha"]["within_2sigma"] + 0.3
+    assert "turbulence_scale" not in fixed.attrs
+
+
+def test_the_configured_class_is_kept_near_it(vehicle: Any) -> None:
+    """Moderate turbulence (the filter's class): the fit stays within its band, nothing changes."""
+    res, forecast = _run("moderate")
+    flight = res.flight
+    est = estimate(flight, forecast, vehicle, "ekf", FilterConfig())
+    fitted = float(est.attrs["turbulence_scale_fitted"])
+    assert 1 / 1.6 < fitted < 1.6 and est.attrs["turbulence_scale"] == 1.0
+    fixed = estimate(flight, forecast, vehicle, "ekf", FilterConfig(turbulence_fit=False))
+    np.testing.assert_array_equal(est["alpha"].values, fixed["alpha"].values)
