@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, Literal
 
 import numpy as np
@@ -181,10 +182,11 @@ def estimate(
         # Dryden intensity fitted to the log (covariance matching, docs/estimation.md).
         from vairdata.estimation.turbulence_fit import applied_scale, fit_turbulence_scale
 
-        fitted, _passes = fit_turbulence_scale(
-            lambda: VadEkf(config, aero, inp.wind_sigma, inp.wind_scale_m),
-            inp.time, steps, inp.v_meas, inp.f_meas, inp.turb_sigma, config.turbulence_sigma_min,
+        passes = ekf_runner(
+            VadEkf(config, aero, inp.wind_sigma, inp.wind_scale_m), inp.time, steps, inp.v_meas, inp.f_meas,
+            store_for_smoother=False,
         )
+        fitted, _passes = fit_turbulence_scale(passes, inp.turb_sigma, config.turbulence_sigma_min)
         turbulence_scale = applied_scale(fitted)
         if turbulence_scale != 1.0:
             inp.turb_sigma = np.maximum(inp.turb_sigma * turbulence_scale, config.turbulence_sigma_min)
@@ -218,11 +220,23 @@ def run_ekf(
     store_for_smoother: bool = True,
 ) -> EkfRun:
     """The forward pass on the configured backend (``FilterConfig.backend``)."""
-    if ekf.config.backend == "kernel":
-        from vairdata.estimation.kernel.ekf import run_ekf_auto
+    return ekf_runner(ekf, time, steps, v_meas, f_meas, store_for_smoother)(turb_sigma)
 
-        return run_ekf_auto(ekf, time, steps, v_meas, f_meas, turb_sigma, store_for_smoother)
-    return run_ekf_python(ekf, time, steps, v_meas, f_meas, turb_sigma, store_for_smoother)
+
+def ekf_runner(
+    ekf: VadEkf,
+    time: FloatArray,
+    steps: list[Any],
+    v_meas: FloatArray,
+    f_meas: FloatArray,
+    store_for_smoother: bool = True,
+) -> Callable[[FloatArray], EkfRun]:
+    """``turb_sigma -> EkfRun``: forward passes of one log, set up once (:func:`run_ekf`)."""
+    if ekf.config.backend == "kernel":
+        from vairdata.estimation.kernel.ekf import ekf_runner as kernel_runner
+
+        return kernel_runner(ekf, time, steps, v_meas, f_meas, store_for_smoother)
+    return lambda turb_sigma: run_ekf_python(ekf, time, steps, v_meas, f_meas, turb_sigma, store_for_smoother)
 
 
 def _consider_smoother(

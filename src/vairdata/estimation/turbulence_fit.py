@@ -26,6 +26,7 @@ look ahead).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -48,42 +49,16 @@ KEEP_WITHIN = 1.6
 MIN_CURVE_SIGMA = 0.2
 
 
-def _passes(ekf_factory: Any, time: FloatArray, steps: list[Any], v_meas: FloatArray,
-            f_meas: FloatArray, base_sigma: FloatArray, floor: float) -> Any:  # fmt: skip
-    """A function ``scale -> log r(scale)`` running one forward pass per call."""
-    from vairdata.estimation.api import run_ekf
-
-    mask = base_sigma > MIN_CURVE_SIGMA
-    cols = np.arange(st.DU, st.DW + 1)
-
-    def log_ratio(scale: float) -> float:
-        sigma = np.maximum(base_sigma * scale, floor)
-        run = run_ekf(ekf_factory(), time, steps, v_meas, f_meas, sigma, store_for_smoother=False)
-        x = run.x[mask][:, cols]
-        P = run.P[mask][:, cols, cols] if run.P.ndim == 3 else run.P[mask][:, cols]
-        ratio = float(np.mean((x * x + P) / (sigma[mask, None] ** 2)))
-        return math.log(max(ratio, 1e-12))
-
-    return log_ratio
-
-
 def fit_turbulence_scale(
-    ekf_factory: Any,
-    time: FloatArray,
-    steps: list[Any],
-    v_meas: FloatArray,
-    f_meas: FloatArray,
-    base_sigma: FloatArray,
-    floor: float,
+    run_pass: Callable[[FloatArray], Any], base_sigma: FloatArray, floor: float
 ) -> tuple[float, int]:
     """Scale of the Dryden intensity curve that matches the log (module docstring).
 
     Parameters
     ----------
-    ekf_factory
-        Returns a fresh :class:`~vairdata.estimation.vad_ekf.VadEkf` for each pass.
-    time, steps, v_meas, f_meas
-        As for :func:`vairdata.estimation.api.run_ekf` (``f_meas`` screened).
+    run_pass
+        One forward pass over the log (screened measurements) for an intensity per
+        sample: :func:`vairdata.estimation.api.ekf_runner`.
     base_sigma
         The configured intensity per sample, m/s (N,).
     floor
@@ -95,9 +70,19 @@ def fit_turbulence_scale(
         The factor (1.0 when the log has no sample with ``base_sigma > 0.2`` m/s) and
         the number of filter passes it took.
     """
-    if not np.any(base_sigma > MIN_CURVE_SIGMA) or time.shape[0] < 100:
+    mask = base_sigma > MIN_CURVE_SIGMA
+    if not np.any(mask) or base_sigma.shape[0] < 100:
         return 1.0, 0
-    g = _passes(ekf_factory, time, steps, v_meas, f_meas, base_sigma, floor)
+    cols = np.arange(st.DU, st.DW + 1)
+
+    def g(scale: float) -> float:
+        """``log r(scale)``: one pass."""
+        sigma = np.maximum(base_sigma * scale, floor)
+        run = run_pass(sigma)
+        x = run.x[mask][:, cols]
+        P = run.P[mask][:, cols, cols]
+        return math.log(max(float(np.mean((x * x + P) / (sigma[mask, None] ** 2))), 1e-12))
+
     lo, hi = math.log(SCALE_MIN), math.log(SCALE_MAX)
     ls0, g0 = 0.0, g(1.0)
     passes = 1

@@ -30,6 +30,7 @@ wrappers refuse such a configuration (:class:`NotImplementedError`).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -920,6 +921,40 @@ def run_ekf_fast(
     return EkfRun(x_out, P_out, x_pred, P_pred, F_out, nis, innov, quality)
 
 
+def ekf_runner(
+    ekf: Any,
+    time: FloatArray,
+    inputs: list[Any],
+    v_meas: FloatArray,
+    f_meas: FloatArray,
+    store_for_smoother: bool = True,
+) -> Callable[[FloatArray], Any]:
+    """A function ``turb_sigma -> EkfRun``: :func:`run_ekf_auto` for repeated passes of one log.
+
+    The compiled model and the input matrix are built once; each call sets the Dryden
+    intensity column and runs the whole log from ``ekf.prior`` (e.g. the passes of
+    :mod:`vairdata.estimation.turbulence_fit`). Falls back to the Python ``run_ekf`` as
+    :func:`run_ekf_auto` does.
+    """
+    from vairdata.estimation.vad_ekf import run_ekf
+
+    try:
+        model = CompiledModel(
+            _vehicle_of(ekf.aero), ekf.config, ekf.wind_sigma, ekf.wind_scale_m, _representation_of(ekf)
+        )
+    except NotImplementedError:
+        return lambda turb_sigma: run_ekf(ekf, time, inputs, v_meas, f_meas, turb_sigma, store_for_smoother)
+    U = input_matrix_from_steps(inputs, np.zeros(len(inputs)), model.control_names)
+
+    def run(turb_sigma: FloatArray) -> Any:
+        U[:, U_TURB] = turb_sigma
+        return run_ekf_fast(
+            ekf, time, inputs, v_meas, f_meas, turb_sigma, store_for_smoother, U=U, model=model
+        )
+
+    return run
+
+
 def run_ekf_auto(
     ekf: Any,
     time: FloatArray,
@@ -936,12 +971,4 @@ def run_ekf_auto(
     Falls back for an aero model that is not a vairdata Vehicle (e.g. a test's toy model), the
     ``spline`` representation, ``force_iterations > 1`` or an ADB construct the kernel lacks.
     """
-    from vairdata.estimation.vad_ekf import run_ekf
-
-    try:
-        model = CompiledModel(
-            _vehicle_of(ekf.aero), ekf.config, ekf.wind_sigma, ekf.wind_scale_m, _representation_of(ekf)
-        )
-    except NotImplementedError:
-        return run_ekf(ekf, time, inputs, v_meas, f_meas, turb_sigma, store_for_smoother)
-    return run_ekf_fast(ekf, time, inputs, v_meas, f_meas, turb_sigma, store_for_smoother, model=model)
+    return ekf_runner(ekf, time, inputs, v_meas, f_meas, store_for_smoother)(turb_sigma)
