@@ -3,15 +3,23 @@
 The flight dynamics are JSBSim's; the guidance (which angle of attack and bank to fly,
 phase by phase) and the control (surface deflections) are ours. The truth aircraft is
 flown without its JSBSim ``<flight_control>`` and ``<autopilot>``: the loops below
-write the surface positions the aerodynamics read (``fcs/elevator-pos-rad``,
-``fcs/left-aileron-pos-rad``, ``fcs/rudder-pos-rad`` for the X15) through a
-first-order, rate-limited actuator.
+compute three commands (pitch ``de``, roll ``da``, yaw ``dr``, rad) and write them to
+the aircraft's own surfaces (:class:`Surface`: for the X15 ``fcs/elevator-pos-rad``,
+``fcs/left-aileron-pos-rad``, ``fcs/rudder-pos-rad``; for another aircraft whatever
+its aerodynamics read, found and signed by :mod:`vairdata.simulation.jsbsim_flight`)
+through a first-order, rate-limited actuator. Each surface takes
+``pitch * de + roll * da + yaw * dr`` with per-surface mixing factors (+-1 or 0), so
+that an elevon or a differential tail serves two axes.
+
+Sign convention of the commands (the X15's own, kept for every aircraft by the signs of
+the mixing factors): positive ``de`` pitches nose down, positive ``da`` rolls right,
+positive ``dr`` yaws nose left.
 
 Control laws (all angles in rad):
 
 - pitch: ``de = k_ff alpha_c + K_a (alpha - alpha_c) + K_i int(alpha - alpha_c) + K_q q``,
   with ``k_ff = Cm_alpha / -Cm_de`` (X15: -1.2 / 1.6) the trim slope; the integrator
-  runs only above a dynamic pressure and while the elevator is not saturated;
+  runs only above a dynamic pressure and while the pitch command is not saturated;
 - roll: ``da = K_phi (phi_c - phi) - K_p p`` (the bank term faded out in a near-vertical
   dive, where the Euler roll angle is degenerate);
 - yaw: ``dr = K_r r - K_beta beta`` (yaw damper, optional sideslip feedback).
@@ -31,12 +39,65 @@ from typing import Any
 
 import numpy as np
 
-#: X15 control surfaces: (property the aerodynamics read, min, max) in rad.
-X15_SURFACES: dict[str, tuple[str, float, float]] = {
-    "elevator": ("fcs/elevator-pos-rad", -0.26, 0.61),
-    "aileron": ("fcs/left-aileron-pos-rad", -0.35, 0.35),
-    "rudder": ("fcs/rudder-pos-rad", -0.52, 0.52),
-}
+
+@dataclass(frozen=True)
+class Surface:
+    """One control surface of the truth aircraft and how the three commands drive it.
+
+    Attributes
+    ----------
+    key
+        The surface's base name (``elevator``, ``left-aileron``, ``dht-left`` ...).
+    prop
+        Its JSBSim position property in rad (``fcs/elevator-pos-rad``).
+    lo, hi
+        Position limits, rad.
+    pitch, roll, yaw
+        Mixing factors: position command ``pitch * de + roll * da + yaw * dr``.
+    forms
+        Other properties of the same position the aerodynamics read, each written
+        with it: ``("norm", "fcs/elevator-pos-norm")``, ``("mag", ...)``, ``("deg", ...)``.
+    """
+
+    key: str
+    prop: str
+    lo: float
+    hi: float
+    pitch: float = 0.0
+    roll: float = 0.0
+    yaw: float = 0.0
+    forms: tuple[tuple[str, str], ...] = ()
+
+    def command(self, de: float, da: float, dr: float) -> float:
+        """The position command (rad, not yet limited) for the three axis commands."""
+        total = 0.0
+        terms = [(c, u) for c, u in ((self.pitch, de), (self.roll, da), (self.yaw, dr)) if c != 0.0]
+        if len(terms) == 1 and terms[0][0] == 1.0:
+            return terms[0][1]  # the common case, exactly (X15: today's numbers)
+        for c, u in terms:
+            total += c * u
+        return total
+
+    def form_value(self, kind: str, pos: float) -> float:
+        """Value of another form of this position: ``norm`` (zero-centred, +-1 at the limits),
+        ``mag`` (absolute value, rad) or ``deg``."""
+        if kind == "mag":
+            return abs(pos)
+        if kind == "deg":
+            return math.degrees(pos)
+        if kind == "norm":
+            return pos / self.hi if pos >= 0.0 else pos / -self.lo
+        raise ValueError(f"unknown form {kind!r}")
+
+
+#: X15 control surfaces (limits from its flight_control clipto; signs verified by
+#: probing JSBSim's moments, see tests): the surfaces the guidance flew before it knew
+#: other aircraft, kept as the default of :class:`Guidance`.
+X15_SURFACES: tuple[Surface, ...] = (
+    Surface("elevator", "fcs/elevator-pos-rad", -0.26, 0.61, pitch=1.0),
+    Surface("aileron", "fcs/left-aileron-pos-rad", -0.35, 0.35, roll=1.0),
+    Surface("rudder", "fcs/rudder-pos-rad", -0.52, 0.52, yaw=1.0),
+)
 
 COS_60 = math.cos(math.radians(60.0))
 COS_75 = math.cos(math.radians(75.0))
@@ -87,17 +148,44 @@ class Guidance:
         The scenario's ``[guidance]`` table (gains and ``phases``).
     dt
         Step, s.
+    controls
+        The aircraft's surfaces (default: the X15's).
+    elevator_per_alpha
+        Trim slope ``k_ff`` (rad of ``de`` per rad of alpha); ``None`` takes the
+        config's ``elevator_per_alpha`` (``"auto"``: the X15's, with the X15's surfaces).
     """
 
     config: dict[str, Any]
     dt: float
+    controls: tuple[Surface, ...] = X15_SURFACES
+    elevator_per_alpha: float | None = None
     phase_index: int = 0
     phase_start: float = 0.0
     integrator: float = 0.0
     alpha_cmd: float | None = None
     bank_cmd: float = 0.0
-    surfaces: dict[str, float] = field(default_factory=lambda: {k: 0.0 for k in X15_SURFACES})
+    surfaces: dict[str, float] = field(default_factory=dict)
     phase_log: list[tuple[float, str]] = field(default_factory=list)
+    pitch_range: tuple[float, float] = field(default=(-math.inf, math.inf), init=False)
+
+    def __post_init__(self) -> None:
+        if not self.surfaces:
+            self.surfaces = {s.key: 0.0 for s in self.controls}
+        if self.elevator_per_alpha is None:
+            slope = self.config["elevator_per_alpha"]
+            if isinstance(slope, str):  # "auto": only the X15's is known without a probe
+                if self.controls != X15_SURFACES:
+                    raise ValueError("elevator_per_alpha 'auto' needs the probed slope for this aircraft")
+                slope = X15_ELEVATOR_PER_ALPHA
+            self.elevator_per_alpha = float(slope)
+        # Range of the pitch command that no pitch surface clips (X15: the elevator's).
+        lo, hi = -math.inf, math.inf
+        for s in self.controls:
+            if s.pitch > 0.0:
+                lo, hi = max(lo, s.lo / s.pitch), min(hi, s.hi / s.pitch)
+            elif s.pitch < 0.0:
+                lo, hi = max(lo, s.hi / s.pitch), min(hi, s.lo / s.pitch)
+        self.pitch_range = (lo, hi)
 
     @property
     def phases(self) -> list[dict[str, Any]]:
@@ -151,9 +239,11 @@ class Guidance:
         boost = min(max(cfg["schedule_qbar_pa"] / max(s.qbar, 1.0), 1.0), MAX_GAIN_BOOST)
 
         error = s.alpha - alpha_cmd
-        _name, lo, hi = X15_SURFACES["elevator"]
+        lo, hi = self.pitch_range
+        k_ff = self.elevator_per_alpha
+        assert k_ff is not None
         de = (
-            cfg["elevator_per_alpha"] * alpha_cmd
+            k_ff * alpha_cmd
             + boost * (cfg["alpha_gain"] * error + cfg["pitch_rate_gain"] * s.q)
             + cfg["alpha_integral_gain"] * self.integrator
         )
@@ -167,17 +257,17 @@ class Guidance:
         fade = min(max((math.cos(s.pitch) - COS_75) / (COS_60 - COS_75), 0.0), 1.0)
         da = boost * (fade * cfg["bank_gain"] * bank_error - cfg["roll_rate_gain"] * s.p)
         dr = boost * (cfg["yaw_rate_gain"] * s.r - cfg["sideslip_gain"] * s.beta)
-        commands = {"elevator": de, "aileron": da, "rudder": dr}
-        return self._actuate(commands)
+        return self._actuate(de, da, dr)
 
-    def _actuate(self, commands: dict[str, float]) -> dict[str, float]:
+    def _actuate(self, de: float, da: float, dr: float) -> dict[str, float]:
         cfg = self.config
         tau = cfg["actuator_time_constant_s"]
         rate = math.radians(cfg["actuator_rate_limit_deg_s"]) * self.dt
         gain = 1.0 if tau <= 0.0 else -math.expm1(-self.dt / tau)
-        for key, (_prop, lo, hi) in X15_SURFACES.items():
-            cmd = min(max(commands[key], lo), hi)
-            pos = self.surfaces[key]
+        for s in self.controls:
+            lo, hi = s.lo, s.hi
+            cmd = min(max(s.command(de, da, dr), lo), hi)
+            pos = self.surfaces[s.key]
             move = min(max(gain * (cmd - pos), -rate), rate)
-            self.surfaces[key] = min(max(pos + move, lo), hi)
+            self.surfaces[s.key] = min(max(pos + move, lo), hi)
         return dict(self.surfaces)

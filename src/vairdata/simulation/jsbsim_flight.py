@@ -1,10 +1,15 @@
 """The JSBSim side of a simulated mission: truth aircraft, initial conditions, the loop.
 
-The truth aircraft is a copy of the bundled JSBSim model written to a temporary
+The truth aircraft is a copy of a bundled JSBSim model (the X15 or any other aircraft
+whose aerodynamics :mod:`vairdata.aero.jsbsim_import` accepts) written to a temporary
 directory, with
 
 - its ``<flight_control>`` and ``<autopilot>`` removed (our guidance writes the
-  surface positions, :mod:`vairdata.simulation.guidance`);
+  surface positions, :mod:`vairdata.simulation.guidance`); the surfaces are the ``fcs/``
+  properties its aerodynamics read (:func:`find_surfaces`), classified by name into
+  pitch, roll and yaw controls, limited by the aircraft's own ``clipto``/``range``
+  (:func:`surface_limits`) and signed by probing JSBSim's aerodynamic moments
+  (:func:`probe_controls`), which also give the trim slope ``Cm_alpha / -Cm_de``;
 - every aerodynamic function of an axis multiplied by the scenario's scale factor for
   that axis (``vehicle.aero_scale``: lift, drag, side, roll, pitch, yaw), so that the
   estimator's aerodynamic model (the unmodified X15) is wrong the way real ones are;
@@ -18,10 +23,18 @@ so that ``TAS_body = C_body_from_ned (V_NED - W)`` reproduces JSBSim's
 
 Specific force is ``forces/fb{x,y,z}-total-lbs / inertia/mass-slugs`` (the total
 non-gravitational force: JSBSim's ``accelerations/N*`` lag one step).
+
+Every engine is cut (``propulsion/cutoff_cmd``, ``propulsion/engine[i]/set-running = 0``),
+the gear is up, and every other ``fcs/``/``gear/`` input of the aerodynamics (flaps,
+speedbrake, spoilers ...) is held at the value the importer assumes when a flight log
+lacks it (its ``<property value=...>`` declaration, else ``OTHER_DEFAULTS``, else 0), so
+that the truth and the estimator's model agree on them.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 import os
 import shutil
@@ -35,11 +48,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from vairdata.aero.names import control_name_from_property
 from vairdata.atmosphere.standard import standard_atmosphere
 from vairdata.constants import FT_TO_M, G0, GAMMA_AIR, LBF_TO_N, PSF_TO_PA, R_AIR, RANKINE_TO_K, SLUG_TO_KG
-from vairdata.errors import VairdataError
+from vairdata.errors import InputError, VairdataError
 from vairdata.frames import C_body_from_ned, tas_body_from_air_data
-from vairdata.simulation.guidance import X15_SURFACES, FlightState, Guidance
+from vairdata.simulation.guidance import X15_ELEVATOR_PER_ALPHA, FlightState, Guidance, Surface
 from vairdata.simulation.weather import TrueWeather
 
 FloatArray = NDArray[np.float64]
@@ -91,9 +105,6 @@ RECORD: tuple[tuple[str, str, float], ...] = (
     ("u_body", "velocities/u-fps", FT_TO_M),
     ("v_body", "velocities/v-fps", FT_TO_M),
     ("w_body", "velocities/w-fps", FT_TO_M),
-    ("delta_elevator", "fcs/elevator-pos-rad", 1.0),
-    ("delta_left_aileron", "fcs/left-aileron-pos-rad", 1.0),
-    ("delta_rudder", "fcs/rudder-pos-rad", 1.0),
 )
 
 
@@ -104,15 +115,43 @@ class RawFlight:
     data: dict[str, FloatArray]
     phases: list[tuple[float, str]] = field(default_factory=list)
     control_properties: dict[str, str] = field(default_factory=dict)
+    """Contract name -> property of every surface position recorded (``data['delta_*']``)."""
+    logged_controls: tuple[str, ...] = ()
+    """The controls the vehicle's imported ADB reads: the flight log's ``delta_*``."""
+    elevator_per_alpha: float = math.nan
+    """The trim slope the guidance used."""
+    surfaces: tuple[Surface, ...] = ()
+    """The surfaces the guidance drove, with their mixing factors and limits."""
 
 
-def truth_aircraft_xml(source_xml: str, aero_scale: dict[str, float], mass_scale: float) -> str:
-    """The truth aircraft's XML: FCS removed, aerodynamics and mass scaled."""
+def truth_aircraft_xml(
+    source_xml: str,
+    aero_scale: dict[str, float],
+    mass_scale: float,
+    folder: Path | None = None,
+    drop_systems: tuple[int, ...] = (),
+) -> str:
+    """The truth aircraft's XML: FCS removed, aerodynamics and mass scaled.
+
+    Also removed: the ``<system>`` elements of index ``drop_systems`` (a flight control
+    written as systems) and the ``<output>`` directives (files, sockets). An
+    ``<aerodynamics file=...>`` (looked up in ``folder``) is written inline first.
+    """
     root = ET.fromstring(source_xml)
-    for tag in ("flight_control", "autopilot"):
+    systems = root.findall("system")
+    for index in drop_systems:
+        root.remove(systems[index])
+    for tag in ("flight_control", "autopilot", "output"):
         for element in root.findall(tag):
             root.remove(element)
     aero = root.find("aerodynamics")
+    if aero is not None and aero.get("file") and folder is not None:
+        inline = _aero_element(root, folder)
+        if inline is not None:
+            index = list(root).index(aero)
+            root.remove(aero)
+            root.insert(index, inline)
+            aero = inline
     if aero is not None:
         for key, axes in AXIS_NAMES.items():
             scale = float(aero_scale.get(key, 1.0))
@@ -137,6 +176,470 @@ def truth_aircraft_xml(source_xml: str, aero_scale: dict[str, float], mass_scale
     return ET.tostring(root, encoding="unicode")
 
 
+#: Words of a surface's name and the axes (pitch, roll, yaw) it may serve; the first
+#: word found in the name decides (``ruddervator`` before ``rudder``).
+AXIS_WORDS: tuple[tuple[str, tuple[bool, bool, bool]], ...] = (
+    ("elevon", (True, True, False)),
+    ("taileron", (True, True, False)),
+    ("dht", (True, True, False)),  # differential horizontal tail
+    ("ruddervator", (True, False, True)),
+    ("stabilator", (True, False, False)),
+    ("canard", (True, False, False)),
+    ("elevator", (True, False, False)),
+    ("flaperon", (False, True, False)),
+    ("aileron", (False, True, False)),
+    ("rudder", (False, False, True)),
+)
+#: Names that are never a surface position (trim, commands, tabs).
+NOT_A_SURFACE = ("trim", "cmd", "tab")
+#: Limits (rad) of a surface whose flight_control gives none: 20 deg for pitch and roll
+#: surfaces, 30 deg for rudders (the X15's aileron and rudder limits).
+DEFAULT_LIMITS: dict[str, tuple[float, float]] = {
+    "pitch": (-0.35, 0.35),
+    "roll": (-0.35, 0.35),
+    "yaw": (-0.52, 0.52),
+    "none": (-0.35, 0.35),
+}
+#: Surfaces whose rad, deg and mag forms JSBSim's FGFCS keeps consistent by itself
+#: (its ``SetDePos`` and siblings); their ``-pos-norm`` form is separate storage.
+FGFCS_SURFACES = frozenset(
+    {"elevator", "left-aileron", "right-aileron", "rudder", "flap", "speedbrake", "spoiler"}
+)
+#: Components a surface limit is searched through, upstream of the one writing the position.
+_PASS_THROUGH = frozenset({"lag_filter", "actuator", "lead_lag_filter", "second_order_filter"})
+#: Known trim slopes (Cm_alpha / -Cm_de), used by ``elevator_per_alpha = "auto"`` instead of
+#: the probe: the X15's from its tables, kept so that its missions stay as they were.
+KNOWN_TRIM_SLOPES: dict[str, float] = {"X15": X15_ELEVATOR_PER_ALPHA}
+
+
+@dataclass(frozen=True)
+class AircraftModel:
+    """What the simulator needs of a bundled JSBSim aircraft (see :func:`aircraft_model`)."""
+
+    name: str
+    folder: Path
+    source_xml: str
+    surfaces: tuple[Surface, ...]
+    """Every ``fcs/`` position the aerodynamics read, with candidate axes (unsigned:
+    factor 1.0 for each axis its name allows) and limits."""
+    fixed: tuple[tuple[str, float], ...]
+    """Other ``fcs/``/``gear/`` inputs of the aerodynamics and the value they are held at."""
+    adb_controls: tuple[tuple[str, str], ...]
+    """Contract name -> property of the controls the imported ADB reads (the flight log's)."""
+    limits_found: tuple[str, ...] = ()
+    """Keys of the surfaces whose limits came from the aircraft's own flight_control."""
+    fcs_systems: tuple[int, ...] = ()
+    """Indices (among the ``<system>`` elements) of the systems that write a surface
+    position: the aircraft's flight control written as a system, removed like it."""
+
+
+def jsbsim_aircraft_folder(name: str) -> Path:
+    """The folder of a bundled JSBSim aircraft (``<root>/aircraft/NAME/NAME.xml``)."""
+    import jsbsim
+
+    root = Path(jsbsim.get_default_root_dir()) / "aircraft"
+    if not name or "/" in name or "\\" in name or name.startswith("."):
+        raise ValueError(f"not a bundled JSBSim aircraft name: {name!r}")
+    folder = root / name
+    if not (folder / f"{name}.xml").is_file():
+        raise ValueError(f"no bundled JSBSim aircraft {name!r} (the names are the folders of {root})")
+    return folder
+
+
+def _aero_element(root: ET.Element, folder: Path) -> ET.Element | None:
+    """The ``<aerodynamics>`` element, read from its ``file=`` if it has one."""
+    aero = root.find("aerodynamics")
+    if aero is None or not aero.get("file"):
+        return aero
+    ref = str(aero.get("file"))
+    for cand in (folder / ref, folder / f"{ref}.xml"):
+        if cand.is_file():
+            return ET.parse(cand).getroot()
+    return None
+
+
+def _aero_properties(aero: ET.Element) -> set[str]:
+    """Every property the aerodynamics read (``<property>``, ``<p>``, ``<independentVar>``)."""
+    props = set()
+    for el in aero.iter():
+        if el.tag in ("property", "p", "independentVar") and el.text and el.text.strip():
+            props.add(el.text.strip().lstrip("-"))
+    return props
+
+
+def _surface_form(prop: str) -> tuple[str, str, str] | None:
+    """``(base, form, rad property)`` of an ``fcs/`` position property, else None.
+
+    ``fcs/X-pos-rad`` -> ``(X, rad, fcs/X-pos-rad)``; ``-pos-deg`` and ``-pos-norm`` the same
+    base; ``fcs/mag-X-pos-rad`` -> ``(X, mag, ...)``; a plain ``fcs/X-rad`` (``flaperon-mix-rad``)
+    -> ``(X, rad, fcs/X-rad)`` and its ``fcs/mag-X-rad``.
+    """
+    if not prop.startswith("fcs/"):
+        return None
+    rest = prop[len("fcs/") :]
+    mag = rest.startswith("mag-")
+    if mag:
+        rest = rest[len("mag-") :]
+    for suffix, form in (("-pos-rad", "rad"), ("-pos-deg", "deg"), ("-pos-norm", "norm")):
+        if rest.endswith(suffix):
+            base = rest[: -len(suffix)]
+            if mag and form != "rad":
+                return None
+            return base, "mag" if mag else form, f"fcs/{base}-pos-rad"
+    if rest.endswith("-rad"):
+        base = rest[: -len("-rad")]
+        return base, "mag" if mag else "rad", f"fcs/{base}-rad"
+    return None
+
+
+def _component_property(el: ET.Element) -> str | None:
+    name = el.get("name")
+    if not name:
+        return None
+    if "/" in name:
+        return name.strip()
+    # JSBSim's FGPropertyManager::mkPropertyName(name, lowercase=true).
+    out = name.strip().lower().replace(" ", "-")
+    return "fcs/" + "".join(c for c in out if c.isalnum() or c in "-_.")
+
+
+def _system_roots(root: ET.Element, folder: Path) -> list[tuple[ET.Element, ET.Element]]:
+    """``(<system> element in the aircraft file, its content)`` for every system, inline or
+    from its file (the aircraft's ``Systems/`` folder, then JSBSim's ``systems/``)."""
+    import jsbsim
+
+    shared = Path(jsbsim.get_default_root_dir()) / "systems"
+    out = []
+    for system in root.findall("system"):
+        ref = system.get("file")
+        if not ref:
+            out.append((system, system))
+            continue
+        for cand in (
+            folder / "Systems" / f"{ref}.xml",
+            folder / "Systems" / ref,
+            folder / f"{ref}.xml",
+            shared / f"{ref}.xml",
+        ):
+            if cand.is_file():
+                try:
+                    out.append((system, ET.parse(cand).getroot()))
+                except ET.ParseError:
+                    pass
+                break
+    return out
+
+
+def _written(section: ET.Element) -> dict[str, ET.Element]:
+    """Property -> the component writing it (by ``<output>`` or by name) in a section."""
+    out: dict[str, ET.Element] = {}
+    for channel in section.iter("channel"):
+        for comp in channel:
+            targets = [o.text.strip() for o in comp.findall("output") if o.text]
+            own = _component_property(comp)
+            for target in [*targets, *([own] if own else [])]:
+                out.setdefault(target, comp)
+    return out
+
+
+def _components(root: ET.Element, folder: Path) -> dict[str, ET.Element]:
+    """Property written -> component, over the flight_control, autopilot and systems."""
+    out: dict[str, ET.Element] = {}
+    sections = [*root.findall("flight_control"), *root.findall("autopilot")]
+    sections += [content for _el, content in _system_roots(root, folder)]
+    for section in sections:
+        for prop, comp in _written(section).items():
+            out.setdefault(prop, comp)
+    return out
+
+
+def _min_max(el: ET.Element | None) -> tuple[float, float] | None:
+    if el is None:
+        return None
+    lo_el, hi_el = el.find("min"), el.find("max")
+    try:
+        lo = float((lo_el.text or "").strip()) if lo_el is not None else math.nan
+        hi = float((hi_el.text or "").strip()) if hi_el is not None else math.nan
+    except ValueError:
+        return None
+    if not (math.isfinite(lo) and math.isfinite(hi)) or not (-1.6 <= lo <= 0.0 < hi <= 1.6):
+        return None
+    return lo, hi
+
+
+def surface_limits(components: dict[str, ET.Element], prop: str) -> tuple[float, float] | None:
+    """Position limits (rad) of ``prop`` from the aircraft's flight_control, or None.
+
+    The component writing ``prop`` (by ``<output>`` or by name): its ``<clipto>``, or its
+    ``<range>`` if it is an ``aerosurface_scale``, or the ``<traverse>`` positions of a
+    ``kinematic``; through a filter or actuator without limits, the component feeding it.
+    X15: the ``clipto`` of ``Elevator Positioning`` behind the elevator's lag filter.
+    """
+    for _depth in range(5):
+        comp = components.get(prop)
+        if comp is None:
+            return None
+        found = _min_max(comp.find("clipto"))
+        if found is None and comp.tag == "aerosurface_scale":
+            found = _min_max(comp.find("range"))
+        if found is None and comp.tag == "kinematic":
+            settings = [s.find("position") for s in comp.iter("setting")]
+            try:
+                pos = [float((p.text or "").strip()) for p in settings if p is not None]
+            except ValueError:
+                pos = []
+            if len(pos) >= 2 and -1.6 <= min(pos) <= 0.0 < max(pos) <= 1.6:
+                found = (min(pos), max(pos))
+        if found is not None:
+            return found
+        inputs = [i.text.strip().lstrip("-") for i in comp.findall("input") if i.text]
+        if comp.tag not in _PASS_THROUGH or not inputs:
+            return None
+        prop = inputs[0]
+    return None
+
+
+def _axes_of(base: str) -> tuple[bool, bool, bool]:
+    if any(word in base for word in NOT_A_SURFACE):
+        return (False, False, False)
+    for word, axes in AXIS_WORDS:
+        if word in base:
+            return axes
+    return (False, False, False)
+
+
+@functools.lru_cache(maxsize=32)
+def aircraft_model(name: str) -> AircraftModel:
+    """Surfaces, held inputs and ADB controls of a bundled JSBSim aircraft.
+
+    Raises
+    ------
+    ValueError
+        Not a bundled aircraft, or its aerodynamics are not accepted by the importer
+        (one line: the importer's message).
+    """
+    from vairdata.aero.jsbsim_import import OTHER_DEFAULTS, import_jsbsim
+
+    folder = jsbsim_aircraft_folder(name)
+    try:
+        parts = import_jsbsim(name)
+    except InputError as exc:
+        first = str(exc.reason).splitlines()[0] if str(exc.reason) else "not importable"
+        where = Path(str(exc.path)).name if exc.path else ""
+        raise ValueError(
+            f"the aerodynamics of JSBSim aircraft {name!r} are not accepted by the importer "
+            f"({where}{': ' if where else ''}{first})"
+        ) from None
+    source = (folder / f"{name}.xml").read_text(encoding="utf-8", errors="replace")
+    root = ET.fromstring(source)
+    aero = _aero_element(root, folder)
+    props = _aero_properties(aero) if aero is not None else set()
+    declared = {}
+    if aero is not None:
+        for el in aero.findall("property"):
+            if el.text and el.get("value") is not None:
+                try:
+                    declared[el.text.strip()] = float(str(el.get("value")))
+                except ValueError:
+                    pass
+    components = _components(root, folder)
+    bases: dict[str, dict[str, str]] = {}
+    for prop in sorted(props):
+        form = _surface_form(prop)
+        if form is None:
+            continue
+        base, kind, rad = form
+        bases.setdefault(base, {"rad": rad})
+        if kind != "rad":
+            bases[base][kind] = prop
+    surfaces = []
+    found = []
+    for base, forms in sorted(bases.items()):
+        axes = _axes_of(base)
+        rad = forms["rad"]
+        limits = surface_limits(components, rad)
+        if limits is not None:
+            found.append(base)
+        else:
+            axis = ("pitch", "roll", "yaw")[axes.index(True)] if any(axes) else "none"
+            limits = DEFAULT_LIMITS[axis]
+        written = []
+        for kind in ("deg", "mag", "norm"):
+            if kind in forms and (kind == "norm" or base not in FGFCS_SURFACES):
+                written.append((kind, forms[kind]))
+        surfaces.append(
+            Surface(
+                base,
+                rad,
+                limits[0],
+                limits[1],
+                pitch=1.0 if axes[0] else 0.0,
+                roll=1.0 if axes[1] else 0.0,
+                yaw=1.0 if axes[2] else 0.0,
+                forms=tuple(written),
+            )
+        )
+    written_props = {s.prop for s in surfaces} | {p for s in surfaces for _k, p in s.forms}
+    systems = root.findall("system")
+    fcs_systems = tuple(
+        sorted(
+            {
+                systems.index(el)
+                for el, content in _system_roots(root, folder)
+                if written_props & set(_written(content))
+            }
+        )
+    )
+    fixed = []
+    for prop in sorted(props):
+        if not prop.startswith(("fcs/", "gear/")) or _surface_form(prop) is not None:
+            continue
+        fixed.append((prop, declared.get(prop, OTHER_DEFAULTS.get(prop, 0.0))))
+    controls = parts["controls"]
+    assert isinstance(controls, dict)
+    return AircraftModel(
+        name=name,
+        folder=folder,
+        source_xml=source,
+        surfaces=tuple(surfaces),
+        fixed=tuple(fixed),
+        adb_controls=tuple(sorted((str(k), str(v)) for k, v in controls.items())),
+        limits_found=tuple(found),
+        fcs_systems=fcs_systems,
+    )
+
+
+@dataclass(frozen=True)
+class ControlProbe:
+    """What probing the truth aircraft's moments found (see :func:`probe_controls`)."""
+
+    surfaces: tuple[Surface, ...]
+    """The surfaces with signed mixing factors (0 where the surface gives no moment)."""
+    elevator_per_alpha: float
+    """``Cm_alpha / -Cm_de`` of the pitch command, rad/rad."""
+    derivatives: dict[str, tuple[float, float, float]]
+    """Surface key -> (dL, dM, dN) / d(position), lbf ft per rad; ``alpha`` -> per rad of alpha."""
+
+
+#: A surface serves an axis when its moment derivative on that axis exceeds this fraction
+#: of the largest among the surfaces allowed on the axis.
+PROBE_THRESHOLD = 0.02
+#: Largest trim slope accepted from the probe (|rad of pitch command per rad of alpha|).
+MAX_TRIM_SLOPE = 3.0
+
+
+def _set_surface(fdm: Any, surface: Surface, pos: float) -> None:
+    fdm[surface.prop] = pos
+    for kind, prop in surface.forms:
+        fdm[prop] = surface.form_value(kind, pos)
+
+
+def _hold_inputs(fdm: Any, model: AircraftModel) -> None:
+    """Gear up, engines' throttles and every other aerodynamic input at its held value."""
+    fdm["gear/gear-cmd-norm"] = 0.0
+    fdm["gear/gear-pos-norm"] = 0.0
+    for prop, value in model.fixed:
+        fdm[prop] = value
+    for surface in model.surfaces:
+        _set_surface(fdm, surface, 0.0)
+
+
+def _cut_engines(fdm: Any) -> None:
+    """Every engine off: ``propulsion/cutoff_cmd`` and ``engine[i]/set-running = 0``.
+
+    (``propulsion/set-running`` takes an engine index and starts it: not used.)
+    """
+    fdm["propulsion/cutoff_cmd"] = 1
+    for i in range(fdm.get_propulsion().get_num_engines()):
+        fdm[f"propulsion/engine[{i}]/set-running"] = 0
+
+
+def _moments(fdm: Any) -> tuple[float, float, float]:
+    return (
+        float(fdm["moments/l-aero-lbsft"]),
+        float(fdm["moments/m-aero-lbsft"]),
+        float(fdm["moments/n-aero-lbsft"]),
+    )
+
+
+def probe_controls(fdm: Any, model: AircraftModel, scenario: Any) -> ControlProbe:
+    """Sign the surfaces and find the trim slope from JSBSim's own aerodynamic moments.
+
+    On a fresh truth aircraft (not the one that flies), at the release altitude, Mach and
+    angle of attack in still air, wings level, engines cut: ``run_ic()`` with every
+    surface at 0, then each surface at ``+-h`` (central differences, ``h`` half its
+    smaller limit), then alpha at ``+-1 deg``; ``moments/{l,m,n}-aero-lbsft`` each time
+    (aerodynamic moments about the CG). The command convention is the X15's: a positive
+    pitch command pitches nose down (factor ``-sign(dM)``), a positive roll command rolls
+    right (``+sign(dL)``), a positive yaw command yaws left (``-sign(dN)``). The trim
+    slope is ``dM/dalpha / -(sum_i pitch_i dM/ddelta_i)``.
+    """
+    launch = scenario["launch"]
+    alt = launch["alt_m"]
+    alpha0 = math.radians(launch["alpha_deg"])
+    a0 = math.sqrt(GAMMA_AIR * JSBSIM_R_AIR * float(standard_atmosphere(alt).temperature))
+    tas = launch["mach"] * a0
+
+    def run(alpha: float) -> tuple[float, float, float]:
+        u, v, w = tas_body_from_air_data(tas, alpha, 0.0)
+        fdm["ic/lat-geod-deg"] = launch["lat_deg"]
+        fdm["ic/long-gc-deg"] = launch["lon_deg"]
+        fdm["ic/h-sl-ft"] = alt / FT_TO_M
+        fdm["ic/phi-rad"] = 0.0
+        fdm["ic/theta-rad"] = alpha0
+        fdm["ic/psi-true-rad"] = math.radians(launch["heading_deg"])
+        fdm["ic/u-fps"] = u / FT_TO_M
+        fdm["ic/v-fps"] = v / FT_TO_M
+        fdm["ic/w-fps"] = w / FT_TO_M
+        if not fdm.run_ic():
+            raise VairdataError("JSBSim failed to initialise the control probe")
+        return _moments(fdm)
+
+    _hold_inputs(fdm, model)
+    run(alpha0)
+    _cut_engines(fdm)
+    derivatives: dict[str, tuple[float, float, float]] = {}
+    for s in model.surfaces:
+        if not (s.pitch or s.roll or s.yaw):
+            continue
+        h = 0.5 * (min(s.hi, -s.lo) if s.lo < 0.0 else s.hi)
+        lo_pos = -h if s.lo < 0.0 else 0.0
+        _set_surface(fdm, s, h)
+        m_hi = run(alpha0)
+        _set_surface(fdm, s, lo_pos)
+        m_lo = run(alpha0)
+        _set_surface(fdm, s, 0.0)
+        derivatives[s.key] = _slope(m_hi, m_lo, h - lo_pos)
+    step = math.radians(1.0)
+    derivatives["alpha"] = _slope(run(alpha0 + step), run(alpha0 - step), 2.0 * step)
+    # Axis index and the sign that makes a positive command act the X15's way.
+    axes = (("roll", 0, 1.0), ("pitch", 1, -1.0), ("yaw", 2, -1.0))
+    # Floor: a moment derivative below 1e-5 qbar S cbar per rad is no control.
+    floor = 1e-5 * float(fdm["aero/qbar-psf"] * fdm["metrics/Sw-sqft"] * fdm["metrics/cbarw-ft"])
+    factors: dict[str, dict[str, float]] = {s.key: {} for s in model.surfaces}
+    for name, k, sign in axes:
+        allowed = {s.key for s in model.surfaces if getattr(s, name) != 0.0 and s.key in derivatives}
+        largest = max([floor, *(abs(derivatives[key][k]) for key in allowed)])
+        for s in model.surfaces:
+            d = derivatives[s.key][k] if s.key in allowed else 0.0
+            big = abs(d) > PROBE_THRESHOLD * largest
+            factors[s.key][name] = math.copysign(1.0, sign * d) if big else 0.0
+    signed = [
+        dataclasses.replace(s, pitch=f["pitch"], roll=f["roll"], yaw=f["yaw"])
+        for s, f in ((s, factors[s.key]) for s in model.surfaces)
+    ]
+    cm_de = sum(s.pitch * derivatives[s.key][1] for s in signed if s.pitch != 0.0)
+    slope = derivatives["alpha"][1] / -cm_de if cm_de != 0.0 else 0.0
+    slope = min(max(slope, -MAX_TRIM_SLOPE), MAX_TRIM_SLOPE)
+    return ControlProbe(surfaces=tuple(signed), elevator_per_alpha=slope, derivatives=derivatives)
+
+
+def _slope(
+    high: tuple[float, float, float], low: tuple[float, float, float], span: float
+) -> tuple[float, float, float]:
+    return ((high[0] - low[0]) / span, (high[1] - low[1]) / span, (high[2] - low[2]) / span)
+
+
 def _ned_from_body(
     roll: float, pitch: float, yaw: float, x: float, y: float, z: float
 ) -> tuple[float, float, float]:
@@ -151,18 +654,26 @@ def _ned_from_body(
     )
 
 
-def _make_fdm(scenario: Any, rate_hz: float) -> Any:
+def _make_fdm(scenario: Any, rate_hz: float, model: AircraftModel) -> Any:
     import jsbsim
 
     os.environ.setdefault("JSBSIM_DEBUG", "0")  # the banner is printed in the constructor
     root = Path(jsbsim.get_default_root_dir())
-    name = scenario["vehicle.name"]
-    source = (root / "aircraft" / name / f"{name}.xml").read_text(encoding="utf-8")
-    xml = truth_aircraft_xml(source, scenario["vehicle.aero_scale"], scenario["vehicle.mass_scale"])
+    name = model.name
+    xml = truth_aircraft_xml(
+        model.source_xml,
+        scenario["vehicle.aero_scale"],
+        scenario["vehicle.mass_scale"],
+        model.folder,
+        model.fcs_systems,
+    )
     tmp = Path(tempfile.mkdtemp(prefix="vairdata-aircraft-"))
     try:
         (tmp / name).mkdir()
         (tmp / name / f"{name}.xml").write_text(xml, encoding="utf-8")
+        for entry in model.folder.iterdir():  # the aircraft's systems, engines ... as they are
+            if entry.name != f"{name}.xml":
+                os.symlink(entry, tmp / name / entry.name)
         fdm = jsbsim.FGFDMExec(None)
         fdm.set_debug_level(0)
         fdm.set_aircraft_path(str(tmp))
@@ -176,11 +687,55 @@ def _make_fdm(scenario: Any, rate_hz: float) -> Any:
     return fdm
 
 
+def flight_controls(scenario: Any) -> tuple[AircraftModel, ControlProbe, float]:
+    """The aircraft, its probed surfaces, and the trim slope the guidance uses.
+
+    The slope is the scenario's ``guidance.elevator_per_alpha`` if a number; for
+    ``"auto"`` the aircraft's known one (``KNOWN_TRIM_SLOPES``: the X15's -0.75) or the
+    probed one. Raises :class:`~vairdata.errors.InputError` (``vehicle.name``) for an
+    aircraft the importer refuses or without a pitch control, or without a roll control
+    when a phase banks.
+    """
+    name = scenario["vehicle.name"]
+    source = getattr(scenario, "source", None)
+    try:
+        model = aircraft_model(name)
+    except ValueError as exc:
+        raise InputError(str(exc), source, "vehicle.name") from None
+    probe = probe_controls(_make_fdm(scenario, scenario["simulation.rate_hz"], model), model, scenario)
+    if not any(s.pitch for s in probe.surfaces):
+        raise InputError(
+            f"JSBSim aircraft {name!r}: no pitch control (elevator, stabilator ...) among the fcs/ "
+            "positions its aerodynamics read",
+            source,
+            "vehicle.name",
+        )
+    banks = any(
+        (isinstance(ph["bank_deg"], int | float) and ph["bank_deg"] != 0.0)
+        or (isinstance(ph["bank_deg"], list) and any(v != 0.0 for _t, v in ph["bank_deg"]))
+        for ph in scenario["guidance.phases"]
+    )
+    if banks and not any(s.roll for s in probe.surfaces):
+        raise InputError(
+            f"JSBSim aircraft {name!r}: no roll control (aileron, flaperon ...) among the fcs/ "
+            "positions its aerodynamics read, and a phase banks",
+            source,
+            "vehicle.name",
+        )
+    slope_cfg = scenario["guidance.elevator_per_alpha"]
+    if isinstance(slope_cfg, str):
+        slope = KNOWN_TRIM_SLOPES.get(name, probe.elevator_per_alpha)
+    else:
+        slope = float(slope_cfg)
+    return model, probe, slope
+
+
 def fly(scenario: Any, weather: TrueWeather, launch_time: datetime) -> RawFlight:
     """Fly the scenario in JSBSim through the true weather; return the raw truth."""
     rate = scenario["simulation.rate_hz"]
     dt = 1.0 / rate
-    fdm = _make_fdm(scenario, rate)
+    model, probe, slope = flight_controls(scenario)
+    fdm = _make_fdm(scenario, rate, model)
     pm = fdm.get_property_manager()
     launch = scenario["launch"]
 
@@ -218,18 +773,23 @@ def fly(scenario: Any, weather: TrueWeather, launch_time: datetime) -> RawFlight
     fdm["ic/w-fps"] = v_body0[2] / FT_TO_M
     fdm["ic/vw-mag-fps"] = math.hypot(wind[0], wind[1]) / FT_TO_M
     fdm["ic/vw-dir-deg"] = math.degrees(math.atan2(wind[1], wind[0]))
-    for prop, _lo, _hi in X15_SURFACES.values():
-        fdm[prop] = 0.0
+    _hold_inputs(fdm, model)
     if not fdm.run_ic():
         raise RuntimeError("JSBSim failed to initialise the flight")
-    fdm["propulsion/cutoff_cmd"] = 1
-    fdm["propulsion/engine[0]/set-running"] = 0
+    _cut_engines(fdm)
 
-    nodes = [(key, pm.get_node(prop, False), scale) for key, prop, scale in RECORD]
-    surface_nodes = {key: pm.get_node(prop, False) for key, (prop, _lo, _hi) in X15_SURFACES.items()}
+    driven = [s for s in probe.surfaces if s.pitch or s.roll or s.yaw]
+    recorded = {control_name_from_property(s.prop): s.prop for s in model.surfaces}
+    recorded.update(dict(model.adb_controls))
+    record = [*RECORD, *((name, prop, 1.0) for name, prop in sorted(recorded.items()))]
+    nodes = [(key, pm.get_node(prop, False), scale) for key, prop, scale in record]
+    surface_nodes = {
+        s.key: (s, pm.get_node(s.prop, False), [(kind, pm.get_node(p, False)) for kind, p in s.forms])
+        for s in driven
+    }
     wind_nodes = [pm.get_node(f"atmosphere/wind-{d}-fps", False) for d in ("north", "east", "down")]
 
-    guidance = Guidance(scenario["guidance"], dt)
+    guidance = Guidance(scenario["guidance"], dt, controls=tuple(driven), elevator_per_alpha=slope)
     max_steps = round(scenario["stop.max_time_s"] * rate)
     min_alt = scenario["stop.min_alt_m"]
     min_mach = scenario["stop.min_mach"]
@@ -280,8 +840,11 @@ def fly(scenario: Any, weather: TrueWeather, launch_time: datetime) -> RawFlight
             load_factor=-values["fz_lbs"] / values["mass"] / G0,
         )
         surfaces = guidance.step(state)
-        for key, node in surface_nodes.items():
-            node.set_double_value(surfaces[key])
+        for key, (surface, node, forms) in surface_nodes.items():
+            pos = surfaces[key]
+            node.set_double_value(pos)
+            for kind, form_node in forms:
+                form_node.set_double_value(surface.form_value(kind, pos))
         # Wind for the next step, at the position predicted one step ahead.
         tas = values["tas_jsbsim"]
         air_distance += tas * dt
@@ -321,9 +884,11 @@ def fly(scenario: Any, weather: TrueWeather, launch_time: datetime) -> RawFlight
     data["f_x"] = data.pop("fx_lbs") / data["mass"]
     data["f_y"] = data.pop("fy_lbs") / data["mass"]
     data["f_z"] = data.pop("fz_lbs") / data["mass"]
-    controls = {
-        "delta_elevator": X15_SURFACES["elevator"][0],
-        "delta_left_aileron": X15_SURFACES["aileron"][0],
-        "delta_rudder": X15_SURFACES["rudder"][0],
-    }
-    return RawFlight(data=data, phases=list(guidance.phase_log), control_properties=controls)
+    return RawFlight(
+        data=data,
+        phases=list(guidance.phase_log),
+        control_properties=dict(sorted(recorded.items())),
+        logged_controls=tuple(name for name, _prop in model.adb_controls),
+        elevator_per_alpha=slope,
+        surfaces=tuple(driven),
+    )

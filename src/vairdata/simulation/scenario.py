@@ -64,6 +64,28 @@ def _choice(*options: str) -> Check:
     return check
 
 
+def _auto_or_within(lo: float, hi: float) -> Check:
+    within = _within(lo, hi)
+
+    def check(v: Any) -> str | None:
+        if isinstance(v, str):
+            return None if v == "auto" else f"must be a number or 'auto', got {v!r}"
+        return within(v)
+
+    return check
+
+
+def _jsbsim_aircraft(v: Any) -> str | None:
+    """A bundled JSBSim aircraft whose aerodynamics the importer accepts."""
+    from vairdata.simulation.jsbsim_flight import aircraft_model
+
+    try:
+        aircraft_model(v)
+    except ValueError as exc:
+        return str(exc)
+    return None
+
+
 def _utc_time(v: Any) -> str | None:
     try:
         parse_utc(v)
@@ -118,7 +140,7 @@ SCHEMA: dict[str, Any] = {
     "description": Param("", str),
     "seed": Param(0, int, _ge(0), "default seed; --seed overrides"),
     "vehicle": {
-        "name": Param("X15", str, _choice("X15"), "JSBSim aircraft standing in for the vehicle"),
+        "name": Param("X15", str, _jsbsim_aircraft, "bundled JSBSim aircraft standing in for the vehicle"),
         "mass_scale": Param(1.0, F, _within(0.5, 2.0), "true mass = scale x the model's empty mass"),
         "aero_scale": {
             "lift": Param(1.0, F, _within(0.0, 5.0), "scale of every lift term of the truth aircraft"),
@@ -150,7 +172,12 @@ SCHEMA: dict[str, Any] = {
         "rate_hz": Param(100.0, F, _within(10.0, 1000.0), "JSBSim step and log rate"),
     },
     "guidance": {
-        "elevator_per_alpha": Param(-0.75, F, _within(-5.0, 5.0), "trim slope Cm_alpha / -Cm_de (X15)"),
+        "elevator_per_alpha": Param(
+            "auto",
+            (int, float, str),
+            _auto_or_within(-5.0, 5.0),
+            "trim slope Cm_alpha / -Cm_de; auto: X15 -0.75, else probed from JSBSim's moments",
+        ),
         "alpha_gain": Param(2.0, F, _ge(0.0), "elevator per alpha error, rad/rad"),
         "alpha_integral_gain": Param(0.5, F, _ge(0.0), "elevator per integrated alpha error, 1/s"),
         "pitch_rate_gain": Param(0.8, F, _ge(0.0), "elevator per pitch rate, s"),
@@ -360,6 +387,8 @@ def _check_value(spec: Param, value: Any, source: str, key: str) -> Any:
 
 
 def _kind_name(kinds: tuple[type, ...]) -> str:
+    if float in kinds and str in kinds:
+        return "number or string"
     if float in kinds:
         return "number"
     return " or ".join(k.__name__ for k in kinds)

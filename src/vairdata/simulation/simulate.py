@@ -138,6 +138,9 @@ def simulate(scenario: Scenario | str, seed: int | None = None) -> SimulationRes
     weather_seq, sensor_seq = np.random.SeedSequence(seed).spawn(2)
     weather = build_weather(scenario, launch_time, np.random.default_rng(weather_seq))
     raw = fly(scenario, weather, launch_time)
+    if isinstance(scenario["guidance.elevator_per_alpha"], str):
+        # "auto": the resolved scenario records the trim slope flown (rerunnable as is).
+        scenario = scenario.with_overrides({"guidance.elevator_per_alpha": raw.elevator_per_alpha})
     d = raw.data
     n = d["t"].size
     dt = 1.0 / scenario["simulation.rate_hz"]
@@ -171,7 +174,11 @@ def simulate(scenario: Scenario | str, seed: int | None = None) -> SimulationRes
         }
     )
 
-    meas, realised = measure(truth_vals, scenario["sensors"], dt, np.random.default_rng(sensor_seq))
+    # The sensors measure the controls the vehicle's ADB reads (the flight log's delta_*);
+    # the truth keeps every surface position recorded.
+    logged = set(raw.logged_controls)
+    sensed = {k: v for k, v in truth_vals.items() if not k.startswith("delta_") or k in logged}
+    meas, realised = measure(sensed, scenario["sensors"], dt, np.random.default_rng(sensor_seq))
 
     origin = launch_time.strftime("%Y-%m-%dT%H:%M:%SZ")
     common = {
@@ -190,7 +197,7 @@ def simulate(scenario: Scenario | str, seed: int | None = None) -> SimulationRes
         flight_vars[name] = (meas[name], units, "measured")
     flight = _dataset(t, flight_vars, dict(common))
     flight.attrs["control_properties"] = ", ".join(
-        f"{k}={v}" for k, v in sorted(raw.control_properties.items())
+        f"{k}={v}" for k, v in sorted(raw.control_properties.items()) if k in logged
     )
 
     truth_vars: dict[str, tuple[FloatArray, str, str]] = {}
