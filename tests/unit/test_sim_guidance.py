@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from vairdata.constants import FT_TO_M
-from vairdata.simulation.guidance import FlightState, Guidance, schedule_value
+from vairdata.simulation.guidance import X15_SURFACES, FlightState, Guidance, Surface, schedule_value
 from vairdata.simulation.jsbsim_flight import truth_aircraft_xml
 from vairdata.simulation.scenario import load_scenario
 
@@ -48,6 +48,43 @@ def test_alpha_error_moves_the_elevator_nose_down() -> None:
         de_high = g2.step(high)["elevator"]
     # X15: positive elevator (trailing edge down) pitches nose down (Cm_de < 0).
     assert de_high > de_low
+
+
+def test_surfaces_mix_the_commands_with_their_signs() -> None:
+    cfg = load_scenario("dtft1")["guidance"]
+    elevon_l = Surface("elevon-left", "fcs/elevon-left-pos-rad", -0.4, 0.4, pitch=1.0, roll=1.0)
+    elevon_r = Surface("elevon-right", "fcs/elevon-right-pos-rad", -0.4, 0.4, pitch=1.0, roll=-1.0)
+    rudder = Surface("rudder", "fcs/rudder-pos-rad", -0.5, 0.5, yaw=-1.0)
+    assert elevon_l.command(0.1, 0.02, 0.3) == pytest.approx(0.12)
+    assert elevon_r.command(0.1, 0.02, 0.3) == pytest.approx(0.08)
+    assert rudder.command(0.1, 0.02, 0.3) == pytest.approx(-0.3)
+    g = Guidance(cfg, 0.01, controls=(elevon_l, elevon_r, rudder), elevator_per_alpha=-0.5)
+    banked = FlightState(
+        t=0, alt=9000, mach=0.8, qbar=20000, alpha=0.05, beta=0, roll=0.3, pitch=0, p=0, q=0, r=0.1
+    )
+    for _ in range(100):
+        pos = g.step(banked)
+    # Too much right bank: roll command negative, so the left elevon below the right one.
+    assert pos["elevon-left"] < pos["elevon-right"]
+    assert pos["rudder"] < 0.0  # positive yaw rate damped through a rudder of factor -1
+    assert g.pitch_range == (-0.4, 0.4)
+
+
+def test_surface_forms() -> None:
+    s = Surface("elevator", "fcs/elevator-pos-rad", -0.3, 0.5, pitch=1.0)
+    assert s.form_value("norm", 0.25) == pytest.approx(0.5)
+    assert s.form_value("norm", -0.15) == pytest.approx(-0.5)
+    assert s.form_value("mag", -0.2) == pytest.approx(0.2)
+    assert s.form_value("deg", 0.1) == pytest.approx(math.degrees(0.1))
+
+
+def test_auto_trim_slope_is_the_x15s_only_with_its_surfaces() -> None:
+    cfg = load_scenario("dtft1")["guidance"]
+    assert cfg["elevator_per_alpha"] == "auto"
+    assert Guidance(cfg, 0.01).elevator_per_alpha == -0.75
+    other = (Surface("stabilator", "fcs/stabilator-pos-rad", -0.4, 0.4, pitch=-1.0), *X15_SURFACES[1:])
+    with pytest.raises(ValueError, match="auto"):
+        Guidance(cfg, 0.01, controls=other)
 
 
 def _lift_coefficient_force(xml: str, tmp: Path) -> tuple[float, float, Any]:

@@ -49,6 +49,10 @@ def test_defaults_fill_every_key() -> None:
         ({"launch": {"time_utc": "2007-02-24T10:00:00"}}, "launch.time_utc"),
         ({"weather": {"turbulence": {"severity": "extreme"}}}, "weather.turbulence.severity"),
         ({"vehicle": {"name": "F16"}}, "vehicle.name"),
+        ({"vehicle": {"name": "F450"}}, "vehicle.name"),  # bundled, but its aerodynamics not importable
+        ({"vehicle": {"name": "../X15"}}, "vehicle.name"),
+        ({"guidance": {"elevator_per_alpha": "probe"}}, "guidance.elevator_per_alpha"),
+        ({"guidance": {"elevator_per_alpha": 9.0}}, "guidance.elevator_per_alpha"),
         ({"guidance": {"phases": [{"alpha_deg": [[1.0, 2.0], [0.5, 3.0]]}]}}, "guidance.phases[0].alpha_deg"),
         ({"guidance": {"phases": [{"alpha_deg": 2.0, "wobble": 1}]}}, "guidance.phases[0].wobble"),
         ({"stop": {"min_alt_m": 25000.0}}, "stop.min_alt_m"),
@@ -64,6 +68,15 @@ def test_bad_values_name_file_and_key(data: dict, key: str, tmp_path: Path) -> N
         scenario_from_dict(merged, "mission.toml")
     assert info.value.path == "mission.toml"
     assert info.value.field == key
+
+
+def test_other_aircraft_and_the_trim_slope() -> None:
+    sc = scenario_from_dict({**MINIMAL, "vehicle": {"name": "f16"}})
+    assert sc["vehicle.name"] == "f16"
+    assert sc["guidance.elevator_per_alpha"] == "auto"
+    fixed = scenario_from_dict({**MINIMAL, "guidance": {**MINIMAL["guidance"], "elevator_per_alpha": -1}})
+    assert fixed["guidance.elevator_per_alpha"] == -1.0
+    assert load_scenario("f16-glide")["vehicle.name"] == "f16"
 
 
 def test_phase_that_never_ends_is_rejected() -> None:
