@@ -36,8 +36,10 @@ from vairdata.estimation import state as st
 
 FloatArray = NDArray[np.float64]
 
-#: Range of the fitted scale of the intensity curve.
-SCALE_MIN, SCALE_MAX = 0.02, 20.0
+#: Range of the fitted scale of the intensity curve. Below a tenth of the curve (about the
+#: light class at these altitudes) the statistic goes flat (``r -> 1`` as the states stop
+#: moving): in light turbulence on dtft1 it drifted to 0.03 against JSBSim's 0.11.
+SCALE_MIN, SCALE_MAX = 0.1, 20.0
 #: Stop when ``|log r| <`` this (2 % in variance).
 TOLERANCE = 0.02
 #: Most filter passes of the fit.
@@ -84,22 +86,70 @@ def fit_turbulence_scale(
         return math.log(max(float(np.mean((x * x + P) / (sigma[mask, None] ** 2))), 1e-12))
 
     lo, hi = math.log(SCALE_MIN), math.log(SCALE_MAX)
-    ls0, g0 = 0.0, g(1.0)
+    return _bracketed_root(lambda log_s: g(math.exp(log_s)), lo, hi)
+
+
+def _bracketed_root(g: Callable[[float], float], lo: float, hi: float) -> tuple[float, int]:
+    """Root of ``g(log s)`` searched from ``log s = 0`` in the direction ``g(0)`` points.
+
+    ``g`` is not monotone: as ``s -> 0`` the Dryden states cannot move, ``x_hat -> 0`` and
+    ``P -> (s sigma)^2``, so ``r -> 1`` whatever the log holds (a spurious root at the
+    lower end), and in between ``g`` may rise and fall. A plain secant from ``s = 1``
+    walked into that spurious root (``s = 0.02``, the range's end, on dtft1 in a 4 m/s
+    wind error with lift and drag 10 % off, where ``g > 0`` from 0.02 to 3: bounds 5x too
+    narrow). ``r > 1`` means more variance in the states than the intensity allows, so
+    the search only goes up while ``g > 0`` and only down while ``g < 0`` (steps growing
+    up to a factor 4 per pass) until ``g`` changes sign, then the Illinois variant of
+    regula falsi inside that bracket. Returns ``(s, passes)``.
+    """
+    a, ga = 0.0, g(0.0)
     passes = 1
-    if abs(g0) < TOLERANCE:
+    if abs(ga) < TOLERANCE:
         return 1.0, passes
-    # First step: the fixed-point update s <- s sqrt(r); then secant steps in log s.
-    ls1 = min(max(0.5 * g0, lo), hi)
-    g1 = g(math.exp(ls1))
-    passes += 1
-    while abs(g1) >= TOLERANCE and passes < MAX_PASSES:
-        step = -g1 * (ls1 - ls0) / (g1 - g0) if g1 != g0 else 0.5 * g1
-        step = min(max(step, -1.4), 1.4)  # at most x4 per pass
-        ls0, g0 = ls1, g1
-        ls1 = min(max(ls1 + step, lo), hi)
-        g1 = g(math.exp(ls1))
+    direction = 1.0 if ga > 0.0 else -1.0
+    # First step: the fixed-point update s <- s sqrt(r), at least 10 % in s.
+    step = direction * max(0.5 * abs(ga), 0.1)
+    b: float | None = None
+    gb = 0.0
+    while passes < MAX_PASSES:
+        c = min(max(a + step, lo), hi)
+        gc = g(c)
         passes += 1
-    return math.exp(ls1), passes
+        if abs(gc) < TOLERANCE:
+            return math.exp(c), passes
+        if (gc > 0.0) != (ga > 0.0):
+            b, gb = c, gc
+            break
+        if c in (lo, hi):
+            return math.exp(c), passes  # no sign change inside the range
+        # Same sign: the secant's extrapolation if it points on (at least the last step),
+        # else double the step; at most x4 per pass.
+        slope = (gc - ga) / (c - a)
+        guess = direction * (-gc / slope) if slope != 0.0 else -1.0
+        step = direction * min(max(guess, abs(step)) if guess > 0.0 else 2.0 * abs(step), 1.4)
+        a, ga = c, gc
+    if b is None:
+        return math.exp(a), passes
+    # Illinois: regula falsi on [a, b], halving the weight of an end kept twice.
+    side = 0
+    while passes < MAX_PASSES:
+        c = (a * gb - b * ga) / (gb - ga)
+        gc = g(c)
+        passes += 1
+        if abs(gc) < TOLERANCE:
+            return math.exp(c), passes
+        if (gc > 0.0) == (gb > 0.0):
+            b, gb = c, gc
+            if side == -1:
+                ga *= 0.5
+            side = -1
+        else:
+            a, ga = c, gc
+            if side == 1:
+                gb *= 0.5
+            side = 1
+    # Out of passes: the end with the smaller |g|.
+    return math.exp(a if abs(ga) <= abs(gb) else b), passes
 
 
 def applied_scale(fitted: float) -> float:
