@@ -134,14 +134,14 @@ def truth_aircraft_xml(
     """The truth aircraft's XML: FCS removed, aerodynamics and mass scaled.
 
     Also removed: the ``<system>`` elements of index ``drop_systems`` (a flight control
-    written as systems) and the ``<output>`` directives (files, sockets). An
+    written as systems) and the ``<output>`` and ``<input>`` directives (files, sockets). An
     ``<aerodynamics file=...>`` (looked up in ``folder``) is written inline first.
     """
     root = ET.fromstring(source_xml)
     systems = root.findall("system")
     for index in drop_systems:
         root.remove(systems[index])
-    for tag in ("flight_control", "autopilot", "output"):
+    for tag in ("flight_control", "autopilot", "output", "input"):
         for element in root.findall(tag):
             root.remove(element)
     aero = root.find("aerodynamics")
