@@ -9,8 +9,10 @@ RMS-error / RMS-sigma ratio of 0.24, severe turbulence 23-33 % of the samples in
 curve by one factor ``s`` chosen by covariance matching: for a stationary Gauss-Markov
 (Dryden) state of variance ``sigma^2``, the filtered estimate and its variance satisfy
 ``E[x_hat^2] + E[P] = sigma^2``. With ``r(s)`` the mean over the log and the three
-channels of ``(x_hat^2 + P) / (s sigma)^2``, the fit solves ``log r(s) = 0`` by the secant
-method in ``log s`` (a few filter passes).
+channels of ``(x_hat^2 + P) / (s sigma)^2``, the fit solves ``log r(s) = 0`` in ``log s``
+(a few filter passes): a search in the direction ``r(1)`` points until the sign changes,
+then regula falsi (:func:`_bracketed_root`; ``r -> 1`` trivially as ``s -> 0``, so a free
+secant can end there).
 
 The fit is not exact: the turbulence states also absorb other model errors. On the
 built-in missions in moderate turbulence (the filter's own class) it returned 0.69-1.52
