@@ -17,7 +17,7 @@ log = logging.getLogger(__name__)
     "scenario_name",
     required=True,
     metavar="NAME|FILE",
-    help="Built-in scenario (dtft1, dtft2) or a scenario TOML file.",
+    help="Built-in scenario (dtft1, dtft2, f16-glide) or a scenario TOML file.",
 )
 @click.option(
     "--seed",
