@@ -48,7 +48,12 @@ def test_self_consistent_cl_squared_matches_a_converged_jsbsim_state() -> None:
     assert np.max(rel) < 1e-6
 
 
-@pytest.mark.parametrize("aircraft", ["737", "A320", "T38", "c310", "pc7", "f22", "x24b", "paraglider"])
+# T38 is checked on the simulator's truth aircraft (tests/integration/test_aero_norm_controls.py):
+# its flight control writes only fcs/elevator-pos-norm, which the ADB reads as a function of
+# delta_elevator (fcs/elevator-pos-rad), a position its own flight control never writes.
+@pytest.mark.parametrize(
+    "aircraft", ["737", "A320", "global5000", "c310", "pc7", "f22", "x24b", "paraglider"]
+)
 def test_more_bundled_aircraft(aircraft: str) -> None:
     vehicle = load_vehicle(aircraft, use_bundled=False)
     result = compare_with_jsbsim(vehicle, aircraft, n=40, seed=5, representations=("table",))

@@ -21,8 +21,16 @@ Properties become variables in SI units: ``aero/alpha-deg`` is ``alpha`` times
 ``position/h-sl-ft`` becomes ``altitude`` in metres, and so on (``PROPERTY_LEAVES``).
 Control deflections (``fcs/...-rad``) become contract controls (``delta_*``, named by
 :func:`vairdata.aero.names.control_name_from_property`); ``fcs/mag-X-rad`` is the
-absolute value of control X. Any other property (gear, flaps, ground effect ...)
-is an *other input* with a documented default (``OTHER_DEFAULTS``, else 0).
+absolute value of control X. The other forms of a surface's position are functions of
+the same control when the aerodynamics also read its ``-pos-rad`` (or ``mag-``) form, or
+when it serves pitch, roll or yaw (:func:`vairdata.aero.jsbsim_surfaces.axes_of`) and the
+aircraft's flight control writes its ``-pos-rad``:
+``fcs/X-pos-deg`` is ``delta_X`` in degrees, and ``fcs/X-pos-norm`` the zero-centred
+``max(delta_X, 0) / max + min(delta_X, 0) / -min`` with the limits the simulator flies
+the surface with (:func:`vairdata.aero.jsbsim_surfaces.position_limits`: the aircraft's
+own flight control, else 20 deg pitch/roll, 30 deg yaw). Any other property (gear,
+flaps, speedbrake, ground effect ...) is an *other input* with a documented default
+(``OTHER_DEFAULTS``, else 0).
 """
 
 from __future__ import annotations
@@ -30,11 +38,13 @@ from __future__ import annotations
 import functools
 import math
 import re
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 
 from vairdata.aero.expr import OPERATORS, Const, FuncRef, Leaf, Node, Op, TableRef, qbar_degree
+from vairdata.aero.jsbsim_surfaces import aircraft_components, axes_of, position_limits, surface_form
 from vairdata.aero.names import control_name_from_property
 from vairdata.aero.tables import GridTable
 from vairdata.aero.xmlsource import XNode, parse_xml
@@ -160,6 +170,9 @@ class _Importer:
         self.defined_anywhere = {
             el.attrib["name"] for el in self.root.iter("function") if el.attrib.get("name")
         }
+        self.aero_props: set[str] = set()
+        self.limits: dict[str, tuple[float, float]] = {}
+        self._components: dict[str, ET.Element] | None = None
 
     # --- metrics & mass -----------------------------------------------------------------
     def read_metrics(self) -> None:
@@ -251,6 +264,14 @@ class _Importer:
             return Op("sum", (Leaf("alpha"), Const(self.metrics_ft.get("metrics/iw-rad", 0.0))))
         if prop.startswith("metrics/") and prop not in self.declared:
             raise el.error(f"metric property {prop!r} is not defined in <metrics>")
+        form = surface_form(prop) if prop.startswith("fcs/") else None
+        if form is not None and form[1] in ("deg", "norm") and self._is_control_surface(form[0], form[2]):
+            base, kind, rad = form
+            name = control_name_from_property(rad)
+            self.controls.setdefault(name, rad)
+            if kind == "deg":
+                return Leaf(f"ctrl:{name}", _RAD2DEG)
+            return self._norm_node(name, base, rad)
         if prop.startswith("fcs/") and prop.endswith("-rad"):
             base = prop
             mag = prop.startswith("fcs/mag-")
@@ -266,6 +287,36 @@ class _Importer:
         default = self.declared.get(prop, OTHER_DEFAULTS.get(prop, 0.0))
         self.others.setdefault(prop, default)
         return Leaf(f"other:{prop}")
+
+    def _is_control_surface(self, base: str, rad: str) -> bool:
+        """Whether the deg/norm forms of surface ``base`` are functions of its control.
+
+        Yes when the aerodynamics also read its rad position (or its magnitude), or when
+        it is a pitch, roll or yaw surface whose rad position the aircraft's flight control
+        writes; never for a rad position the aircraft does not have (the paraglider's
+        ``fcs/aileron-pos-norm``, written from the command: an other input).
+        """
+        mag = "fcs/mag-" + rad[len("fcs/") :]
+        if rad in self.aero_props or mag in self.aero_props:
+            return True
+        return any(axes_of(base)) and rad in self._fcs_components()
+
+    def _fcs_components(self) -> dict[str, ET.Element]:
+        if self._components is None:
+            self._components = aircraft_components(self.path)
+        return self._components
+
+    def _norm_node(self, name: str, base: str, rad: str) -> Node:
+        """``fcs/<base>-pos-norm`` as a function of control ``name`` (rad): zero-centred,
+        ``pos / max`` above 0, ``pos / -min`` below (the simulator's convention, same limits)."""
+        lo, hi, _found = position_limits(self._fcs_components(), base, rad)
+        self.limits[name] = (lo, hi)
+        ctrl = Leaf(f"ctrl:{name}")
+        above = Op("product", (Const(1.0 / hi), Op("max", (ctrl, Const(0.0)))))
+        if lo == 0.0:  # the surface cannot go below 0: the norm form is 0 there
+            return above
+        below = Op("product", (Const(-1.0 / lo), Op("min", (ctrl, Const(0.0)))))
+        return Op("sum", (above, below))
 
     def parse_function(self, el: XNode) -> Node:
         kids = [c for c in el.children if c.tag not in _FUNCTION_SKIP]
@@ -406,6 +457,9 @@ class _Importer:
             name = el.attrib.get("name")
             if name:
                 self.defined_names.add(name)
+        for el in aero.iter():
+            if el.tag in ("property", "p", "independentVar") and el.text.strip():
+                self.aero_props.add(el.text.strip().lstrip("-"))
         for el in aero.findall("property"):
             val = el.attrib.get("value")
             self.declared[el.text.strip()] = float(val) if val is not None else 0.0

@@ -8,7 +8,7 @@ directory, with
   surface positions, :mod:`vairdata.simulation.guidance`); the surfaces are the ``fcs/``
   properties its aerodynamics read (:func:`find_surfaces`), classified by name into
   pitch, roll and yaw controls, limited by the aircraft's own ``clipto``/``range``
-  (:func:`surface_limits`) and signed by probing JSBSim's aerodynamic moments
+  (:func:`vairdata.aero.jsbsim_surfaces.surface_limits`) and signed by probing JSBSim's aerodynamic moments
   (:func:`probe_controls`), which also give the trim slope ``Cm_alpha / -Cm_de``;
 - every aerodynamic function of an axis multiplied by the scenario's scale factor for
   that axis (``vehicle.aero_scale``: lift, drag, side, roll, pitch, yaw), so that the
@@ -48,6 +48,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+# Surface forms and limits are shared with the importer (one convention for both).
+from vairdata.aero.jsbsim_surfaces import axes_of as _axes_of
+from vairdata.aero.jsbsim_surfaces import flight_control_components as _components
+from vairdata.aero.jsbsim_surfaces import position_limits
+from vairdata.aero.jsbsim_surfaces import surface_form as _surface_form
+from vairdata.aero.jsbsim_surfaces import system_roots as _system_roots
+from vairdata.aero.jsbsim_surfaces import written_components as _written
 from vairdata.aero.names import control_name_from_property
 from vairdata.atmosphere.standard import standard_atmosphere
 from vairdata.constants import FT_TO_M, G0, GAMMA_AIR, LBF_TO_N, PSF_TO_PA, R_AIR, RANKINE_TO_K, SLUG_TO_KG
@@ -176,37 +183,11 @@ def truth_aircraft_xml(
     return ET.tostring(root, encoding="unicode")
 
 
-#: Words of a surface's name and the axes (pitch, roll, yaw) it may serve; the first
-#: word found in the name decides (``ruddervator`` before ``rudder``).
-AXIS_WORDS: tuple[tuple[str, tuple[bool, bool, bool]], ...] = (
-    ("elevon", (True, True, False)),
-    ("taileron", (True, True, False)),
-    ("dht", (True, True, False)),  # differential horizontal tail
-    ("ruddervator", (True, False, True)),
-    ("stabilator", (True, False, False)),
-    ("canard", (True, False, False)),
-    ("elevator", (True, False, False)),
-    ("flaperon", (False, True, False)),
-    ("aileron", (False, True, False)),
-    ("rudder", (False, False, True)),
-)
-#: Names that are never a surface position (trim, commands, tabs).
-NOT_A_SURFACE = ("trim", "cmd", "tab")
-#: Limits (rad) of a surface whose flight_control gives none: 20 deg for pitch and roll
-#: surfaces, 30 deg for rudders (the X15's aileron and rudder limits).
-DEFAULT_LIMITS: dict[str, tuple[float, float]] = {
-    "pitch": (-0.35, 0.35),
-    "roll": (-0.35, 0.35),
-    "yaw": (-0.52, 0.52),
-    "none": (-0.35, 0.35),
-}
 #: Surfaces whose rad, deg and mag forms JSBSim's FGFCS keeps consistent by itself
 #: (its ``SetDePos`` and siblings); their ``-pos-norm`` form is separate storage.
 FGFCS_SURFACES = frozenset(
     {"elevator", "left-aileron", "right-aileron", "rudder", "flap", "speedbrake", "spoiler"}
 )
-#: Components a surface limit is searched through, upstream of the one writing the position.
-_PASS_THROUGH = frozenset({"lag_filter", "actuator", "lead_lag_filter", "second_order_filter"})
 #: Known trim slopes (Cm_alpha / -Cm_de), used by ``elevator_per_alpha = "auto"`` instead of
 #: the probe: the X15's from its tables, kept so that its missions stay as they were.
 KNOWN_TRIM_SLOPES: dict[str, float] = {"X15": X15_ELEVATOR_PER_ALPHA}
@@ -267,147 +248,6 @@ def _aero_properties(aero: ET.Element) -> set[str]:
     return props
 
 
-def _surface_form(prop: str) -> tuple[str, str, str] | None:
-    """``(base, form, rad property)`` of an ``fcs/`` position property, else None.
-
-    ``fcs/X-pos-rad`` -> ``(X, rad, fcs/X-pos-rad)``; ``-pos-deg`` and ``-pos-norm`` the same
-    base; ``fcs/mag-X-pos-rad`` -> ``(X, mag, ...)``; a plain ``fcs/X-rad`` (``flaperon-mix-rad``)
-    -> ``(X, rad, fcs/X-rad)`` and its ``fcs/mag-X-rad``.
-    """
-    if not prop.startswith("fcs/"):
-        return None
-    rest = prop[len("fcs/") :]
-    mag = rest.startswith("mag-")
-    if mag:
-        rest = rest[len("mag-") :]
-    for suffix, form in (("-pos-rad", "rad"), ("-pos-deg", "deg"), ("-pos-norm", "norm")):
-        if rest.endswith(suffix):
-            base = rest[: -len(suffix)]
-            if mag and form != "rad":
-                return None
-            return base, "mag" if mag else form, f"fcs/{base}-pos-rad"
-    if rest.endswith("-rad"):
-        base = rest[: -len("-rad")]
-        return base, "mag" if mag else "rad", f"fcs/{base}-rad"
-    return None
-
-
-def _component_property(el: ET.Element) -> str | None:
-    name = el.get("name")
-    if not name:
-        return None
-    if "/" in name:
-        return name.strip()
-    # JSBSim's FGPropertyManager::mkPropertyName(name, lowercase=true).
-    out = name.strip().lower().replace(" ", "-")
-    return "fcs/" + "".join(c for c in out if c.isalnum() or c in "-_.")
-
-
-def _system_roots(root: ET.Element, folder: Path) -> list[tuple[ET.Element, ET.Element]]:
-    """``(<system> element in the aircraft file, its content)`` for every system, inline or
-    from its file (the aircraft's ``Systems/`` folder, then JSBSim's ``systems/``)."""
-    import jsbsim
-
-    shared = Path(jsbsim.get_default_root_dir()) / "systems"
-    out = []
-    for system in root.findall("system"):
-        ref = system.get("file")
-        if not ref:
-            out.append((system, system))
-            continue
-        for cand in (
-            folder / "Systems" / f"{ref}.xml",
-            folder / "Systems" / ref,
-            folder / f"{ref}.xml",
-            shared / f"{ref}.xml",
-        ):
-            if cand.is_file():
-                try:
-                    out.append((system, ET.parse(cand).getroot()))
-                except ET.ParseError:
-                    pass
-                break
-    return out
-
-
-def _written(section: ET.Element) -> dict[str, ET.Element]:
-    """Property -> the component writing it (by ``<output>`` or by name) in a section."""
-    out: dict[str, ET.Element] = {}
-    for channel in section.iter("channel"):
-        for comp in channel:
-            targets = [o.text.strip() for o in comp.findall("output") if o.text]
-            own = _component_property(comp)
-            for target in [*targets, *([own] if own else [])]:
-                out.setdefault(target, comp)
-    return out
-
-
-def _components(root: ET.Element, folder: Path) -> dict[str, ET.Element]:
-    """Property written -> component, over the flight_control, autopilot and systems."""
-    out: dict[str, ET.Element] = {}
-    sections = [*root.findall("flight_control"), *root.findall("autopilot")]
-    sections += [content for _el, content in _system_roots(root, folder)]
-    for section in sections:
-        for prop, comp in _written(section).items():
-            out.setdefault(prop, comp)
-    return out
-
-
-def _min_max(el: ET.Element | None) -> tuple[float, float] | None:
-    if el is None:
-        return None
-    lo_el, hi_el = el.find("min"), el.find("max")
-    try:
-        lo = float((lo_el.text or "").strip()) if lo_el is not None else math.nan
-        hi = float((hi_el.text or "").strip()) if hi_el is not None else math.nan
-    except ValueError:
-        return None
-    if not (math.isfinite(lo) and math.isfinite(hi)) or not (-1.6 <= lo <= 0.0 < hi <= 1.6):
-        return None
-    return lo, hi
-
-
-def surface_limits(components: dict[str, ET.Element], prop: str) -> tuple[float, float] | None:
-    """Position limits (rad) of ``prop`` from the aircraft's flight_control, or None.
-
-    The component writing ``prop`` (by ``<output>`` or by name): its ``<clipto>``, or its
-    ``<range>`` if it is an ``aerosurface_scale``, or the ``<traverse>`` positions of a
-    ``kinematic``; through a filter or actuator without limits, the component feeding it.
-    X15: the ``clipto`` of ``Elevator Positioning`` behind the elevator's lag filter.
-    """
-    for _depth in range(5):
-        comp = components.get(prop)
-        if comp is None:
-            return None
-        found = _min_max(comp.find("clipto"))
-        if found is None and comp.tag == "aerosurface_scale":
-            found = _min_max(comp.find("range"))
-        if found is None and comp.tag == "kinematic":
-            settings = [s.find("position") for s in comp.iter("setting")]
-            try:
-                pos = [float((p.text or "").strip()) for p in settings if p is not None]
-            except ValueError:
-                pos = []
-            if len(pos) >= 2 and -1.6 <= min(pos) <= 0.0 < max(pos) <= 1.6:
-                found = (min(pos), max(pos))
-        if found is not None:
-            return found
-        inputs = [i.text.strip().lstrip("-") for i in comp.findall("input") if i.text]
-        if comp.tag not in _PASS_THROUGH or not inputs:
-            return None
-        prop = inputs[0]
-    return None
-
-
-def _axes_of(base: str) -> tuple[bool, bool, bool]:
-    if any(word in base for word in NOT_A_SURFACE):
-        return (False, False, False)
-    for word, axes in AXIS_WORDS:
-        if word in base:
-            return axes
-    return (False, False, False)
-
-
 @functools.lru_cache(maxsize=32)
 def aircraft_model(name: str) -> AircraftModel:
     """Surfaces, held inputs and ADB controls of a bundled JSBSim aircraft.
@@ -457,12 +297,10 @@ def aircraft_model(name: str) -> AircraftModel:
     for base, forms in sorted(bases.items()):
         axes = _axes_of(base)
         rad = forms["rad"]
-        limits = surface_limits(components, rad)
-        if limits is not None:
+        lo, hi, from_fcs = position_limits(components, base, rad)
+        if from_fcs:
             found.append(base)
-        else:
-            axis = ("pitch", "roll", "yaw")[axes.index(True)] if any(axes) else "none"
-            limits = DEFAULT_LIMITS[axis]
+        limits = (lo, hi)
         written = []
         for kind in ("deg", "mag", "norm"):
             if kind in forms and (kind == "norm" or base not in FGFCS_SURFACES):
