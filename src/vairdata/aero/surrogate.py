@@ -13,12 +13,18 @@ derivative with respect to input ``k`` is analytic (Eq. 28)::
 
 (zero outside the breakpoint range, where the input is clamped as JSBSim does).
 
-Training is deterministic: a seeded generator draws the hidden layer, the output
-layer is solved by linear least squares, then Levenberg-Marquardt
-(``scipy.optimize.least_squares(method="lm")``, analytic Jacobian) fits all weights
-to the table sampled on a refined grid (breakpoints, midpoints and in between).
-If a table does not reach the target with the requested neurons, the neuron count
-grows (8 -> 12 -> 16 -> 24 -> 32 by default) and the result says so.
+Training is deterministic and well-posed (see :func:`train`): the network is fitted to
+the table's own JSBSim (multilinear) interpolation sampled on a refined grid (each
+breakpoint interval split in 6, fewer for big tables), never to the breakpoints alone;
+the neuron count is capped so that the weights never outnumber half the training
+points; and each hidden weight is bounded (``W1 = c tanh(V)``) so that no tanh
+transition is narrower than two training-grid spacings (an unbounded fit learnt
+ridges between the training lines: 28 % of CLM's range off the table). A seeded
+generator draws the hidden layer, the output layer is solved by linear least squares,
+then Levenberg-Marquardt (``scipy.optimize.least_squares(method="lm")``, analytic
+Jacobian) fits all weights. If a table does not reach the target with the requested
+neurons, the count grows (8 -> 12 -> 16 -> 24 -> 32 by default, within the cap) and
+the result says so.
 """
 
 from __future__ import annotations
@@ -139,9 +145,16 @@ def _fit_one(
     rng: np.random.Generator,
     max_nfev: int,
     steepness: float,
+    slope_max: Arr,
     warm: TanhNet | None = None,
     ridge: float = 1e-7,
 ) -> Arr:
+    """One Levenberg-Marquardt fit; returns the packed weights (W1, b1, w2, b2).
+
+    The hidden weights are fitted as ``W1 = slope_max * tanh(V)`` (``slope_max`` per
+    input, broadcast over neurons): bounded, so a neuron cannot become a step between
+    two training points.
+    """
     d = u.shape[1]
     # Data-driven initial hidden layer: each neuron is a tanh ramp centred on a random
     # training point, along a random direction, with a random steepness between a
@@ -160,43 +173,79 @@ def _fit_one(
     h = np.tanh(u @ W1.T + b1)
     A = np.hstack([h, np.ones((u.shape[0], 1))]) * wts[:, None]
     sol, *_ = np.linalg.lstsq(A, y * wts, rcond=None)
-    theta0 = _pack(W1, b1, sol[:H], float(sol[H]))
+    W1 = np.clip(W1, -0.95 * slope_max, 0.95 * slope_max)
+    theta0 = _pack(np.arctanh(W1 / slope_max), b1, sol[:H], float(sol[H]))
 
     # A small weight decay keeps the weights (and the network's slopes) moderate.
     decay = np.sqrt(ridge)
 
     def residual(theta: Arr) -> Arr:
-        W1_, b1_, w2_, b2_ = _unpack(theta, H, d)
+        V_, b1_, w2_, b2_ = _unpack(theta, H, d)
+        W1_ = slope_max * np.tanh(V_)
         r = (np.tanh(u @ W1_.T + b1_) @ w2_ + b2_ - y) * wts
         return np.concatenate([r, decay * theta[:-1]])
 
     def jac(theta: Arr) -> Arr:
-        W1_, b1_, w2_, _ = _unpack(theta, H, d)
-        hh = np.tanh(u @ W1_.T + b1_)
+        V_, b1_, w2_, _ = _unpack(theta, H, d)
+        tv = np.tanh(V_)
+        hh = np.tanh(u @ (slope_max * tv).T + b1_)
         s = (1.0 - hh * hh) * w2_  # (M, H)
-        dW1 = s[:, :, None] * u[:, None, :]  # (M, H, d)
+        dW1 = s[:, :, None] * u[:, None, :] * (slope_max * (1.0 - tv * tv))[None, :, :]  # (M, H, d)
         J = np.hstack([dW1.reshape(u.shape[0], H * d), s, hh, np.ones((u.shape[0], 1))])
         reg = np.hstack([decay * np.eye(theta.size - 1), np.zeros((theta.size - 1, 1))])
         return np.vstack([J * wts[:, None], reg])
 
     method = "lm" if u.shape[0] + theta0.size - 1 >= theta0.size else "trf"
     res = least_squares(residual, theta0, jac=jac, method=method, max_nfev=max_nfev, x_scale="jac")
-    return np.asarray(res.x)
+    V, b1, w2, b2 = _unpack(np.asarray(res.x), H, d)
+    return _pack(slope_max * np.tanh(V), b1, w2, b2)
 
 
-def training_axes(table: GridTable, max_points: int = 6000) -> list[Arr]:
-    """Refined axes: each breakpoint interval split in ``r`` parts (r = 4, fewer for big tables)."""
-    for r in (4, 3, 2, 1):
-        axes = []
-        for bp in table.breakpoints:
-            if bp.size == 1:
-                axes.append(bp)
-                continue
-            pts = [bp[:-1] + (bp[1:] - bp[:-1]) * (j / r) for j in range(r)]
-            axes.append(np.sort(np.concatenate([*pts, bp[-1:]])))
-        if int(np.prod([a.size for a in axes])) <= max_points or r == 1:
+def _refined(table: GridTable, r: int) -> list[Arr]:
+    axes = []
+    for bp in table.breakpoints:
+        if bp.size == 1:
+            axes.append(bp)
+            continue
+        pts = [bp[:-1] + (bp[1:] - bp[:-1]) * (j / r) for j in range(r)]
+        axes.append(np.sort(np.concatenate([*pts, bp[-1:]])))
+    return axes
+
+
+def training_axes(table: GridTable, max_points: int = 2000, min_points: int = 0) -> list[Arr]:
+    """Refined axes: each breakpoint interval split in ``r`` equal parts.
+
+    ``r`` is the smallest of 6, 8, 10 ... 64 whose tensor grid has at least
+    ``min_points`` points (small tables are refined more, so that the network's weights
+    stay well below the training points), then lowered through 4, 2, 1 while the grid
+    has more than ``max_points`` points (big tables). The grid holds the breakpoints
+    and, for even ``r``, the cell midpoints.
+    """
+
+    def size(axes: list[Arr]) -> int:
+        return int(np.prod([a.size for a in axes]))
+
+    r = 6
+    while size(_refined(table, r)) < min_points and r < 64 and size(_refined(table, r + 2)) <= max_points:
+        r += 2
+    for r_ in (r, 4, 2, 1):
+        axes = _refined(table, r_)
+        if size(axes) <= max_points or r_ == 1:
             return axes
     raise AssertionError("unreachable")  # pragma: no cover
+
+
+def refinement(table: GridTable, axes: list[Arr]) -> int:
+    """The interval split ``r`` of ``training_axes`` (1 for a table of single breakpoints)."""
+    for bp, ax in zip(table.breakpoints, axes, strict=True):
+        if bp.size > 1:
+            return (ax.size - 1) // (bp.size - 1)
+    return 1
+
+
+def max_neurons(n_points: int, ndim: int, ratio: float = 0.5) -> int:
+    """Largest H whose weights H (d + 2) + 1 are at most ``ratio`` times the training points."""
+    return max(1, int((ratio * n_points - 1) // (ndim + 2)))
 
 
 def evaluate_fit(net: TanhNet, table: GridTable, grew: bool = False) -> FitReport:
@@ -228,8 +277,24 @@ def train(
     grow: tuple[int, ...] = (12, 16, 24, 32),
     restarts: int = 4,
     max_nfev: int = 1500,
+    max_points: int = 2000,
 ) -> tuple[TanhNet, FitReport]:
     """Fit a deterministic tanh surrogate to ``table``.
+
+    The problem is posed so that its answer is the table's own interpolation
+    everywhere inside the breakpoint range, not only at the breakpoints:
+
+    * training points: the table's clamped multilinear (JSBSim) interpolation on the
+      grid of :func:`training_axes`: each interval split in ``r`` >= 6 parts, more for
+      small tables so that the grid has twice as many points as the largest network
+      of ``neurons``/``grow`` has weights, fewer for big tables (``max_points``);
+      breakpoints and cell midpoints weighted 1, the points in between 0.35;
+    * at most :func:`max_neurons` neurons: the H (d + 2) + 1 weights never exceed half
+      the training points, whatever ``neurons`` and ``grow`` ask for;
+    * bounded hidden weights: ``|W1[h, k]| <= r (n_k - 1) / 2`` for input k with n_k
+      breakpoints (in normalised units the training spacing is 2 / (r (n_k - 1)), so a
+      neuron's tanh transition, 2 / |W1|, spans at least two training spacings);
+    * a generator seeded by ``key`` and the neuron count draws the starts.
 
     Parameters
     ----------
@@ -238,11 +303,17 @@ def train(
     key
         A name that seeds the generator (the same key gives the same network).
     neurons
-        Hidden neurons to try first (8 as in the paper).
+        Hidden neurons to try first (8 as in the paper), capped by :func:`max_neurons`.
     target
         Target RMS error as a fraction of the table's range, at breakpoints and midpoints.
     grow
-        Neuron counts tried in turn if the target is not reached.
+        Neuron counts tried in turn if the target is not reached (capped likewise).
+    restarts
+        Starts per neuron count (the best is kept; the first reaching the target stops).
+    max_nfev
+        Levenberg-Marquardt budget per start.
+    max_points
+        Largest training grid (see :func:`training_axes`).
     """
     bps = [np.asarray(b, dtype=float) for b in table.breakpoints]
     mean = float(np.mean(table.values))
@@ -251,29 +322,38 @@ def train(
     if scale == 0.0:
         net = TanhNet(np.zeros((neurons, d)), np.zeros(neurons), np.zeros(neurons), 0.0, bps, mean, 1.0)
         return net, evaluate_fit(net, table)
-    axes = training_axes(table)
+    n_weights = max((neurons, *grow)) * (d + 2) + 1
+    axes = training_axes(table, max_points=max_points, min_points=2 * n_weights)
+    r = refinement(table, axes)
     pts = grid_points(axes)
     y_exact, _ = table.linear(pts)
     probe = TanhNet(np.zeros((1, d)), np.zeros(1), np.zeros(1), 0.0, bps, mean, scale)
     u, _ = probe.normalise(pts)
     y = (y_exact - mean) / scale
-    # The error is measured at breakpoints and midpoints: weight those fully, the
-    # other refined points (which keep the network smooth in between) less.
+    # The target is measured at breakpoints and midpoints: weight those fully, the
+    # other refined points (which keep the network on the linear interpolation in
+    # between) less.
     on_grid = np.ones(u.shape[0], dtype=bool)
     for k, b in enumerate(table.breakpoints):
         if b.size > 1:
             knots = np.concatenate([b, midpoints(b)])
             on_grid &= np.isin(pts[k], knots)
-    wts = np.where(on_grid, 1.0, 0.4)
+    wts = np.where(on_grid, 1.0, 0.35)
     seed = zlib.crc32(key.encode("utf-8"))
     # steepest initial slope: one over the normalised breakpoint spacing
     steepness = max(2.0, max(0.5 * (b.size - 1) for b in bps))
+    slope_max = np.array([max(0.5 * r * (b.size - 1), 1.0) for b in bps])
+    steepness = min(
+        steepness, 0.9 * min((c for c, b in zip(slope_max, bps, strict=True) if b.size > 1), default=2.0)
+    )
+    cap = max_neurons(u.shape[0], d)
+    counts = sorted({min(h, cap) for h in (neurons, *[g for g in grow if g > neurons])})
     best: tuple[TanhNet, FitReport] | None = None
-    for H in (neurons, *[g for g in grow if g > neurons]):
+    for H in counts:
         for k in range(restarts):
             rng = np.random.default_rng([seed, H, k])
             warm = best[0] if (best is not None and k == 0 and best[0].neurons < H) else None
-            theta = _fit_one(u, y, wts, H, rng, max_nfev, steepness, warm)
+            theta = _fit_one(u, y, wts, H, rng, max_nfev, steepness, slope_max, warm)
             W1, b1, w2, b2 = _unpack(theta, H, d)
             net = TanhNet(W1.copy(), b1.copy(), w2.copy(), b2, bps, mean, scale)
             rep = evaluate_fit(net, table, grew=H > neurons)
