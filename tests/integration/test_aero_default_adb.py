@@ -15,8 +15,9 @@ AGREE_MAX = 12 % and AGREE_RMS = 1.5 %: twice the worst shipped fit (CLM, the tr
 lift pyramid: dense max 5.6 %, RMS 0.57 %, docs/adb.md), rounded up, i.e. two networks
 each within its own documented accuracy of the table. Measured: bit-identical on the
 building machine; a 1e-14 relative perturbation of the table values (the size of a
-BLAS rounding difference) gives a different 32-neuron CLM network, 4.0 % of the range
-from the shipped one at most (RMS 0.62 %), as accurate (dense max 6.5 %, RMS 0.63 %).
+BLAS rounding difference) gives a different 32-neuron CLM network, 4.4 % of the range
+from the shipped one at most (RMS 0.62 %) and as accurate (dense max 6.5 %, RMS
+0.63 %); the 8-neuron tables (converged fits) move by at most 1.4e-4.
 """
 
 from __future__ import annotations

@@ -110,3 +110,22 @@ def test_adb_sources_carry_no_machine_paths() -> None:
         v = load_vehicle("X15", use_bundled=use_bundled)
         sources = [str(t["source"]) for t in v.terms] + [e.source for e in v.tables.values()]
         assert sources and all(s.startswith("jsbsim:aircraft/X15/X15.xml:") for s in sources), sources
+
+
+def test_small_tables_are_never_over_parameterised() -> None:
+    """A 3-point table: refined training grid, at most half as many weights as points,
+    bounded hidden weights, and a net that follows the linear interpolation between the
+    breakpoints (an 8-neuron net fitted to 9 points overshot there by 6 % of the range)."""
+    from vairdata.aero.surrogate import dense_error, max_neurons, training_axes
+
+    bp = np.array([0.0, 0.4, 2.0])
+    t = GridTable([bp], np.array([0.0, 1.0, 0.2]))
+    n_train = training_axes(t, min_points=2 * (32 * 3 + 1))[0].size
+    r = (n_train - 1) // (bp.size - 1)
+    assert n_train >= 2 * (32 * 3 + 1) or r == 64  # refined up to 64 parts per interval
+    net, rep = train(t, key="tiny")
+    assert net.neurons * (1 + 2) + 1 <= 0.5 * n_train
+    assert net.neurons <= max_neurons(n_train, 1)
+    assert np.all(np.abs(net.W1) <= r * (bp.size - 1) / 2 + 1e-9)
+    rms, worst = dense_error(net, t)
+    assert rep.worst_rms <= 0.01 and rms < 0.01 and worst < 0.03, (rep, rms, worst)
