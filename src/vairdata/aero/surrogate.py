@@ -15,7 +15,7 @@ derivative with respect to input ``k`` is analytic (Eq. 28)::
 
 Training is deterministic and well-posed (see :func:`train`): the network is fitted to
 the table's own JSBSim (multilinear) interpolation sampled on a refined grid (each
-breakpoint interval split in 6, fewer for big tables), never to the breakpoints alone;
+breakpoint interval split in 6 or more, fewer for big tables), never to the breakpoints alone;
 the neuron count is capped so that the weights never outnumber half the training
 points; and each hidden weight is bounded (``W1 = c tanh(V)``) so that no tanh
 transition is narrower than two training-grid spacings (an unbounded fit learnt
