@@ -15,6 +15,8 @@ Independent references:
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -36,9 +38,15 @@ def test_global5000_norm_form_is_the_elevator_control() -> None:
     assert not _reads(vehicle, "other:fcs/elevator-pos-norm")
 
 
-def test_global5000_matches_jsbsim_with_its_own_flight_control() -> None:
+def test_global5000_matches_jsbsim_with_its_own_flight_control(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     vehicle = load_vehicle("global5000", use_bundled=False)
+    monkeypatch.chdir(tmp_path)
     result = compare_with_jsbsim(vehicle, "global5000", n=40, seed=11, representations=("table",))
+    # The aircraft's own <output> directive (a global5000.csv) is not written into the
+    # user's working directory (it was, into the repository root, by this test).
+    assert list(tmp_path.iterdir()) == []
     # the elevator really moved (norm up to ~1): the held-at-0 norm form was off by 1e-3..1e-2
     assert result["controls_moved"]["delta_elevator"] > 0.2
     assert result["table"]["max_rel_error"] < 1e-6, result

@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -79,12 +80,29 @@ def jsbsim_samples(
     ``passes`` is the number of ``run_ic`` calls per state; without ``random_controls``
     the control commands stay at 0.
     """
+    with tempfile.TemporaryDirectory(prefix="vairdata-jsbsim-out-") as sink:
+        return _jsbsim_samples(vehicle, aircraft, n, rng, root_dir, random_controls, passes, sink)
+
+
+def _jsbsim_samples(
+    vehicle: Vehicle,
+    aircraft: str,
+    n: int,
+    rng: np.random.Generator,
+    root_dir: str | None,
+    random_controls: bool,
+    passes: int,
+    output_dir: str,
+) -> tuple[AeroState, np.ndarray, np.ndarray]:
     import jsbsim
 
     env = default_envelope(vehicle)
     with _quiet():
         fdm = jsbsim.FGFDMExec(root_dir)
         fdm.set_debug_level(0)
+        # An aircraft's own <output> directives (global5000: a CSV file) write into
+        # output_dir, a temporary folder, not into the user's working directory.
+        fdm.set_output_path(output_dir)
         if not fdm.load_model(aircraft):
             raise RuntimeError(f"JSBSim cannot load {aircraft!r}")
     cols: dict[str, list[float]] = {
