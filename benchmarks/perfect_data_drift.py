@@ -10,7 +10,7 @@ figures for a few filter settings, so that a fix can be measured.
 
 Found (23:20 UTC, 12 Dec): the drift is driven by the noise of the logged control
 deflections (0.05 deg): with it set to zero the default filter's TAS bias is -0.05 m/s
-(instead of -5.4). The same noise sits in the predicted force and in the Jacobian the
+(instead of -5.4). Our reading: the same noise sits in the predicted force and in the Jacobian the
 gain is built from (both are evaluated with the sample's deflections), so the gain and
 the innovation are correlated and ``E[K nu]`` is not zero; along the weakly observable
 lift/drag/dynamic-pressure direction that small push accumulates. Jacobians from the
