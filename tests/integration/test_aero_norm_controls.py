@@ -22,8 +22,8 @@ import pytest
 
 from vairdata.aero import AeroState, Vehicle, load_vehicle
 from vairdata.aero.expr import Leaf, walk
-from vairdata.aero.jsbsim_check import compare_with_jsbsim
-from vairdata.constants import FT_TO_M, LBF_TO_N, PSF_TO_PA
+from vairdata.aero.jsbsim_check import append_state, compare_with_jsbsim
+from vairdata.constants import LBF_TO_N, PSF_TO_PA
 
 
 def _reads(vehicle: Vehicle, leaf: str) -> bool:
@@ -84,15 +84,7 @@ def _truth_samples(name: str, n: int, seed: int) -> tuple[Vehicle, AeroState, np
             for kind, prop in surface.forms:
                 if kind == "norm":
                     max_norm = max(max_norm, abs(fdm[prop]))
-        cols["alpha"].append(fdm["aero/alpha-rad"])
-        cols["beta"].append(fdm["aero/beta-rad"])
-        cols["mach"].append(fdm["velocities/mach"])
-        cols["tas"].append(fdm["velocities/vt-fps"] * FT_TO_M)
-        cols["altitude"].append(fdm["position/h-sl-ft"] * FT_TO_M)
-        for k in ("p", "q", "r"):
-            cols[k].append(fdm[f"velocities/{k}-aero-rad_sec"])
-        for cname, prop in vehicle.control_properties.items():
-            ctrl[cname].append(fdm[prop])
+        append_state(fdm, vehicle, cols, ctrl)
         qbar.append(fdm["aero/qbar-psf"] * PSF_TO_PA)
         forces.append([fdm[f"forces/fb{a}-aero-lbs"] * LBF_TO_N for a in "xyz"])
     arr = {k: np.array(v) for k, v in cols.items()}

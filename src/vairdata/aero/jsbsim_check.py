@@ -66,6 +66,30 @@ def default_envelope(vehicle: Vehicle) -> dict[str, tuple[float, float]]:
     }
 
 
+def append_state(
+    fdm: Any,
+    vehicle: Vehicle,
+    cols: dict[str, list[float]],
+    ctrl: dict[str, list[float]],
+    p_rate: str = "velocities/p-aero-rad_sec",
+) -> None:
+    """Append JSBSim's current air data (SI) and the vehicle's control positions to the columns.
+
+    ``cols`` has the ``AeroState`` keys ``alpha beta mach tas altitude p q r``; ``ctrl`` the
+    vehicle's control names. ``p_rate`` is the roll-rate property the aerodynamics read
+    (``velocities/p-rad_sec`` or ``velocities/p-aero-rad_sec``); q and r follow it.
+    """
+    cols["alpha"].append(fdm["aero/alpha-rad"])
+    cols["beta"].append(fdm["aero/beta-rad"])
+    cols["mach"].append(fdm["velocities/mach"])
+    cols["tas"].append(fdm["velocities/vt-fps"] * FT_TO_M)
+    cols["altitude"].append(fdm["position/h-sl-ft"] * FT_TO_M)
+    for k in ("p", "q", "r"):
+        cols[k].append(fdm[p_rate.replace("p-", f"{k}-")])
+    for name, prop in vehicle.control_properties.items():
+        ctrl[name].append(fdm[prop])
+
+
 def jsbsim_samples(
     vehicle: Vehicle,
     aircraft: str,
@@ -127,15 +151,7 @@ def _jsbsim_samples(
         with _quiet():
             for _ in range(passes):
                 fdm.run_ic()
-        cols["alpha"].append(fdm["aero/alpha-rad"])
-        cols["beta"].append(fdm["aero/beta-rad"])
-        cols["mach"].append(fdm["velocities/mach"])
-        cols["tas"].append(fdm["velocities/vt-fps"] * FT_TO_M)
-        cols["altitude"].append(fdm["position/h-sl-ft"] * FT_TO_M)
-        for k in ("p", "q", "r"):
-            cols[k].append(fdm[prate.replace("p-", f"{k}-")])
-        for name, prop in vehicle.control_properties.items():
-            ctrl[name].append(fdm[prop])
+        append_state(fdm, vehicle, cols, ctrl, prate)
         for prop in oth:
             oth[prop].append(fdm[prop])
         qbar.append(fdm["aero/qbar-psf"] * PSF_TO_PA)

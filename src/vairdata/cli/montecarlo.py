@@ -74,7 +74,10 @@ def format_summary(summary: dict[str, Any]) -> str:
     "scenario",
     required=True,
     metavar="NAME|FILE",
-    help="Built-in scenario (dtft1, dtft2, f16-glide) or a scenario TOML, optionally with a [dispersions] table.",
+    help=(
+        "Built-in scenario (dtft1, dtft2, f16-glide) or a scenario TOML, optionally with a "
+        "[dispersions] table."
+    ),
 )
 @click.option("--runs", type=click.IntRange(min=1), required=True, help="Number of runs.")
 @click.option(
