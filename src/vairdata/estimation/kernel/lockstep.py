@@ -781,6 +781,46 @@ def update_force_lanes(
 # --------------------------------------------------------------------------------------
 # Aerodynamic model, lanes innermost
 # --------------------------------------------------------------------------------------
+@njit(inline="always", **_JIT)
+def _locate_segments(
+    k: int,
+    src: int,
+    off: int,
+    ng: int,
+    pool: FloatArray,
+    rv: FloatArray,
+    tfr: FloatArray,
+    tin: FloatArray,
+    tidx: Any,
+    tih: FloatArray,
+    tmp: FloatArray,
+    L: int,
+) -> None:
+    """Table axis ``k`` of every lane: clamped input, segment, fraction in it and 1/width.
+
+    The input is register ``src``; the axis' ``ng`` breakpoints start at ``pool[off]``.
+    ``tin`` is 1 where the input lies strictly inside the grid (the partial is zero at a
+    clamp). Inlined into :func:`eval_force_lanes` (its ``noalias`` lane loops).
+    """
+    lo, hi = pool[off], pool[off + ng - 1]
+    for r in range(L):
+        xv = rv[src, r]
+        tfr[k, r] = min(max(xv, lo), hi)
+        tin[k, r] = 1.0 if (xv > lo and xv < hi) else 0.0
+        tmp[0, r] = 0.0
+    for kg in range(ng):  # searchsorted(grid, x, "right") by counting (the grid increases)
+        gk = pool[off + kg]
+        for r in range(L):
+            tmp[0, r] += 1.0 if gk <= tfr[k, r] else 0.0
+    for r in range(L):
+        i0 = min(max(int(tmp[0, r]) - 1, 0), ng - 2)
+        g0 = pool[off + i0]
+        h = pool[off + i0 + 1] - g0
+        tidx[k, r] = i0
+        tfr[k, r] = (tfr[k, r] - g0) / h
+        tih[k, r] = 1.0 / h
+
+
 @njit(**_JIT)
 def eval_force_lanes(
     prog: Any,
@@ -942,24 +982,7 @@ def eval_force_lanes(
             voff = ipool[a + 1]
             for k in range(2):
                 off, ng = ipool[a + 2 + 3 * k], ipool[a + 3 + 3 * k]
-                src = ipool[b + k]
-                lo, hi = pool[off], pool[off + ng - 1]
-                for r in range(L):
-                    xv = rv[src, r]
-                    tfr[k, r] = min(max(xv, lo), hi)
-                    tin[k, r] = 1.0 if (xv > lo and xv < hi) else 0.0
-                    tmp4[0, r] = 0.0
-                for kg in range(ng):  # searchsorted(grid, x, "right") by counting (the grid increases)
-                    gk = pool[off + kg]
-                    for r in range(L):
-                        tmp4[0, r] += 1.0 if gk <= tfr[k, r] else 0.0
-                for r in range(L):
-                    i0 = min(max(int(tmp4[0, r]) - 1, 0), ng - 2)
-                    g0 = pool[off + i0]
-                    h = pool[off + i0 + 1] - g0
-                    tidx[k, r] = i0
-                    tfr[k, r] = (tfr[k, r] - g0) / h
-                    tih[k, r] = 1.0 / h
+                _locate_segments(k, ipool[b + k], off, ng, pool, rv, tfr, tin, tidx, tih, tmp4, L)
             st0, st1 = ipool[a + 4], ipool[a + 7]
             src0, src1 = ipool[b], ipool[b + 1]
             for r in range(L):
@@ -1006,24 +1029,7 @@ def eval_force_lanes(
                         tih[k, r] = 0.0
                         tin[k, r] = 0.0
                     continue
-                src = ipool[b + k]
-                lo, hi = pool[off], pool[off + ng - 1]
-                for r in range(L):
-                    xv = rv[src, r]
-                    tfr[k, r] = min(max(xv, lo), hi)
-                    tin[k, r] = 1.0 if (xv > lo and xv < hi) else 0.0
-                    tmp4[0, r] = 0.0
-                for kg in range(ng):  # searchsorted(grid, x, "right") by counting (the grid increases)
-                    gk = pool[off + kg]
-                    for r in range(L):
-                        tmp4[0, r] += 1.0 if gk <= tfr[k, r] else 0.0
-                for r in range(L):
-                    i0 = min(max(int(tmp4[0, r]) - 1, 0), ng - 2)
-                    g0 = pool[off + i0]
-                    h = pool[off + i0 + 1] - g0
-                    tidx[k, r] = i0
-                    tfr[k, r] = (tfr[k, r] - g0) / h
-                    tih[k, r] = 1.0 / h
+                _locate_segments(k, ipool[b + k], off, ng, pool, rv, tfr, tin, tidx, tih, tmp4, L)
             for r in range(L):
                 value = 0.0
                 for k in range(d):
