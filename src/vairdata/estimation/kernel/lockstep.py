@@ -293,6 +293,36 @@ def _inv3_lanes(S: FloatArray, Si: FloatArray) -> None:
 # --------------------------------------------------------------------------------------
 # Prediction
 # --------------------------------------------------------------------------------------
+@njit(inline="always", **_JIT)
+def _rows3_times_p(
+    A: FloatArray, P: FloatArray, hcols: Any, k_end: int, out: FloatArray, n: int, L: int
+) -> None:
+    """``out[i, j] = sum_k A[i, k] P[k, j]`` for the three rows ``i`` of every lane.
+
+    ``k`` runs over the pattern ``hcols`` (ascending, ``hcols[0] = 0``) below ``k_end``;
+    ``P`` is kept as its upper triangle. One pass over the shared columns, each ``P`` entry
+    loaded once for the three rows, each row summed over its columns in ascending order.
+    Inlined into the callers (their ``noalias`` lane loops).
+    """
+    nh = hcols.shape[0]
+    for kk in range(nh):
+        k = hcols[kk]
+        if k >= k_end:
+            continue
+        for j in range(n):
+            src = P[k, j] if j >= k else P[j, k]
+            if kk == 0:
+                for r in range(L):
+                    out[0, j, r] = A[0, k, r] * src[r]
+                    out[1, j, r] = A[1, k, r] * src[r]
+                    out[2, j, r] = A[2, k, r] * src[r]
+            else:
+                for r in range(L):
+                    out[0, j, r] += A[0, k, r] * src[r]
+                    out[1, j, r] += A[1, k, r] * src[r]
+                    out[2, j, r] += A[2, k, r] * src[r]
+
+
 @njit(**_JIT)
 def predict_lanes(
     dt: FloatArray,
@@ -405,21 +435,7 @@ def predict_lanes(
     n_id = st.B_X
     # the three velocity rows share their pattern (hcols): one pass over it, each P entry
     # loaded once for the three rows (each row still summed over its columns in ascending order)
-    nh = hcols.shape[0]
-    for kk in range(nh):
-        k = hcols[kk]
-        for j in range(n):
-            src = P[k, j] if j >= k else P[j, k]
-            if kk == 0:
-                for r in range(L):
-                    FP[0, j, r] = Fd[0, k, r] * src[r]
-                    FP[1, j, r] = Fd[1, k, r] * src[r]
-                    FP[2, j, r] = Fd[2, k, r] * src[r]
-            else:
-                for r in range(L):
-                    FP[0, j, r] += Fd[0, k, r] * src[r]
-                    FP[1, j, r] += Fd[1, k, r] * src[r]
-                    FP[2, j, r] += Fd[2, k, r] * src[r]
+    _rows3_times_p(Fd, P, hcols, n, FP, n, L)
     for i in range(3, n_id):
         j0 = i
         p0 = fptr[i]
@@ -519,22 +535,7 @@ def _hp_s_force(
     n = P.shape[0]
     L = P.shape[2]
     nh = hcols.shape[0]
-    for kk in range(nh):  # hcols[0] = 0 < B_X: the first term sets HP
-        k = hcols[kk]
-        if k >= st.B_X:
-            continue
-        for j in range(n):
-            src = P[k, j] if j >= k else P[j, k]  # P is kept as its upper triangle
-            if kk == 0:
-                for r in range(L):
-                    HP[0, j, r] = Hf[0, k, r] * src[r]
-                    HP[1, j, r] = Hf[1, k, r] * src[r]
-                    HP[2, j, r] = Hf[2, k, r] * src[r]
-            else:
-                for r in range(L):
-                    HP[0, j, r] += Hf[0, k, r] * src[r]
-                    HP[1, j, r] += Hf[1, k, r] * src[r]
-                    HP[2, j, r] += Hf[2, k, r] * src[r]
+    _rows3_times_p(Hf, P, hcols, st.B_X, HP, n, L)  # the bias columns below
     for i in range(3):  # the bias column of row i: H = 1 there (1 * p = p, exactly)
         k = st.B_X + i
         for j in range(n):
