@@ -126,6 +126,16 @@ class FilterConfig:
         Gauss-Newton iterations of the specific-force update (1: plain EKF, default; more:
         the iterated EKF, Python backend). Experimental: on the toy drop of the tests it
         made every estimate worse (docs/estimation.md, "Which k are estimated"); keep 1.
+    force_jacobian
+        Where the specific-force Jacobian (the gain and the velocity dynamics' linearisation)
+        is taken: ``mean-flow`` (default), at the estimate with the Dryden gust states set to
+        zero, the gusts entering as a linear perturbation of the mean flow; ``estimate``, at
+        the estimate itself (the textbook EKF). The predicted force is always the full
+        nonlinear model at the estimate. A Jacobian that moves with the gust estimate
+        correlates the gain with the innovation, and the filter drifts along the weakly
+        observable direction where lift, drag and dynamic pressure scale together: on the
+        F-16 glide with exact data in 1.5 m/s turbulence, TAS -1.85 m/s with ``estimate``,
+        +0.16 with ``mean-flow`` (docs/estimation.md, "The force Jacobian at the mean flow").
     coriolis
         Include the Coriolis and transport-rate terms in the velocity dynamics.
     representation
@@ -172,6 +182,7 @@ class FilterConfig:
     aero_error_form: str = "scale"
     aero_error_mode: str = "estimate,consider,consider"
     aero_error_induced_drag: bool = True
+    force_jacobian: str = "mean-flow"
     coriolis: bool = True
     representation: str = field(default="table")
     backend: str = "kernel"
@@ -201,6 +212,8 @@ class FilterConfig:
             )
         if self.aero_error_form not in ("bias", "scale"):
             raise InputError("must be 'bias' or 'scale'", field="aero_error_form")
+        if self.force_jacobian not in ("mean-flow", "estimate"):
+            raise InputError("must be 'mean-flow' or 'estimate'", field="force_jacobian")
         if self.backend not in ("kernel", "python"):
             raise InputError("must be 'kernel' or 'python'", field="backend")
         if self.turbulence_length_m <= 0:

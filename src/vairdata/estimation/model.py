@@ -363,6 +363,50 @@ def skew(w: FloatArray) -> FloatArray:
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
+def mean_flow(x: FloatArray) -> FloatArray:
+    """The state with the Dryden gust states set to zero: the mean flow about which the
+    force is linearised (``FilterConfig.force_jacobian = "mean-flow"``)."""
+    x_mean = np.array(x, dtype=float)
+    x_mean[st.TURB] = 0.0
+    return x_mean
+
+
+def force_and_jacobian(
+    x: FloatArray,
+    u: StepInput,
+    aero: AeroModel,
+    n_aero: int,
+    v_min: float,
+    mean_flow_jacobian: bool,
+    c_ref: FloatArray | None = None,
+    auto_ref: bool = False,
+    induced_drag: bool = False,
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`specific_force` at x with its Jacobian at x or at the mean flow.
+
+    ``mean_flow_jacobian``: the Jacobian is taken at :func:`mean_flow` ``(x)`` (the gusts
+    enter it as a linear perturbation of the mean flow, as in gust-response analysis),
+    the force itself at x. A Jacobian that moves with the gust estimate correlates the
+    gain with the innovation (a Ljung-type bias of the joint estimate); along the weakly
+    observable lift-drag-dynamic-pressure direction that bias accumulates
+    (docs/estimation.md, "The force Jacobian at the mean flow").
+    """
+
+    def at(z: FloatArray, jacobian: bool) -> tuple[FloatArray, FloatArray | None]:
+        return specific_force(
+            z, u, aero, n_aero, v_min, jacobian=jacobian, c_ref=c_ref, auto_ref=auto_ref,
+            induced_drag=induced_drag,
+        )  # fmt: skip
+
+    if not mean_flow_jacobian:
+        f, H = at(x, True)
+    else:
+        f, _ = at(x, False)
+        _, H = at(mean_flow(x), True)
+    assert H is not None
+    return f, H
+
+
 def ned_acceleration(
     x: FloatArray,
     u: StepInput,
@@ -372,16 +416,18 @@ def ned_acceleration(
     c_ref: FloatArray | None = None,
     auto_ref: bool = False,
     induced_drag: bool = False,
+    mean_flow_jacobian: bool = False,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Velocity derivative of Eq. 8 and its Jacobian ``(3, n)``; also the specific force.
 
     ``dV/dt = C_ned_from_body f_body + (0, 0, g) - omega_c x V`` with
     ``omega_c = 2 w_ie + w_en`` (an input, computed from the measured trajectory).
+    ``mean_flow_jacobian``: the force's Jacobian at the mean flow (:func:`force_and_jacobian`).
     """
-    f, Hf = specific_force(
-        x, u, aero, n_aero, v_min, jacobian=True, c_ref=c_ref, auto_ref=auto_ref, induced_drag=induced_drag
-    )
-    assert Hf is not None
+    f, Hf = force_and_jacobian(
+        x, u, aero, n_aero, v_min, mean_flow_jacobian,
+        c_ref=c_ref, auto_ref=auto_ref, induced_drag=induced_drag,
+    )  # fmt: skip
     C_nb = u.C_bn.T
     a = C_nb @ f
     a[2] += u.g

@@ -50,10 +50,10 @@ from vairdata.estimation.model import (
     StepInput,
     dryden_discrete,
     dryden_stationary,
+    force_and_jacobian,
     gauss_markov_transition,
     ned_acceleration,
     skew,
-    specific_force,
     stability_coefficients,
     tas_body,
 )
@@ -121,6 +121,7 @@ class VadEkf:
         self.quality = 0
         self._I = np.eye(self.n)
         self._bias_form = bool(self.n_aero) and config.aero_error_form == "bias"
+        self._mean_flow = config.force_jacobian == "mean-flow"
         #: Rows of the aero-error states carried as consider (Schmidt) states.
         self.consider_rows = np.array(
             [st.K_X + i for i, c in enumerate(config.aero_consider_axes) if c and self.n_aero], dtype=np.intp
@@ -170,7 +171,7 @@ class VadEkf:
         else:
             a, A_v, _ = ned_acceleration(
                 x, u, self.aero, self.n_aero, cfg.tas_min, auto_ref=self._bias_form,
-                induced_drag=cfg.aero_error_induced_drag,
+                induced_drag=cfg.aero_error_induced_drag, mean_flow_jacobian=self._mean_flow,
             )
         F = np.eye(n)
         F[st.VEL, :] += dt * A_v
@@ -254,11 +255,10 @@ class VadEkf:
         cfg = self.config
         sel = np.arange(3) if rows is None else np.asarray(rows)
         x_prior = self.x.copy()
-        f_aero, H_aero = specific_force(
-            x_prior, u, self.aero, self.n_aero, cfg.tas_min, auto_ref=self._bias_form,
+        f_aero, H_aero = force_and_jacobian(
+            x_prior, u, self.aero, self.n_aero, cfg.tas_min, self._mean_flow, auto_ref=self._bias_form,
             induced_drag=cfg.aero_error_induced_drag,
         )
-        assert H_aero is not None
         # The accelerometers read the aerodynamic specific force plus their bias.
         f_pred = f_aero + x_prior[st.ACC_BIAS]
         Hf = H_aero.copy()
@@ -282,11 +282,10 @@ class VadEkf:
         y = y0
         for it in range(max(1, cfg.force_iterations)):
             if it > 0:
-                f_i, H_i = specific_force(
-                    xi, u, self.aero, self.n_aero, cfg.tas_min, c_ref=c_ref,
+                f_i, H_i = force_and_jacobian(
+                    xi, u, self.aero, self.n_aero, cfg.tas_min, self._mean_flow, c_ref=c_ref,
                     induced_drag=cfg.aero_error_induced_drag,
                 )
-                assert H_i is not None
                 Hf = H_i.copy()
                 Hf[:, st.ACC_BIAS] = np.eye(3)
                 f_i = f_i + xi[st.ACC_BIAS]

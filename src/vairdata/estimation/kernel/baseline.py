@@ -32,10 +32,10 @@ from vairdata.estimation import state as st
 from vairdata.estimation.config import FilterConfig
 from vairdata.estimation.model import (
     dryden_discrete,
+    force_and_jacobian,
     gauss_markov_transition,
     ned_acceleration,
     skew,
-    specific_force,
     tas_body,
 )
 
@@ -70,6 +70,7 @@ class FilterPyBaseline:
             raise ValueError("the FilterPy baseline needs baseline_config(): no aero-error states, no gate")
         self.config = config
         self.aero = aero
+        self._mean_flow = config.force_jacobian == "mean-flow"
         self.wind_sigma = np.asarray(wind_sigma, dtype=float)
         self.wind_scale_m = np.asarray(wind_scale_m, dtype=float)
         self.n = st.StateLayout(False).n
@@ -104,7 +105,7 @@ class FilterPyBaseline:
             A_v = C_nb @ H_aero
             A_v[:, st.VEL] -= skew(u.omega_c)
         else:
-            a, A_v, _ = ned_acceleration(x, u, self.aero, 0, cfg.tas_min)
+            a, A_v, _ = ned_acceleration(x, u, self.aero, 0, cfg.tas_min, mean_flow_jacobian=self._mean_flow)
         F = np.eye(n)
         F[st.VEL, :] += dt * A_v
         phi_gm, q_gm = gauss_markov_transition(dt, u.v_down_meas, self.wind_sigma, self.wind_scale_m)
@@ -144,8 +145,7 @@ class FilterPyBaseline:
             kf.P = 0.5 * (kf.P + kf.P.T)
         if np.all(np.isfinite(f_meas)):
             x_prior = kf.x.copy()
-            f_aero, H_aero = specific_force(x_prior, u, self.aero, 0, cfg.tas_min)
-            assert H_aero is not None
+            f_aero, H_aero = force_and_jacobian(x_prior, u, self.aero, 0, cfg.tas_min, self._mean_flow)
             Hf = H_aero.copy()
             Hf[:, st.ACC_BIAS] = np.eye(3)
             f_pred = f_aero + x_prior[st.ACC_BIAS]

@@ -59,7 +59,7 @@ C_SV, C_SF, C_FREL, C_ACC, C_INSRW, C_BRW, C_AERORW, C_TASMIN, C_GATE, C_RECOV, 
 C_WSIG_E, C_WSIG_N, C_WSCALE_E, C_WSCALE_N = range(11, 15)
 N_CFG = 15
 # Flags vector.
-F_NAERO, F_BIAS, F_CONSIDER, F_FORM_SCALE = range(4)
+F_NAERO, F_BIAS, F_CONSIDER, F_FORM_SCALE, F_MEAN_FLOW = range(5)
 # Filter scalars: rejected (2), cache valid, quality, nis (2), innovation (6)
 S_REJ, S_CACHE, S_QUAL, S_NIS, S_INNOV = 0, 2, 3, 4, 6
 N_SCAL = 12
@@ -307,6 +307,34 @@ def specific_force(
     _ = n
 
 
+@njit(cache=True)
+def force_and_jacobian(
+    x: FloatArray,
+    u: FloatArray,
+    flags: Any,
+    v_min: float,
+    prog: Any,
+    others: FloatArray,
+    aw: Any,
+    w: Any,
+    f: FloatArray,
+    H: FloatArray,
+) -> None:
+    """``model.force_and_jacobian``: the force at x into f, its Jacobian into H at x or,
+    with ``flags[F_MEAN_FLOW]``, at the mean flow (x with the Dryden gust states zeroed)."""
+    n_aero, scale_form = flags[F_NAERO], flags[F_FORM_SCALE] != 0
+    if flags[F_MEAN_FLOW] == 0:
+        specific_force(x, u, n_aero, scale_form, v_min, prog, others, aw, f, H)
+        return
+    xr, f_scratch, H_scratch = w[18], w[19], w[20]
+    for i in range(x.shape[0]):
+        xr[i] = x[i]
+    for i in range(5):
+        xr[st.DU + i] = 0.0
+    specific_force(xr, u, n_aero, scale_form, v_min, prog, others, aw, f_scratch, H)
+    specific_force(x, u, n_aero, scale_form, v_min, prog, others, aw, f, H_scratch)
+
+
 # --------------------------------------------------------------------------------------
 # Filter step
 # --------------------------------------------------------------------------------------
@@ -359,7 +387,7 @@ def predict(
             fv[j] = cache_f[j]
         Hv[:, :] = cache_H
     else:
-        specific_force(x, u, n_aero, flags[F_FORM_SCALE] != 0, cfg[C_TASMIN], prog, others, aw, fv, Hv)
+        force_and_jacobian(x, u, flags, cfg[C_TASMIN], prog, others, aw, w, fv, Hv)
     # a = C_nb f + (0,0,g) - omega x V ; A_v = C_nb H - skew(omega) on VEL
     for i in range(3):
         a[i] = u[i] * fv[0] + u[3 + i] * fv[1] + u[6 + i] * fv[2]
@@ -545,7 +573,6 @@ def update(
 ) -> int:
     """``VadEkf.update``: INS velocity group, then the specific-force group; returns quality."""
     n = x.shape[0]
-    n_aero = flags[F_NAERO]
     consider = flags[F_CONSIDER]
     Hm, R, y, HP, S, Si, xprior, fa = w[13], w[14], w[15], w[8], w[9], w[10], w[16], w[17]
     bits = 0
@@ -577,7 +604,7 @@ def update(
     if math.isfinite(f_meas[0]) and math.isfinite(f_meas[1]) and math.isfinite(f_meas[2]):
         for i in range(n):
             xprior[i] = x[i]
-        specific_force(x, u, n_aero, flags[F_FORM_SCALE] != 0, cfg[C_TASMIN], prog, others, aw, fa, cache_H)
+        force_and_jacobian(x, u, flags, cfg[C_TASMIN], prog, others, aw, w, fa, cache_H)
         Hm[:, :] = cache_H
         for i in range(3):
             Hm[i, st.B_X + i] = 1.0
@@ -640,6 +667,9 @@ def filter_workspace(n: int) -> Any:
         np.zeros(3),
         np.zeros(n),
         np.zeros(3),
+        np.zeros(n),  # 18: the mean-flow state (force_and_jacobian)
+        np.zeros(3),  # 19, 20: its force and the Jacobian at x (discarded)
+        np.zeros((3, n)),
     )
 
 
@@ -739,6 +769,7 @@ def config_vectors(config: Any, wind_sigma: FloatArray, wind_scale_m: FloatArray
         # bit i: aero-error state i (k_x, k_y, k_z) is a consider state
         sum(1 << i for i, c in enumerate(config.aero_consider_axes) if c) if n_aero else 0,
         int(bool(n_aero) and config.aero_error_form == "scale"),
+        int(config.force_jacobian == "mean-flow"),
     )
     return cfg, flags
 

@@ -1414,17 +1414,26 @@ def _force_scalar(
     aw: Any, xl: FloatArray, fl: FloatArray, Hl: FloatArray, hcols: IntArray, f_out: FloatArray,
     H_out: FloatArray,
 ) -> None:  # fmt: skip
-    """The scalar ``specific_force`` of lane r (gathered, evaluated, scattered)."""
+    """The scalar ``ekf.force_and_jacobian`` of lane r (gathered, evaluated, scattered)."""
     n = x.shape[0]
+    n_aero, scale_form = flags[K.F_NAERO], flags[K.F_FORM_SCALE] != 0
+    if flags[K.F_MEAN_FLOW] != 0:  # the Jacobian at the mean flow (gust states zeroed) first
+        for i in range(n):
+            xl[i] = x[i, r]
+        for i in range(5):
+            xl[st.DU + i] = 0.0
+        K.specific_force(xl, urow, n_aero, scale_form, tas_min, prog, others, aw, fl, Hl)
+        for i in range(3):
+            for kk in range(hcols.shape[0]):
+                H_out[i, hcols[kk], r] = Hl[i, hcols[kk]]
     for i in range(n):
         xl[i] = x[i, r]
-    K.specific_force(
-        xl, urow, flags[K.F_NAERO], flags[K.F_FORM_SCALE] != 0, tas_min, prog, others, aw, fl, Hl
-    )
+    K.specific_force(xl, urow, n_aero, scale_form, tas_min, prog, others, aw, fl, Hl)
     for i in range(3):
         f_out[i, r] = fl[i]
-        for kk in range(hcols.shape[0]):
-            H_out[i, hcols[kk], r] = Hl[i, hcols[kk]]
+        if flags[K.F_MEAN_FLOW] == 0:
+            for kk in range(hcols.shape[0]):
+                H_out[i, hcols[kk], r] = Hl[i, hcols[kk]]
 
 
 @njit(**_JIT)
@@ -1499,6 +1508,9 @@ def run_group(
     )  # fmt: skip
     lw, sw = _lane_force_workspace(n_reg, n_vars, L)
     scale_form = flags[K.F_FORM_SCALE] != 0
+    mean_flow = flags[K.F_MEAN_FLOW] != 0
+    xm = np.zeros((n, L))
+    Hs = np.zeros((3, n, L))
     xl = np.zeros(n)
     ul = np.zeros(nu)
     fl = np.zeros(3)
@@ -1571,7 +1583,17 @@ def run_group(
             okf[r] = math.isfinite(fm[0, r]) and math.isfinite(fm[1, r]) and math.isfinite(fm[2, r])
             any_f = any_f or okf[r]
         if lane_adb and any_f:
-            specific_force_lanes(x, uC, n_aero, scale_form, cfg, prog, others, lw, sw, fa, cH)
+            if mean_flow:  # Jacobian at the mean flow (gust states zeroed), force at x
+                for i in range(n):
+                    for r in range(L):
+                        xm[i, r] = x[i, r]
+                for i in range(5):
+                    for r in range(L):
+                        xm[st.DU + i, r] = 0.0
+                specific_force_lanes(xm, uC, n_aero, scale_form, cfg, prog, others, lw, sw, fa, cH)
+                specific_force_lanes(x, uC, n_aero, scale_form, cfg, prog, others, lw, sw, fa, Hs)
+            else:
+                specific_force_lanes(x, uC, n_aero, scale_form, cfg, prog, others, lw, sw, fa, cH)
         for r in range(L):
             if okf[r] and not lane_adb:
                 for c in range(nu):

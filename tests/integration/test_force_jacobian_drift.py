@@ -1,0 +1,66 @@
+"""The EKF must not drift along the weak lift-drag-dynamic-pressure direction in turbulence.
+
+The cleanest case found (docs/estimation.md, "The force Jacobian at the mean flow"): JSBSim's
+F-16 glides through 1.5 m/s Dryden turbulence with every sensor, control, forecast and
+aerodynamic error set to zero, and the filter is told that turbulence exactly. A
+consistent filter stays at the truth to within its gust-limited scatter. With the force
+Jacobian taken at the estimate (the textbook EKF), the gain moves with the gust estimate,
+correlates with the innovation, and the along-track wind-error state walks: the true
+airspeed ends about 1.8 m/s low. With the Jacobian at the mean flow (the default) the bias
+is gone. The second assertion shows that the check can fail.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from vairdata.aero import load_vehicle
+from vairdata.atmosphere.forecast_field import GridForecastField
+from vairdata.estimation import FilterConfig, estimate, evaluate
+from vairdata.simulation.scenario import load_scenario
+from vairdata.simulation.simulate import simulate
+
+SIGMA_TURB = 1.5
+EXACT_DATA: dict[str, Any] = {
+    "sensors.accelerometer.bias_sigma_m_s2": 0.0,
+    "sensors.accelerometer.noise_sigma_m_s2": 0.0,
+    "sensors.gyro.bias_sigma_deg_h": 0.0,
+    "sensors.gyro.noise_sigma_deg_s": 0.0,
+    "sensors.ahrs.bias_sigma_deg": 0.0,
+    "sensors.ahrs.noise_sigma_deg": 0.0,
+    "sensors.ins.initial_velocity_sigma_m_s": 0.0,
+    "sensors.ins.noise_sigma_m_s": 0.0,
+    "sensors.altimeter.bias_sigma_m": 0.0,
+    "sensors.altimeter.noise_sigma_m": 0.0,
+    "sensors.controls.noise_sigma_deg": 0.0,
+    "weather.wind_error.sigma_east_m_s": 0.0,
+    "weather.wind_error.sigma_north_m_s": 0.0,
+    "weather.temperature_error.sigma_k": 0.0,
+    "weather.turbulence.sigma_m_s": SIGMA_TURB,
+}
+
+
+@pytest.fixture(scope="module")
+def case() -> tuple[Any, Any, Any]:
+    res = simulate(load_scenario("f16-glide").with_overrides(EXACT_DATA), seed=2)
+    vehicle = load_vehicle(str(res.flight.attrs["vehicle"]))
+    return res, GridForecastField.from_grid(res.forecast_grid), vehicle
+
+
+def _tas_bias(case: tuple[Any, Any, Any], **settings: Any) -> dict[str, Any]:
+    res, forecast, vehicle = case
+    config = FilterConfig(turbulence_sigma=SIGMA_TURB, turbulence_fit=False, **settings)
+    return evaluate(estimate(res.flight, forecast, vehicle, "ekf", config), res.truth, t_start=15.0)
+
+
+def test_mean_flow_jacobian_does_not_drift_in_turbulence(case: tuple[Any, Any, Any]) -> None:
+    r = _tas_bias(case)
+    assert abs(r["tas"]["bias"]) < 0.6, r["tas"]
+    assert r["mach"]["rms"] < 0.005 and r["mach"]["within_2sigma"] > 0.95, r["mach"]
+
+
+def test_jacobian_at_the_estimate_drifts(case: tuple[Any, Any, Any]) -> None:
+    r = _tas_bias(case, force_jacobian="estimate")
+    assert r["tas"]["bias"] < -1.2, r["tas"]
