@@ -385,11 +385,13 @@ def force_and_jacobian(
     """:func:`specific_force` at x with its Jacobian at x or at the mean flow.
 
     ``mean_flow_jacobian``: the Jacobian is taken at :func:`mean_flow` ``(x)`` (the gusts
-    enter it as a linear perturbation of the mean flow, as in gust-response analysis),
-    the force itself at x. A Jacobian that moves with the gust estimate correlates the
-    gain with the innovation (a Ljung-type bias of the joint estimate); along the weakly
-    observable lift-drag-dynamic-pressure direction that bias accumulates
-    (docs/estimation.md, "The force Jacobian at the mean flow").
+    enter it as a perturbation of the mean flow, as in gust-response analysis), the force
+    itself at x. A Jacobian that moves with the gust estimate correlates the gain with the
+    innovation (a Ljung-type bias of the joint estimate), and along the weakly observable
+    direction where lift, drag and dynamic pressure scale together that bias accumulates
+    (docs/estimation.md, "The force Jacobian at the mean flow"). The force is not
+    linearised in the gusts (``f(x_m) + H Delta``): across the kinks of an ADB's tables
+    that was measurably worse (F-16 glide, smoother Mach 0.0102 against 0.0057).
     """
 
     def at(z: FloatArray, jacobian: bool) -> tuple[FloatArray, FloatArray | None]:

@@ -550,13 +550,15 @@ def eval_force_coefficients(
     sc: FloatArray,
     si: IntArray,
     out: FloatArray,
+    ngrad: int = 4,
 ) -> None:
     """Body-axis force coefficient and its derivatives (as ``Vehicle.force_coefficients``).
 
     ``out`` (5, 3) receives ``c_body, d_alpha, d_beta, d_mach, d_tas``; ``rv``, ``rg``
     and ``var`` are the workspace of :meth:`AeroProgram.workspace`. ``sc[SC_IND:SC_IND + 5]``
     receives the induced-drag part of C_D and its four derivatives (``Vehicle``'s
-    ``c_induced``, ``d_induced``).
+    ``c_induced``, ``d_induced``). ``ngrad = 0``: the values only (the derivative rows of
+    ``out`` and of the induced part are then not computed and meaningless).
     """
     # variables: value in column 0, gradient (alpha, beta, mach, tas) in columns 1-4
     var[:, :] = 0.0
@@ -595,35 +597,35 @@ def eval_force_coefficients(
         op, dst, a, b, cc = code[i, 0], code[i, 1], code[i, 2], code[i, 3], code[i, 4]
         if op == OP_CONST:
             rv[dst] = pool[a]
-            for m in range(4):
+            for m in range(ngrad):
                 rg[dst, m] = 0.0
         elif op == OP_VAR:
             s = pool[b]
             rv[dst] = var[a, 0] * s
-            for m in range(4):
+            for m in range(ngrad):
                 rg[dst, m] = var[a, 1 + m] * s
         elif op == OP_MUL:
             v, w = rv[a], rv[b]
-            for m in range(4):
+            for m in range(ngrad):
                 rg[dst, m] = rg[a, m] * w + rg[b, m] * v
             rv[dst] = v * w
         elif op == OP_SCALE:
             s = pool[b]
             rv[dst] = rv[a] * s
-            for m in range(4):
+            for m in range(ngrad):
                 rg[dst, m] = rg[a, m] * s
         elif op == OP_ADD:
             rv[dst] = rv[a] + rv[b]
-            for m in range(4):
+            for m in range(ngrad):
                 rg[dst, m] = rg[a, m] + rg[b, m]
         elif op == OP_SUB:
             rv[dst] = rv[a] - rv[b]
-            for m in range(4):
+            for m in range(ngrad):
                 rg[dst, m] = rg[a, m] - rg[b, m]
         elif op == OP_DIV:
             v, w = rv[a], rv[b]
             safe = w if w != 0.0 else 1.0
-            for m in range(4):
+            for m in range(ngrad):
                 rg[dst, m] = rg[a, m] * (1.0 / safe) + rg[b, m] * (-v / safe**2)
             rv[dst] = v / safe if w != 0.0 else math.inf
         elif op == OP_POW:
@@ -631,47 +633,47 @@ def eval_force_coefficients(
             out_v = x**y if (x > 0 or y == math.floor(y)) else math.nan
             dxp = y * (x ** (y - 1.0)) if (x > 0 or y == math.floor(y)) else math.nan
             lg = math.log(x) if x > 0 else 0.0
-            for m in range(4):
+            for m in range(ngrad):
                 rg[dst, m] = rg[a, m] * dxp + rg[b, m] * (out_v * lg)
             rv[dst] = out_v
         elif op == OP_ATAN2:
             yy, xx = rv[a], rv[b]
             r2 = xx * xx + yy * yy
             r2 = r2 if r2 > 0 else 1.0
-            for m in range(4):
+            for m in range(ngrad):
                 rg[dst, m] = rg[a, m] * (xx / r2) + rg[b, m] * (-yy / r2)
             rv[dst] = math.atan2(yy, xx)
         elif op == OP_UNARY:
             y, dy = _unary(b, rv[a])
-            for m in range(4):
+            for m in range(ngrad):
                 rg[dst, m] = rg[a, m] * dy
             rv[dst] = y
         elif op == OP_MIN or op == OP_MAX:
             pick_b = rv[b] < rv[a] if op == OP_MIN else rv[b] > rv[a]
             src = b if pick_b else a
             rv[dst] = rv[src]
-            for m in range(4):
+            for m in range(ngrad):
                 rg[dst, m] = rg[src, m]
         elif op == OP_CMP:
             x, y = rv[a], rv[b]
             res = (x < y, x <= y, x > y, x >= y, x == y, x != y)[cc]
             rv[dst] = 1.0 if res else 0.0
-            for m in range(4):
+            for m in range(ngrad):
                 rg[dst, m] = 0.0
         elif op == OP_AND or op == OP_OR:
             ba, bb = _binary(rv[a]), _binary(rv[b])
             res = (ba and bb) if op == OP_AND else (ba or bb)
             rv[dst] = 1.0 if res else 0.0
-            for m in range(4):
+            for m in range(ngrad):
                 rg[dst, m] = 0.0
         elif op == OP_NOT:
             rv[dst] = 0.0 if _binary(rv[a]) else 1.0
-            for m in range(4):
+            for m in range(ngrad):
                 rg[dst, m] = 0.0
         elif op == OP_IFTHEN:
             src = b if _binary(rv[a]) else cc
             rv[dst] = rv[src]
-            for m in range(4):
+            for m in range(ngrad):
                 rg[dst, m] = rg[src, m]
         elif op == OP_SWITCH:
             j = int(rv[a] + 0.5)
@@ -679,7 +681,7 @@ def eval_force_coefficients(
                 raise ValueError("switch index selects a value outside the supplied values")
             src = ipool[b + j]
             rv[dst] = rv[src]
-            for m in range(4):
+            for m in range(ngrad):
                 rg[dst, m] = rg[src, m]
         elif op == OP_INTERP1:
             x = rv[a]
@@ -701,7 +703,7 @@ def eval_force_coefficients(
             else:
                 y, slope = y0 + t * (y1 - y0), (y1 - y0) / span1
             rv[dst] = y
-            for m in range(4):
+            for m in range(ngrad):
                 rg[dst, m] = rg[a, m] * slope
         elif op == OP_TABLE_LIN or op == OP_TABLE_NET:
             for k in range(cc):
@@ -712,23 +714,23 @@ def eval_force_coefficients(
             else:
                 val = _table_net(pool, ipool, a, xs, d, parts, sc)
             rv[dst] = val
-            for m in range(4):
+            for m in range(ngrad):
                 acc = 0.0
                 for k in range(cc):
                     acc += rg[ipool[b + k], m] * parts[k]
                 rg[dst, m] = acc
         elif op == OP_ACCUM:
             c[b] += rv[a]
-            for m in range(4):
+            for m in range(ngrad):
                 g[b * 4 + m] += rg[a, m]
         elif op == OP_ACCUM_IND:
             sc[SC_IND] += rv[a]
-            for m in range(4):
+            for m in range(ngrad):
                 sc[SC_IND + 1 + m] += rg[a, m]
         elif op == OP_CLSQ:
             cl = c[2] * term_scale
             var[V_CLSQ, 0] = cl * cl
-            for m in range(4):
+            for m in range(ngrad):
                 var[V_CLSQ, 1 + m] = 2.0 * cl * g[2 * 4 + m] * term_scale
     for j in range(3):
         c[j] *= term_scale

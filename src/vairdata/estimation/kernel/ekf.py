@@ -146,8 +146,11 @@ def specific_force(
     aw: Any,
     f: FloatArray,
     H: FloatArray,
+    jacobian: bool = True,
 ) -> None:
     """Predicted specific force (Eq. 12-14, 19) into f (3,) and its Jacobian into H (3, n).
+
+    ``jacobian`` False: the force only (the ADB program without its derivatives; H untouched).
 
     With ``n_aero`` the aero-error states enter in the bias form with ``c_ref = |C_stab|``
     at this x (``auto_ref``) unless ``scale_form`` (``diag(1 + k) C_stab``).
@@ -194,6 +197,7 @@ def specific_force(
         sc,
         si,
         ao,
+        4 if jacobian else 0,
     )
     qbar = u[U_RHO] * V * V
     sm = u[U_SM]
@@ -275,6 +279,8 @@ def specific_force(
         dcv0, dcv1, dcv2 = dva, dvb, dvc
     sq = sm * qbar
     f[0], f[1], f[2] = sq * ce0, sq * ce1, sq * ce2
+    if not jacobian:
+        return
     dq = 2.0 * u[U_RHO] * V
     n = x.shape[0]
     H[:, :] = 0.0
@@ -320,19 +326,20 @@ def force_and_jacobian(
     f: FloatArray,
     H: FloatArray,
 ) -> None:
-    """``model.force_and_jacobian``: the force at x into f, its Jacobian into H at x or,
-    with ``flags[F_MEAN_FLOW]``, at the mean flow (x with the Dryden gust states zeroed)."""
+    """``model.force_and_jacobian``: the force at x into f, its Jacobian into H at x or, with
+    ``flags[F_MEAN_FLOW]``, at the mean flow (x with the Dryden gust states zeroed; the force
+    at x then from the ADB program without derivatives)."""
     n_aero, scale_form = flags[F_NAERO], flags[F_FORM_SCALE] != 0
     if flags[F_MEAN_FLOW] == 0:
         specific_force(x, u, n_aero, scale_form, v_min, prog, others, aw, f, H)
         return
-    xr, f_scratch, H_scratch = w[18], w[19], w[20]
+    xr = w[18]
     for i in range(x.shape[0]):
         xr[i] = x[i]
     for i in range(5):
         xr[st.DU + i] = 0.0
-    specific_force(xr, u, n_aero, scale_form, v_min, prog, others, aw, f_scratch, H)
-    specific_force(x, u, n_aero, scale_form, v_min, prog, others, aw, f, H_scratch)
+    specific_force(xr, u, n_aero, scale_form, v_min, prog, others, aw, f, H)
+    specific_force(x, u, n_aero, scale_form, v_min, prog, others, aw, f, H, False)
 
 
 # --------------------------------------------------------------------------------------
@@ -668,8 +675,6 @@ def filter_workspace(n: int) -> Any:
         np.zeros(n),
         np.zeros(3),
         np.zeros(n),  # 18: the mean-flow state (force_and_jacobian)
-        np.zeros(3),  # 19, 20: its force and the Jacobian at x (discarded)
-        np.zeros((3, n)),
     )
 
 
