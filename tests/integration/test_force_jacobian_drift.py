@@ -1,13 +1,15 @@
-"""The EKF must not drift along the weak lift-drag-dynamic-pressure direction in turbulence.
+"""The drift of the EKF along the weak lift-drag-dynamic-pressure direction in turbulence.
 
 The cleanest case found (docs/estimation.md, "The force Jacobian at the mean flow"): JSBSim's
 F-16 glides through 1.5 m/s Dryden turbulence with every sensor, control, forecast and
 aerodynamic error set to zero, and the filter is told that turbulence exactly. A
 consistent filter stays at the truth to within its gust-limited scatter. With the force
-Jacobian taken at the estimate (the textbook EKF), the gain moves with the gust estimate,
-correlates with the innovation, and the along-track wind-error state walks: the true
-airspeed ends about 1.8 m/s low. With the Jacobian at the mean flow (the default) the bias
-is gone. The second assertion shows that the check can fail.
+Jacobian taken at the estimate (the textbook EKF, still the default: the mean-flow form is
+worse on other aircraft), the gain moves with the gust estimate, correlates with the
+innovation, and the along-track wind-error state walks: the true airspeed ends about
+1.8 m/s low. With the Jacobian at the mean flow (``force_jacobian = "mean-flow"``) this
+drift is gone. The second test records the default's open defect (issue 6): when the drift
+is fixed in the default, it fails and is to be turned around.
 """
 
 from __future__ import annotations
@@ -56,11 +58,11 @@ def _tas_bias(case: tuple[Any, Any, Any], **settings: Any) -> dict[str, Any]:
 
 
 def test_mean_flow_jacobian_does_not_drift_in_turbulence(case: tuple[Any, Any, Any]) -> None:
-    r = _tas_bias(case)
+    r = _tas_bias(case, force_jacobian="mean-flow")
     assert abs(r["tas"]["bias"]) < 0.6, r["tas"]
     assert r["mach"]["rms"] < 0.005 and r["mach"]["within_2sigma"] > 0.95, r["mach"]
 
 
 def test_jacobian_at_the_estimate_drifts(case: tuple[Any, Any, Any]) -> None:
-    r = _tas_bias(case, force_jacobian="estimate")
+    r = _tas_bias(case)  # the default
     assert r["tas"]["bias"] < -1.2, r["tas"]

@@ -257,8 +257,8 @@ def test_kernel_matches_python_filter_on_dtft1(flight: Any, forecast: Any, vehic
         {"aero_error_mode": "estimate,consider,estimate", "aero_error_form": "bias"},
         {"aero_error_mode": "consider", "aero_error_induced_drag": False},
         {"turbulence_severity": "light", "gate_probability": 0.0},
-        {"force_jacobian": "estimate"},
-        {"force_jacobian": "estimate", "aero_error_form": "bias", "aero_error_mode": "estimate"},
+        {"force_jacobian": "mean-flow"},
+        {"force_jacobian": "mean-flow", "aero_error_form": "bias", "aero_error_mode": "estimate"},
     ],
 )
 def test_kernel_matches_python_filter_variants(

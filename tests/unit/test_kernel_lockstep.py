@@ -62,9 +62,9 @@ def _with_faults(run: Any, seed: int) -> Any:
         FilterConfig(aero_error_mode="estimate"),
         FilterConfig(aero_error=False, representation="surrogate"),
         FilterConfig(aero_error_form="scale"),
-        FilterConfig(force_jacobian="estimate"),
+        FilterConfig(force_jacobian="mean-flow"),
     ],
-    ids=["default", "estimate", "16-state-surrogate", "scale-form", "jacobian-at-estimate"],
+    ids=["default", "estimate", "16-state-surrogate", "scale-form", "mean-flow-jacobian"],
 )
 def test_lockstep_equals_scalar_kernel(flights: list[Any], cfg: FilterConfig) -> None:
     vehicle = load_vehicle("X15")

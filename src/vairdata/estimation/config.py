@@ -128,14 +128,18 @@ class FilterConfig:
         made every estimate worse (docs/estimation.md, "Which k are estimated"); keep 1.
     force_jacobian
         Where the specific-force Jacobian (the gain and the velocity dynamics' linearisation)
-        is taken: ``mean-flow`` (default), at the estimate with the Dryden gust states set to
-        zero, the gusts entering as a linear perturbation of the mean flow; ``estimate``, at
-        the estimate itself (the textbook EKF). The predicted force is always the full
+        is taken: ``estimate`` (default), at the estimate (the textbook EKF); ``mean-flow``
+        (experimental), at the estimate with the Dryden gust states set to zero, the gusts
+        entering as a perturbation of the mean flow. The predicted force is always the full
         nonlinear model at the estimate. A Jacobian that moves with the gust estimate
         correlates the gain with the innovation, and the filter drifts along the weakly
-        observable direction where lift, drag and dynamic pressure scale together: on the
-        F-16 glide with exact data in 1.5 m/s turbulence, TAS -1.85 m/s with ``estimate``,
-        +0.16 with ``mean-flow`` (docs/estimation.md, "The force Jacobian at the mean flow").
+        observable direction where lift, drag and dynamic pressure scale together:
+        ``mean-flow`` removes that drift (F-16 glide, exact data, matched 1.5 m/s
+        turbulence: TAS bias -1.85 -> +0.16 m/s; F-16 with default errors: Mach 0.0110 ->
+        0.0063; dtft1/dtft2 slightly better) but it makes other aircraft worse (F4N and
+        global5000 on the F-16's glide, the X15 on it: Mach 0.0096 -> 0.0153 for the
+        global5000), where noisy inputs drive the same drift (docs/estimation.md, "The force
+        Jacobian at the mean flow"). It costs a second, derivative-free ADB evaluation.
     coriolis
         Include the Coriolis and transport-rate terms in the velocity dynamics.
     representation
@@ -182,7 +186,7 @@ class FilterConfig:
     aero_error_form: str = "scale"
     aero_error_mode: str = "estimate,consider,consider"
     aero_error_induced_drag: bool = True
-    force_jacobian: str = "mean-flow"
+    force_jacobian: str = "estimate"
     coriolis: bool = True
     representation: str = field(default="table")
     backend: str = "kernel"
