@@ -49,7 +49,9 @@ CASES: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
          "weather.turbulence.sigma_m_s": 1.5},
         {"turbulence_sigma": 1.5, "turbulence_fit": False},
     ),
-    "x15-perfect": ("f16-glide", {**NO_ERRORS, "vehicle.name": "X15", "weather.turbulence.severity": "none"}, {}),
+    "x15-perfect": (
+        "f16-glide", {**NO_ERRORS, "vehicle.name": "X15", "weather.turbulence.severity": "none"}, {}
+    ),
     "f16": ("f16-glide", {}, {}),
     "global5000": ("f16-glide", {"vehicle.name": "global5000"}, {}),
     "f4n-aero": (
@@ -66,7 +68,9 @@ MODES = ("estimate", "mean-flow")
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
     parser.add_argument("--seed", type=int, default=2)
     args = parser.parse_args(argv)
