@@ -26,31 +26,20 @@ from typing import Any
 
 import numpy as np
 
-NO_ERRORS: dict[str, Any] = {
-    "sensors.accelerometer.bias_sigma_m_s2": 0.0,
-    "sensors.accelerometer.noise_sigma_m_s2": 0.0,
-    "sensors.gyro.bias_sigma_deg_h": 0.0,
-    "sensors.gyro.noise_sigma_deg_s": 0.0,
-    "sensors.ahrs.bias_sigma_deg": 0.0,
-    "sensors.ahrs.noise_sigma_deg": 0.0,
-    "sensors.ins.initial_velocity_sigma_m_s": 0.0,
-    "sensors.ins.noise_sigma_m_s": 0.0,
-    "sensors.altimeter.bias_sigma_m": 0.0,
-    "weather.wind_error.sigma_east_m_s": 0.0,
-    "weather.wind_error.sigma_north_m_s": 0.0,
-    "weather.temperature_error.sigma_k": 0.0,
-}
+from vairdata.simulation.scenario import NO_SENSOR_OR_FORECAST_ERRORS
 
 #: name: (scenario, overrides, filter settings)
 CASES: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
     "f16-clean": (
         "f16-glide",
-        {**NO_ERRORS, "sensors.controls.noise_sigma_deg": 0.0, "sensors.altimeter.noise_sigma_m": 0.0,
-         "weather.turbulence.sigma_m_s": 1.5},
+        {**NO_SENSOR_OR_FORECAST_ERRORS, "sensors.controls.noise_sigma_deg": 0.0,
+         "sensors.altimeter.noise_sigma_m": 0.0, "weather.turbulence.sigma_m_s": 1.5},
         {"turbulence_sigma": 1.5, "turbulence_fit": False},
     ),
     "x15-perfect": (
-        "f16-glide", {**NO_ERRORS, "vehicle.name": "X15", "weather.turbulence.severity": "none"}, {}
+        "f16-glide",
+        {**NO_SENSOR_OR_FORECAST_ERRORS, "vehicle.name": "X15", "weather.turbulence.severity": "none"},
+        {},
     ),
     "f16": ("f16-glide", {}, {}),
     "global5000": ("f16-glide", {"vehicle.name": "global5000"}, {}),

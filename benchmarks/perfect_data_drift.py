@@ -33,23 +33,14 @@ from typing import Any
 
 import numpy as np
 
+from vairdata.simulation.scenario import NO_SENSOR_OR_FORECAST_ERRORS
+
 #: Scenario overrides: no sensor biases or noise (but control and altimeter noise), no
 #: forecast error, no turbulence; the X15 on the f16-glide phases.
 PERFECT: dict[str, Any] = {
+    **NO_SENSOR_OR_FORECAST_ERRORS,
     "vehicle.name": "X15",
-    "sensors.accelerometer.bias_sigma_m_s2": 0.0,
-    "sensors.accelerometer.noise_sigma_m_s2": 0.0,
-    "sensors.gyro.bias_sigma_deg_h": 0.0,
-    "sensors.gyro.noise_sigma_deg_s": 0.0,
-    "sensors.ahrs.bias_sigma_deg": 0.0,
-    "sensors.ahrs.noise_sigma_deg": 0.0,
-    "sensors.ins.initial_velocity_sigma_m_s": 0.0,
-    "sensors.ins.noise_sigma_m_s": 0.0,
-    "sensors.altimeter.bias_sigma_m": 0.0,
     "weather.turbulence.severity": "none",
-    "weather.wind_error.sigma_east_m_s": 0.0,
-    "weather.wind_error.sigma_north_m_s": 0.0,
-    "weather.temperature_error.sigma_k": 0.0,
 }
 
 #: Filter settings compared (FilterConfig keys).

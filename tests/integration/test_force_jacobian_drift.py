@@ -21,25 +21,14 @@ import pytest
 from vairdata.aero import load_vehicle
 from vairdata.atmosphere.forecast_field import GridForecastField
 from vairdata.estimation import FilterConfig, estimate, evaluate
-from vairdata.simulation.scenario import load_scenario
+from vairdata.simulation.scenario import NO_SENSOR_OR_FORECAST_ERRORS, load_scenario
 from vairdata.simulation.simulate import simulate
 
 SIGMA_TURB = 1.5
 EXACT_DATA: dict[str, Any] = {
-    "sensors.accelerometer.bias_sigma_m_s2": 0.0,
-    "sensors.accelerometer.noise_sigma_m_s2": 0.0,
-    "sensors.gyro.bias_sigma_deg_h": 0.0,
-    "sensors.gyro.noise_sigma_deg_s": 0.0,
-    "sensors.ahrs.bias_sigma_deg": 0.0,
-    "sensors.ahrs.noise_sigma_deg": 0.0,
-    "sensors.ins.initial_velocity_sigma_m_s": 0.0,
-    "sensors.ins.noise_sigma_m_s": 0.0,
-    "sensors.altimeter.bias_sigma_m": 0.0,
+    **NO_SENSOR_OR_FORECAST_ERRORS,
     "sensors.altimeter.noise_sigma_m": 0.0,
     "sensors.controls.noise_sigma_deg": 0.0,
-    "weather.wind_error.sigma_east_m_s": 0.0,
-    "weather.wind_error.sigma_north_m_s": 0.0,
-    "weather.temperature_error.sigma_k": 0.0,
     "weather.turbulence.sigma_m_s": SIGMA_TURB,
 }
 

@@ -289,6 +289,26 @@ SCHEMA: dict[str, Any] = {
 }
 
 
+#: Overrides that set every sensor bias and noise (except the control deflections' and the
+#: altimeter's noise) and the forecast's wind and temperature errors to zero: the exact-data
+#: reproduction cases of docs/estimation.md ("The force Jacobian and the drift of the
+#: along-track wind") start from it.
+NO_SENSOR_OR_FORECAST_ERRORS: dict[str, float] = {
+    "sensors.accelerometer.bias_sigma_m_s2": 0.0,
+    "sensors.accelerometer.noise_sigma_m_s2": 0.0,
+    "sensors.gyro.bias_sigma_deg_h": 0.0,
+    "sensors.gyro.noise_sigma_deg_s": 0.0,
+    "sensors.ahrs.bias_sigma_deg": 0.0,
+    "sensors.ahrs.noise_sigma_deg": 0.0,
+    "sensors.ins.initial_velocity_sigma_m_s": 0.0,
+    "sensors.ins.noise_sigma_m_s": 0.0,
+    "sensors.altimeter.bias_sigma_m": 0.0,
+    "weather.wind_error.sigma_east_m_s": 0.0,
+    "weather.wind_error.sigma_north_m_s": 0.0,
+    "weather.temperature_error.sigma_k": 0.0,
+}
+
+
 def parse_utc(text: str) -> datetime:
     """Parse an ISO 8601 UTC time ``YYYY-MM-DDTHH:MM:SSZ`` (the ``Z`` or ``+00:00`` required)."""
     if not isinstance(text, str):
