@@ -4,8 +4,9 @@ Every case below is a JSBSim flight where the default filter's true airspeed dri
 along the weakly observable direction in which lift, drag and dynamic pressure scale
 together (docs/estimation.md, "The force Jacobian and the drift of the along-track
 wind"). The script runs the EKF with the force Jacobian at the estimate (``estimate``,
-the default) and at the mean flow (``mean-flow``: the Dryden gust states zeroed) and
-prints alpha, Mach and the TAS bias after the first 15 s.
+the default), at the mean flow (``mean-flow``: the Dryden gust states zeroed), and at the
+mean flow with the Jacobian's force-proportional terms low-passed (``jacobian_lowpass_s``),
+and prints alpha, Mach and the TAS bias after the first 15 s.
 
     .venv/bin/python benchmarks/jacobian_drift.py [--cases f16-clean x15-perfect ...]
 
@@ -53,7 +54,12 @@ CASES: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
     "dtft1": ("dtft1", {}, {}),
 }  # fmt: skip
 
-MODES = ("estimate", "mean-flow")
+#: label: filter settings compared
+MODES: dict[str, dict[str, Any]] = {
+    "estimate": {"force_jacobian": "estimate"},
+    "mean-flow": {"force_jacobian": "mean-flow"},
+    "mean-flow, low-pass 0.2 s": {"force_jacobian": "mean-flow", "jacobian_lowpass_s": 0.2},
+}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -80,8 +86,8 @@ def main(argv: list[str] | None = None) -> int:
         forecast = GridForecastField.from_grid(res.forecast_grid)
         vehicle = load_vehicle(str(res.flight.attrs["vehicle"]))
         cells = []
-        for mode in MODES:
-            config = FilterConfig.from_mapping({**settings, "force_jacobian": mode})
+        for mode in MODES.values():
+            config = FilterConfig.from_mapping({**settings, **mode})
             r = evaluate(estimate(res.flight, forecast, vehicle, "ekf", config), res.truth, t_start=15.0)
             cells.append(
                 f"{np.degrees(r['alpha']['rms']):.3f} / {r['mach']['rms']:.4f} / {r['tas']['bias']:+.2f} / "

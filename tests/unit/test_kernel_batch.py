@@ -26,9 +26,10 @@ def runs() -> list[Any]:
     return out
 
 
-def test_batch_equals_estimate_for_every_run(runs: list[Any]) -> None:
+@pytest.mark.parametrize("extra", [{}, {"jacobian_lowpass_s": 0.2}], ids=["default", "jacobian-lowpass"])
+def test_batch_equals_estimate_for_every_run(runs: list[Any], extra: dict[str, Any]) -> None:
     vehicle = load_vehicle("X15")
-    cfg = FilterConfig(turbulence_fit=False)  # the batch uses the configured intensity
+    cfg = FilterConfig(turbulence_fit=False, **extra)  # the batch uses the configured intensity
     prepared = [batch.prepare_run(f, fc, vehicle, cfg) for f, fc in runs]
     results = batch.run_batch(prepared, vehicle, cfg, threads=2)
     assert len(results) == len(runs)

@@ -140,6 +140,14 @@ class FilterConfig:
         global5000 on the F-16's glide, the X15 on it: Mach 0.0096 -> 0.0153 for the
         global5000), where noisy inputs drive the same drift (docs/estimation.md, "The force
         Jacobian at the mean flow"). It costs a second, derivative-free ADB evaluation.
+    jacobian_lowpass_s
+        Experimental, 0 (off) by default. The terms of the force Jacobian that are
+        proportional to the predicted force (the coefficient in the dynamic-pressure part of
+        the airspeed columns, the aero-error columns) from a first-order low-pass, of this
+        time constant in s, of the previous samples' terms, so that the gain does not share
+        the noise of the current prediction with the innovation (docs/estimation.md, "The
+        force Jacobian and the drift of the along-track wind"). Python backend and the
+        scalar kernel; the Monte Carlo batch then runs one scalar filter per run.
     coriolis
         Include the Coriolis and transport-rate terms in the velocity dynamics.
     representation
@@ -187,6 +195,7 @@ class FilterConfig:
     aero_error_mode: str = "estimate,consider,consider"
     aero_error_induced_drag: bool = True
     force_jacobian: str = "estimate"
+    jacobian_lowpass_s: float = 0.0
     coriolis: bool = True
     representation: str = field(default="table")
     backend: str = "kernel"

@@ -409,6 +409,47 @@ def force_and_jacobian(
     return f, H
 
 
+def force_scale_terms(
+    x_j: FloatArray, u: StepInput, f_j: FloatArray, H: FloatArray, v_min: float
+) -> FloatArray:
+    """The force-proportional terms of the force Jacobian H taken at ``x_j``, (12,).
+
+    ``c_eff = f_j / (qbar S/m)`` (3, the coefficient in the dynamic-pressure part
+    ``2 f / V`` of the airspeed columns) and the aero-error block ``H[:, k] / (qbar S/m)``
+    (3 x 3, row-major; zero without aero-error states). ``f_j``: the force at ``x_j``.
+    """
+    uvw = tas_body(x_j, u.C_bn, u.wind_n, u.wind_e)
+    V, _, _, _ = air_data_scalar(uvw, v_min)
+    sq = u.s_over_m * u.rho_half * V * V
+    out = np.zeros(12)
+    if sq <= 0.0:
+        return out
+    out[:3] = f_j / sq
+    if H.shape[1] > st.N_CORE:
+        out[3:] = (H[:, st.AERO] / sq).ravel()
+    return out
+
+
+def with_lowpassed_terms(
+    H: FloatArray, x_j: FloatArray, u: StepInput, now: FloatArray, low: FloatArray, v_min: float
+) -> FloatArray:
+    """H with its force-proportional terms (:func:`force_scale_terms`) ``now`` replaced by ``low``.
+
+    ``FilterConfig.jacobian_lowpass_s``: the terms from a low-pass of the previous samples,
+    so that the gain does not share the predicted force's noise with the innovation
+    (docs/estimation.md, "The force Jacobian and the drift of the along-track wind").
+    """
+    uvw = tas_body(x_j, u.C_bn, u.wind_n, u.wind_e)
+    V, _, _, J_ad = air_data_scalar(uvw, v_min)
+    sq = u.s_over_m * u.rho_half * V * V
+    dq = 2.0 * u.rho_half * V
+    n = H.shape[1]
+    H = H + u.s_over_m * np.outer((low[:3] - now[:3]) * dq, J_ad[0]) @ tas_body_jacobian(u.C_bn, n)
+    if n > st.N_CORE:
+        H[:, st.AERO] = sq * low[3:].reshape(3, 3)
+    return H
+
+
 def ned_acceleration(
     x: FloatArray,
     u: StepInput,

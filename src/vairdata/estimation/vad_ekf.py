@@ -51,11 +51,14 @@ from vairdata.estimation.model import (
     dryden_discrete,
     dryden_stationary,
     force_and_jacobian,
+    force_scale_terms,
     gauss_markov_transition,
-    ned_acceleration,
+    mean_flow,
     skew,
+    specific_force,
     stability_coefficients,
     tas_body,
+    with_lowpassed_terms,
 )
 
 FloatArray = NDArray[np.float64]
@@ -122,6 +125,8 @@ class VadEkf:
         self._I = np.eye(self.n)
         self._bias_form = bool(self.n_aero) and config.aero_error_form == "bias"
         self._mean_flow = config.force_jacobian == "mean-flow"
+        #: Low-pass of the force-proportional Jacobian terms (``jacobian_lowpass_s``).
+        self._terms_low: FloatArray | None = None
         #: Rows of the aero-error states carried as consider (Schmidt) states.
         self.consider_rows = np.array(
             [st.K_X + i for i, c in enumerate(config.aero_consider_axes) if c and self.n_aero], dtype=np.intp
@@ -150,6 +155,7 @@ class VadEkf:
     def initialize(self, x0: FloatArray, P0: FloatArray) -> None:
         """Set the state and covariance (and forget any cached linearisation)."""
         self._cache_u = None
+        self._terms_low = None
         self.x = np.array(x0, dtype=float)
         self.P = np.array(P0, dtype=float)
         self._rejected[:] = 0.0
@@ -169,10 +175,13 @@ class VadEkf:
             A_v = C_nb @ self._cache_H
             A_v[:, st.VEL] -= skew(u.omega_c)
         else:
-            a, A_v, _ = ned_acceleration(
-                x, u, self.aero, self.n_aero, cfg.tas_min, auto_ref=self._bias_form,
-                induced_drag=cfg.aero_error_induced_drag, mean_flow_jacobian=self._mean_flow,
-            )
+            f, H = self._linearise(x, u, dt, update_lowpass=False)
+            C_nb = u.C_bn.T
+            a = C_nb @ f
+            a[2] += u.g
+            a -= np.cross(u.omega_c, x[st.VEL])
+            A_v = C_nb @ H
+            A_v[:, st.VEL] -= skew(u.omega_c)
         F = np.eye(n)
         F[st.VEL, :] += dt * A_v
         phi_gm, q_gm = gauss_markov_transition(dt, u.v_down_meas, self.wind_sigma, self.wind_scale_m)
@@ -201,6 +210,36 @@ class VadEkf:
         self.P = 0.5 * (P + P.T)
         self.x = x_new
         self.F = F
+
+    def _linearise(
+        self, x: FloatArray, u: StepInput, dt: float, update_lowpass: bool
+    ) -> tuple[FloatArray, FloatArray]:
+        """The force at x and its Jacobian (``force_jacobian``, ``jacobian_lowpass_s``).
+
+        With ``jacobian_lowpass_s``, the Jacobian's force-proportional terms come from the
+        low-pass of the previous samples' (:func:`~vairdata.estimation.model.
+        with_lowpassed_terms`); ``update_lowpass``: then fold this sample's terms in.
+        """
+        cfg = self.config
+        auto_ref, induced = self._bias_form, cfg.aero_error_induced_drag
+        f, H = force_and_jacobian(
+            x, u, self.aero, self.n_aero, cfg.tas_min, self._mean_flow,
+            auto_ref=auto_ref, induced_drag=induced,
+        )
+        tau = cfg.jacobian_lowpass_s
+        if tau <= 0.0:
+            return f, H
+        x_j = mean_flow(x) if self._mean_flow else x
+        f_j = specific_force(
+            x_j, u, self.aero, self.n_aero, cfg.tas_min, jacobian=False,
+            auto_ref=auto_ref, induced_drag=induced,
+        )[0]
+        now = force_scale_terms(x_j, u, f_j, H, cfg.tas_min)
+        low = now if self._terms_low is None else self._terms_low
+        if update_lowpass:
+            a = math.exp(-dt / tau)
+            self._terms_low = a * low + (1.0 - a) * now
+        return f, with_lowpassed_terms(H, x_j, u, now, low, cfg.tas_min)
 
     # ------------------------------------------------------------------ update
     def _joseph(self, Hm: FloatArray, R: FloatArray, y: FloatArray, S_inv: FloatArray) -> None:
@@ -255,10 +294,7 @@ class VadEkf:
         cfg = self.config
         sel = np.arange(3) if rows is None else np.asarray(rows)
         x_prior = self.x.copy()
-        f_aero, H_aero = force_and_jacobian(
-            x_prior, u, self.aero, self.n_aero, cfg.tas_min, self._mean_flow, auto_ref=self._bias_form,
-            induced_drag=cfg.aero_error_induced_drag,
-        )
+        f_aero, H_aero = self._linearise(x_prior, u, dt, update_lowpass=True)
         # The accelerometers read the aerodynamic specific force plus their bias.
         f_pred = f_aero + x_prior[st.ACC_BIAS]
         Hf = H_aero.copy()

@@ -57,12 +57,14 @@ U_CTRL = 26
 # Config vector.
 C_SV, C_SF, C_FREL, C_ACC, C_INSRW, C_BRW, C_AERORW, C_TASMIN, C_GATE, C_RECOV, C_LEN = range(11)
 C_WSIG_E, C_WSIG_N, C_WSCALE_E, C_WSCALE_N = range(11, 15)
-N_CFG = 15
+C_JLP = 15  # jacobian_lowpass_s
+N_CFG = 16
 # Flags vector.
 F_NAERO, F_BIAS, F_CONSIDER, F_FORM_SCALE, F_MEAN_FLOW = range(5)
-# Filter scalars: rejected (2), cache valid, quality, nis (2), innovation (6)
-S_REJ, S_CACHE, S_QUAL, S_NIS, S_INNOV = 0, 2, 3, 4, 6
-N_SCAL = 12
+# Filter scalars: rejected (2), cache valid, quality, nis (2), innovation (6), low-pass of
+# the Jacobian's force-proportional terms: set (1) and its 12 values (jacobian_lowpass_s)
+S_REJ, S_CACHE, S_QUAL, S_NIS, S_INNOV, S_LP_SET, S_LP = 0, 2, 3, 4, 6, 12, 13
+N_SCAL = 25
 
 Q_GATE_V = 1
 Q_GATE_F = 2
@@ -314,11 +316,58 @@ def specific_force(
 
 
 @njit(cache=True)
+def _lowpass_terms(
+    x_j: FloatArray, u: FloatArray, f_j: FloatArray, H: FloatArray, n_aero: int, dt: float, cfg: FloatArray,
+    s: FloatArray, update_lowpass: bool, aw: Any, w: Any,
+) -> None:  # fmt: skip
+    """``model.with_lowpassed_terms`` on H (taken at x_j, the last ``specific_force`` call, whose
+    TAS Jacobian is still in ``aw``), then, with ``update_lowpass``, this sample's terms folded
+    into the low-pass kept in ``s[S_LP:]``."""
+    uvw, J, now = aw[6], aw[7], w[19]
+    _tas_body(x_j, u, uvw)
+    V = _norm3(uvw)
+    sq = u[U_SM] * u[U_RHO] * V * V
+    for m in range(12):
+        now[m] = 0.0
+    if sq > 0.0:
+        for i in range(3):
+            now[i] = f_j[i] / sq
+            if n_aero:
+                for c in range(3):
+                    now[3 + 3 * i + c] = H[i, st.K_X + c] / sq
+    if s[S_LP_SET] == 0.0:
+        for m in range(12):
+            s[S_LP + m] = now[m]
+    dq = 2.0 * u[U_RHO] * V
+    for i in range(3):
+        d = u[U_SM] * dq * (s[S_LP + i] - now[i])
+        D0, D1, D2 = d * J[0, 0], d * J[0, 1], d * J[0, 2]
+        for j in range(3):
+            H[i, j] += D0 * u[j] + D1 * u[3 + j] + D2 * u[6 + j]
+        H[i, st.DELTA_N] = -H[i, 0]
+        H[i, st.DELTA_E] = -H[i, 1]
+        H[i, st.DU] += D0
+        H[i, st.DV] += D1
+        H[i, st.DW] += D2
+        if n_aero:
+            for c in range(3):
+                H[i, st.K_X + c] = sq * s[S_LP + 3 + 3 * i + c]
+    if update_lowpass:
+        a = math.exp(-dt / cfg[C_JLP])
+        for m in range(12):
+            s[S_LP + m] = a * s[S_LP + m] + (1.0 - a) * now[m]
+        s[S_LP_SET] = 1.0
+
+
+@njit(cache=True)
 def force_and_jacobian(
     x: FloatArray,
     u: FloatArray,
     flags: Any,
-    v_min: float,
+    cfg: FloatArray,
+    s: FloatArray,
+    dt: float,
+    update_lowpass: bool,
     prog: Any,
     others: FloatArray,
     aw: Any,
@@ -326,19 +375,26 @@ def force_and_jacobian(
     f: FloatArray,
     H: FloatArray,
 ) -> None:
-    """``model.force_and_jacobian``: the force at x into f, its Jacobian into H at x or, with
+    """``VadEkf._linearise``: the force at x into f, its Jacobian into H at x or, with
     ``flags[F_MEAN_FLOW]``, at the mean flow (x with the Dryden gust states zeroed; the force
-    at x then from the ADB program without derivatives)."""
+    at x then from the ADB program without derivatives); with ``cfg[C_JLP] > 0`` the
+    Jacobian's force-proportional terms low-passed (:func:`_lowpass_terms`)."""
     n_aero, scale_form = flags[F_NAERO], flags[F_FORM_SCALE] != 0
+    v_min = cfg[C_TASMIN]
+    lowpass = cfg[C_JLP] > 0.0
     if flags[F_MEAN_FLOW] == 0:
         specific_force(x, u, n_aero, scale_form, v_min, prog, others, aw, f, H)
+        if lowpass:
+            _lowpass_terms(x, u, f, H, n_aero, dt, cfg, s, update_lowpass, aw, w)
         return
-    xr = w[18]
+    xr, f_r = w[18], w[20]
     for i in range(x.shape[0]):
         xr[i] = x[i]
     for i in range(5):
         xr[st.DU + i] = 0.0
-    specific_force(xr, u, n_aero, scale_form, v_min, prog, others, aw, f, H)
+    specific_force(xr, u, n_aero, scale_form, v_min, prog, others, aw, f_r, H)
+    if lowpass:
+        _lowpass_terms(xr, u, f_r, H, n_aero, dt, cfg, s, update_lowpass, aw, w)
     specific_force(x, u, n_aero, scale_form, v_min, prog, others, aw, f, H, False)
 
 
@@ -394,7 +450,7 @@ def predict(
             fv[j] = cache_f[j]
         Hv[:, :] = cache_H
     else:
-        force_and_jacobian(x, u, flags, cfg[C_TASMIN], prog, others, aw, w, fv, Hv)
+        force_and_jacobian(x, u, flags, cfg, s, dt, False, prog, others, aw, w, fv, Hv)
     # a = C_nb f + (0,0,g) - omega x V ; A_v = C_nb H - skew(omega) on VEL
     for i in range(3):
         a[i] = u[i] * fv[0] + u[3 + i] * fv[1] + u[6 + i] * fv[2]
@@ -611,7 +667,7 @@ def update(
     if math.isfinite(f_meas[0]) and math.isfinite(f_meas[1]) and math.isfinite(f_meas[2]):
         for i in range(n):
             xprior[i] = x[i]
-        force_and_jacobian(x, u, flags, cfg[C_TASMIN], prog, others, aw, w, fa, cache_H)
+        force_and_jacobian(x, u, flags, cfg, s, dt, True, prog, others, aw, w, fa, cache_H)
         Hm[:, :] = cache_H
         for i in range(3):
             Hm[i, st.B_X + i] = 1.0
@@ -675,6 +731,8 @@ def filter_workspace(n: int) -> Any:
         np.zeros(n),
         np.zeros(3),
         np.zeros(n),  # 18: the mean-flow state (force_and_jacobian)
+        np.zeros(12),  # 19: the Jacobian's force-proportional terms now (_lowpass_terms)
+        np.zeros(3),  # 20: the force at the mean flow
     )
 
 
@@ -767,6 +825,7 @@ def config_vectors(config: Any, wind_sigma: FloatArray, wind_scale_m: FloatArray
     cfg[C_LEN] = config.turbulence_length_m
     cfg[C_WSIG_E], cfg[C_WSIG_N] = float(wind_sigma[0]), float(wind_sigma[1])
     cfg[C_WSCALE_E], cfg[C_WSCALE_N] = float(wind_scale_m[0]), float(wind_scale_m[1])
+    cfg[C_JLP] = config.jacobian_lowpass_s
     n_aero = 3 if config.aero_error else 0
     flags = (
         n_aero,
