@@ -1,12 +1,12 @@
 """The along-track drift of the EKF and where its force Jacobian is taken (issue 6).
 
-Every case below is a JSBSim flight where the default filter's true airspeed drifts low
+Every case below is a JSBSim flight where the textbook filter's true airspeed drifts low
 along the weakly observable direction in which lift, drag and dynamic pressure scale
 together (docs/estimation.md, "The force Jacobian and the drift of the along-track
-wind"). The script runs the EKF with the force Jacobian at the estimate (``estimate``,
-the default), at the mean flow (``mean-flow``: the Dryden gust states zeroed), and at the
-mean flow with the Jacobian's force-proportional terms low-passed (``jacobian_lowpass_s``),
-and prints alpha, Mach and the TAS bias after the first 15 s.
+wind"). The script runs the EKF with the force Jacobian at the estimate (``estimate``, the
+textbook EKF), at the mean flow (``mean-flow``: the Dryden gust states zeroed), and with the
+default (the mean flow and the Jacobian's force-proportional terms low-passed,
+``jacobian_lowpass_s = 0.2``), and prints alpha, Mach and the TAS bias after the first 15 s.
 
     .venv/bin/python benchmarks/jacobian_drift.py [--cases f16-clean x15-perfect ...]
 
@@ -56,9 +56,9 @@ CASES: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
 
 #: label: filter settings compared
 MODES: dict[str, dict[str, Any]] = {
-    "estimate": {"force_jacobian": "estimate"},
-    "mean-flow": {"force_jacobian": "mean-flow"},
-    "mean-flow, low-pass 0.2 s": {"force_jacobian": "mean-flow", "jacobian_lowpass_s": 0.2},
+    "estimate (textbook)": {"force_jacobian": "estimate", "jacobian_lowpass_s": 0.0},
+    "mean-flow only": {"force_jacobian": "mean-flow", "jacobian_lowpass_s": 0.0},
+    "default (mean-flow, low-pass 0.2 s)": {},
 }
 
 

@@ -4,12 +4,12 @@ The cleanest case found (docs/estimation.md, "The force Jacobian at the mean flo
 F-16 glides through 1.5 m/s Dryden turbulence with every sensor, control, forecast and
 aerodynamic error set to zero, and the filter is told that turbulence exactly. A
 consistent filter stays at the truth to within its gust-limited scatter. With the force
-Jacobian taken at the estimate (the textbook EKF, still the default: the mean-flow form is
-worse on other aircraft), the gain moves with the gust estimate, correlates with the
-innovation, and the along-track wind-error state walks: the true airspeed ends about
-1.8 m/s low. With the Jacobian at the mean flow (``force_jacobian = "mean-flow"``) this
-drift is gone. The second test records the default's open defect (issue 6): when the drift
-is fixed in the default, it fails and is to be turned around.
+Jacobian taken at the estimate (the textbook EKF, ``force_jacobian = "estimate"``), the gain
+moves with the gust estimate, correlates with the innovation, and the along-track
+wind-error state walks: the true airspeed ends about 1.8 m/s low. With the Jacobian at the
+mean flow (``force_jacobian = "mean-flow"``) and with the default (mean flow plus the
+low-passed force-proportional terms, ``jacobian_lowpass_s``) the drift is gone. The last
+test shows that the check can fail.
 """
 
 from __future__ import annotations
@@ -47,11 +47,17 @@ def _tas_bias(case: tuple[Any, Any, Any], **settings: Any) -> dict[str, Any]:
 
 
 def test_mean_flow_jacobian_does_not_drift_in_turbulence(case: tuple[Any, Any, Any]) -> None:
-    r = _tas_bias(case, force_jacobian="mean-flow")
+    r = _tas_bias(case, force_jacobian="mean-flow", jacobian_lowpass_s=0.0)
     assert abs(r["tas"]["bias"]) < 0.6, r["tas"]
     assert r["mach"]["rms"] < 0.005 and r["mach"]["within_2sigma"] > 0.95, r["mach"]
 
 
+def test_default_filter_does_not_drift_in_turbulence(case: tuple[Any, Any, Any]) -> None:
+    r = _tas_bias(case)  # mean flow and the low-passed force-proportional terms
+    assert abs(r["tas"]["bias"]) < 0.8, r["tas"]
+    assert r["mach"]["rms"] < 0.005 and r["mach"]["within_2sigma"] > 0.95, r["mach"]
+
+
 def test_jacobian_at_the_estimate_drifts(case: tuple[Any, Any, Any]) -> None:
-    r = _tas_bias(case)  # the default
+    r = _tas_bias(case, force_jacobian="estimate", jacobian_lowpass_s=0.0)  # the textbook EKF
     assert r["tas"]["bias"] < -1.2, r["tas"]

@@ -30,7 +30,11 @@ def drop_aero_error() -> tuple[xr.Dataset, xr.Dataset]:
 
 def test_ten_state_filter_is_consistent_with_exact_model(drop: tuple[xr.Dataset, xr.Dataset]) -> None:
     flight, truth = drop
-    cfg = FilterConfig(aero_error=False, f_model_rel=0.0, **BASE)
+    # The textbook linearisation: the default's low-passed Jacobian terms lag the fast
+    # acceleration of this 25 s toy drop (Mach 81 % inside 2 sigma, docs/estimation.md).
+    cfg = FilterConfig(
+        aero_error=False, f_model_rel=0.0, force_jacobian="estimate", jacobian_lowpass_s=0.0, **BASE
+    )
     est = estimate(flight, SyntheticForecast(), ToyAero(), "ekf", cfg)
     res = evaluate(est, truth, t_start=8.0)
     for q in ("alpha", "beta", "mach", "tas"):

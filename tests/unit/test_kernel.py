@@ -257,9 +257,10 @@ def test_kernel_matches_python_filter_on_dtft1(flight: Any, forecast: Any, vehic
         {"aero_error_mode": "estimate,consider,estimate", "aero_error_form": "bias"},
         {"aero_error_mode": "consider", "aero_error_induced_drag": False},
         {"turbulence_severity": "light", "gate_probability": 0.0},
-        {"force_jacobian": "mean-flow"},
-        {"jacobian_lowpass_s": 0.2},
-        {"jacobian_lowpass_s": 0.05, "force_jacobian": "mean-flow", "aero_error_mode": "estimate"},
+        {"force_jacobian": "estimate", "jacobian_lowpass_s": 0.0},
+        {"force_jacobian": "mean-flow", "jacobian_lowpass_s": 0.0},
+        {"force_jacobian": "estimate", "jacobian_lowpass_s": 0.2},
+        {"jacobian_lowpass_s": 0.05, "aero_error_mode": "estimate"},
         {"force_jacobian": "mean-flow", "aero_error_form": "bias", "aero_error_mode": "estimate"},
     ],
 )

@@ -26,7 +26,11 @@ def runs() -> list[Any]:
     return out
 
 
-@pytest.mark.parametrize("extra", [{}, {"jacobian_lowpass_s": 0.2}], ids=["default", "jacobian-lowpass"])
+@pytest.mark.parametrize(
+    "extra",
+    [{}, {"force_jacobian": "estimate", "jacobian_lowpass_s": 0.0}],
+    ids=["default", "textbook-jacobian"],
+)
 def test_batch_equals_estimate_for_every_run(runs: list[Any], extra: dict[str, Any]) -> None:
     vehicle = load_vehicle("X15")
     cfg = FilterConfig(turbulence_fit=False, **extra)  # the batch uses the configured intensity

@@ -62,9 +62,14 @@ def _with_faults(run: Any, seed: int) -> Any:
         FilterConfig(aero_error_mode="estimate"),
         FilterConfig(aero_error=False, representation="surrogate"),
         FilterConfig(aero_error_form="scale"),
-        FilterConfig(force_jacobian="mean-flow"),
+        FilterConfig(force_jacobian="estimate", jacobian_lowpass_s=0.0),
+        FilterConfig(force_jacobian="mean-flow", jacobian_lowpass_s=0.0),
+        FilterConfig(force_jacobian="estimate", jacobian_lowpass_s=0.1, aero_error_form="bias"),
     ],
-    ids=["default", "estimate", "16-state-surrogate", "scale-form", "mean-flow-jacobian"],
+    ids=[
+        "default", "estimate", "16-state-surrogate", "scale-form", "textbook-jacobian", "mean-flow-only",
+        "lowpass-at-estimate-bias-form",
+    ],
 )
 def test_lockstep_equals_scalar_kernel(flights: list[Any], cfg: FilterConfig) -> None:
     vehicle = load_vehicle("X15")

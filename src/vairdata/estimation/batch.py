@@ -281,8 +281,6 @@ def run_batch(
             model.program.n_reg,
             model.program.n_vars,
         )
-        if lockstep and config.jacobian_lowpass_s > 0.0:
-            lockstep = False  # the lanes do not carry the Jacobian low-pass: one scalar filter per run
         if lockstep:
             # the kernel reads each run's arrays where they are (no concatenated copy of the inputs)
             addr, keep = LS.run_addresses(runs)

@@ -128,26 +128,25 @@ class FilterConfig:
         made every estimate worse (docs/estimation.md, "Which k are estimated"); keep 1.
     force_jacobian
         Where the specific-force Jacobian (the gain and the velocity dynamics' linearisation)
-        is taken: ``estimate`` (default), at the estimate (the textbook EKF); ``mean-flow``
-        (experimental), at the estimate with the Dryden gust states set to zero, the gusts
-        entering as a perturbation of the mean flow. The predicted force is always the full
-        nonlinear model at the estimate. A Jacobian that moves with the gust estimate
-        correlates the gain with the innovation, and the filter drifts along the weakly
-        observable direction where lift, drag and dynamic pressure scale together:
-        ``mean-flow`` removes that drift (F-16 glide, exact data, matched 1.5 m/s
-        turbulence: TAS bias -1.85 -> +0.16 m/s; F-16 with default errors: Mach 0.0110 ->
-        0.0063; dtft1/dtft2 slightly better) but it makes other aircraft worse (F4N and
-        global5000 on the F-16's glide, the X15 on it: Mach 0.0096 -> 0.0153 for the
-        global5000), where noisy inputs drive the same drift (docs/estimation.md, "The force
-        Jacobian at the mean flow"). It costs a second, derivative-free ADB evaluation.
+        is taken: ``mean-flow`` (default), at the estimate with the Dryden gust states set to
+        zero, the gusts entering as a perturbation of the mean flow; ``estimate``, at the
+        estimate (the textbook EKF). The predicted force is always the full nonlinear model
+        at the estimate (with ``mean-flow`` a second, derivative-free ADB evaluation). A
+        Jacobian that moves with the gust estimate correlates the gain with the innovation,
+        and the filter drifts along the weakly observable direction where lift, drag and
+        dynamic pressure scale together (docs/estimation.md, "The force Jacobian and the
+        drift of the along-track wind"; F-16 glide, exact data in matched 1.5 m/s
+        turbulence: TAS bias -1.85 m/s at the estimate, +0.16 at the mean flow).
     jacobian_lowpass_s
-        Experimental, 0 (off) by default. The terms of the force Jacobian that are
-        proportional to the predicted force (the coefficient in the dynamic-pressure part of
-        the airspeed columns, the aero-error columns) from a first-order low-pass, of this
-        time constant in s, of the previous samples' terms, so that the gain does not share
-        the noise of the current prediction with the innovation (docs/estimation.md, "The
-        force Jacobian and the drift of the along-track wind"). Python backend and the
-        scalar kernel; the Monte Carlo batch then runs one scalar filter per run.
+        Time constant, s, of the first-order low-pass of the previous samples' force-
+        proportional Jacobian terms (the coefficient in the dynamic-pressure part of the
+        airspeed columns, the aero-error columns) used instead of the current sample's, so
+        that the gain does not share the current prediction's noise (noisy control
+        deflections, attitude) with the innovation; 0 disables. Default 0.2 s: with
+        ``mean-flow`` it removes the drift on every aircraft measured (F-16 Mach 0.0110 ->
+        0.0055, global5000 0.0096 -> 0.0061, the X15 on the F-16's glide 0.0126 -> 0.0097,
+        dtft1/dtft2 0.0047 -> 0.0041; docs/estimation.md). ``mean-flow`` alone is worse than
+        the textbook filter where input noise drives the drift.
     coriolis
         Include the Coriolis and transport-rate terms in the velocity dynamics.
     representation
@@ -194,8 +193,8 @@ class FilterConfig:
     aero_error_form: str = "scale"
     aero_error_mode: str = "estimate,consider,consider"
     aero_error_induced_drag: bool = True
-    force_jacobian: str = "estimate"
-    jacobian_lowpass_s: float = 0.0
+    force_jacobian: str = "mean-flow"
+    jacobian_lowpass_s: float = 0.2
     coriolis: bool = True
     representation: str = field(default="table")
     backend: str = "kernel"

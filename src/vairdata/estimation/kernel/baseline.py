@@ -17,7 +17,8 @@ does the covariance algebra:
 What FilterPy cannot express, and so is switched off in the baseline configuration
 (:func:`baseline_config`): Schmidt consider states (their zeroed gain rows: the baseline
 runs without the aero-error states, ``aero_error=False``: the paper's 10 states plus the 6
-INS-error states) and the NIS gate (``gate_probability=0``). The iterated force update
+INS-error states), the NIS gate (``gate_probability=0``) and the low-pass of the Jacobian's
+force-proportional terms (``jacobian_lowpass_s=0``). The iterated force update
 (``force_iterations > 1``) is not driven either.
 """
 
@@ -45,7 +46,7 @@ FloatArray = NDArray[np.float64]
 def baseline_config(config: FilterConfig | None = None) -> FilterConfig:
     """The configuration FilterPy can run exactly: no consider states, no gate, one force pass."""
     config = config or FilterConfig(representation="surrogate")
-    return config.replace(aero_error=False, gate_probability=0.0, force_iterations=1)
+    return config.replace(aero_error=False, gate_probability=0.0, force_iterations=1, jacobian_lowpass_s=0.0)
 
 
 class FilterPyBaseline:
@@ -66,7 +67,8 @@ class FilterPyBaseline:
     ) -> None:
         from filterpy.kalman import ExtendedKalmanFilter
 
-        if config.aero_error or config.gate_probability > 0 or config.force_iterations > 1:
+        unsupported = config.aero_error or config.gate_probability > 0 or config.force_iterations > 1
+        if unsupported or config.jacobian_lowpass_s > 0:
             raise ValueError("the FilterPy baseline needs baseline_config(): no aero-error states, no gate")
         self.config = config
         self.aero = aero

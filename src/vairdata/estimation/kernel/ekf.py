@@ -318,14 +318,15 @@ def specific_force(
 @njit(cache=True)
 def _lowpass_terms(
     x_j: FloatArray, u: FloatArray, f_j: FloatArray, H: FloatArray, n_aero: int, dt: float, cfg: FloatArray,
-    s: FloatArray, update_lowpass: bool, aw: Any, w: Any,
+    s: FloatArray, update_lowpass: bool, uvw: FloatArray, now: FloatArray,
 ) -> None:  # fmt: skip
-    """``model.with_lowpassed_terms`` on H (taken at x_j, the last ``specific_force`` call, whose
-    TAS Jacobian is still in ``aw``), then, with ``update_lowpass``, this sample's terms folded
-    into the low-pass kept in ``s[S_LP:]``."""
-    uvw, J, now = aw[6], aw[7], w[19]
+    """``model.with_lowpassed_terms`` on H (taken at x_j, where the force is f_j), then, with
+    ``update_lowpass``, this sample's terms folded into the low-pass kept in ``s[S_LP:]``
+    (``uvw`` (3,) and ``now`` (12,): scratch)."""
     _tas_body(x_j, u, uvw)
     V = _norm3(uvw)
+    v_min = cfg[C_TASMIN]
+    Vr = math.sqrt(max(V * V, v_min * v_min))
     sq = u[U_SM] * u[U_RHO] * V * V
     for m in range(12):
         now[m] = 0.0
@@ -340,8 +341,8 @@ def _lowpass_terms(
             s[S_LP + m] = now[m]
     dq = 2.0 * u[U_RHO] * V
     for i in range(3):
-        d = u[U_SM] * dq * (s[S_LP + i] - now[i])
-        D0, D1, D2 = d * J[0, 0], d * J[0, 1], d * J[0, 2]
+        d = u[U_SM] * dq * (s[S_LP + i] - now[i]) / Vr
+        D0, D1, D2 = d * uvw[0], d * uvw[1], d * uvw[2]
         for j in range(3):
             H[i, j] += D0 * u[j] + D1 * u[3 + j] + D2 * u[6 + j]
         H[i, st.DELTA_N] = -H[i, 0]
@@ -385,7 +386,7 @@ def force_and_jacobian(
     if flags[F_MEAN_FLOW] == 0:
         specific_force(x, u, n_aero, scale_form, v_min, prog, others, aw, f, H)
         if lowpass:
-            _lowpass_terms(x, u, f, H, n_aero, dt, cfg, s, update_lowpass, aw, w)
+            _lowpass_terms(x, u, f, H, n_aero, dt, cfg, s, update_lowpass, aw[6], w[19])
         return
     xr, f_r = w[18], w[20]
     for i in range(x.shape[0]):
@@ -394,7 +395,7 @@ def force_and_jacobian(
         xr[st.DU + i] = 0.0
     specific_force(xr, u, n_aero, scale_form, v_min, prog, others, aw, f_r, H)
     if lowpass:
-        _lowpass_terms(xr, u, f_r, H, n_aero, dt, cfg, s, update_lowpass, aw, w)
+        _lowpass_terms(xr, u, f_r, H, n_aero, dt, cfg, s, update_lowpass, aw[6], w[19])
     specific_force(x, u, n_aero, scale_form, v_min, prog, others, aw, f, H, False)
 
 

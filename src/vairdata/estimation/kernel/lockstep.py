@@ -1410,30 +1410,60 @@ def air_data_lanes(
 # --------------------------------------------------------------------------------------
 @njit(**_JIT)
 def _force_scalar(
-    r: int, x: FloatArray, urow: FloatArray, flags: Any, tas_min: float, prog: Any, others: FloatArray,
+    r: int, x: FloatArray, urow: FloatArray, flags: Any, cfg: FloatArray, prog: Any, others: FloatArray,
     aw: Any, xl: FloatArray, fl: FloatArray, Hl: FloatArray, hcols: IntArray, f_out: FloatArray,
-    H_out: FloatArray,
+    H_out: FloatArray, dt: float, update_lowpass: bool, lps: FloatArray, lpw: Any,
 ) -> None:  # fmt: skip
-    """The scalar ``ekf.force_and_jacobian`` of lane r (gathered, evaluated, scattered)."""
+    """The scalar ``ekf.force_and_jacobian`` of lane r (gathered, evaluated, scattered); ``cfg``
+    the lane's configuration column, ``lps`` its filter scalars (the Jacobian low-pass)."""
     n = x.shape[0]
     n_aero, scale_form = flags[K.F_NAERO], flags[K.F_FORM_SCALE] != 0
-    if flags[K.F_MEAN_FLOW] != 0:  # the Jacobian at the mean flow (gust states zeroed) first
-        for i in range(n):
-            xl[i] = x[i, r]
-        for i in range(5):
-            xl[st.DU + i] = 0.0
-        K.specific_force(xl, urow, n_aero, scale_form, tas_min, prog, others, aw, fl, Hl)
-        for i in range(3):
-            for kk in range(hcols.shape[0]):
-                H_out[i, hcols[kk], r] = Hl[i, hcols[kk]]
+    tas_min = cfg[K.C_TASMIN]
+    mean_flow = flags[K.F_MEAN_FLOW] != 0
     for i in range(n):
         xl[i] = x[i, r]
+    if mean_flow:  # the Jacobian at the mean flow (gust states zeroed) first
+        for i in range(5):
+            xl[st.DU + i] = 0.0
     K.specific_force(xl, urow, n_aero, scale_form, tas_min, prog, others, aw, fl, Hl)
+    if cfg[K.C_JLP] > 0.0:
+        K._lowpass_terms(xl, urow, fl, Hl, n_aero, dt, cfg, lps, update_lowpass, lpw[0], lpw[1])
+    for i in range(3):
+        for kk in range(hcols.shape[0]):
+            H_out[i, hcols[kk], r] = Hl[i, hcols[kk]]
+    if mean_flow:  # the force at x, without derivatives
+        for i in range(n):
+            xl[i] = x[i, r]
+        K.specific_force(xl, urow, n_aero, scale_form, tas_min, prog, others, aw, fl, Hl, False)
     for i in range(3):
         f_out[i, r] = fl[i]
-        if flags[K.F_MEAN_FLOW] == 0:
+
+
+@njit(**_JIT)
+def _lowpass_lanes(
+    xj: FloatArray, u: FloatArray, fj: FloatArray, cH: FloatArray, n_aero: int, dt: FloatArray,
+    cfg: FloatArray, okf: Any, lps: FloatArray, hcols: IntArray, xl: FloatArray, ul: FloatArray,
+    fl: FloatArray, Hl: FloatArray, cl: FloatArray, lpw: Any,
+) -> None:  # fmt: skip
+    """``ekf._lowpass_terms`` (with the update) on the lanes with a force update (``okf``)."""
+    n, L = xj.shape[0], xj.shape[1]
+    for r in range(L):
+        if not okf[r] or cfg[K.C_JLP, r] <= 0.0:
+            continue
+        for i in range(n):
+            xl[i] = xj[i, r]
+        for c in range(u.shape[0]):
+            ul[c] = u[c, r]
+        for c in range(cfg.shape[0]):
+            cl[c] = cfg[c, r]
+        for i in range(3):
+            fl[i] = fj[i, r]
             for kk in range(hcols.shape[0]):
-                H_out[i, hcols[kk], r] = Hl[i, hcols[kk]]
+                Hl[i, hcols[kk]] = cH[i, hcols[kk], r]
+        K._lowpass_terms(xl, ul, fl, Hl, n_aero, dt[r], cl, lps[r], True, lpw[0], lpw[1])
+        for i in range(3):
+            for kk in range(hcols.shape[0]):
+                cH[i, hcols[kk], r] = Hl[i, hcols[kk]]
 
 
 @njit(**_JIT)
@@ -1510,6 +1540,9 @@ def run_group(
     scale_form = flags[K.F_FORM_SCALE] != 0
     mean_flow = flags[K.F_MEAN_FLOW] != 0
     xm = np.zeros((n, L))
+    lps = np.zeros((L, K.N_SCAL))  # per lane: the Jacobian low-pass (ekf S_LP_SET, S_LP)
+    lpw = (np.zeros(3), np.zeros(12))
+    cl = np.zeros(K.N_CFG)
     Hs = np.zeros((3, n, L))
     xl = np.zeros(n)
     ul = np.zeros(nu)
@@ -1527,7 +1560,8 @@ def run_group(
         while nxt < n_runs and offsets[runs[nxt] + 1] == offsets[runs[nxt]]:
             nxt += 1
         if nxt < n_runs:
-            _load_lane(r, runs[nxt], x0, P0, cfgs, x, P, cfg, s_rej, cvalid, cf, cH, lane_run, lane_k, active)
+            _load_lane(r, runs[nxt], x0, P0, cfgs, x, P, cfg, s_rej, cvalid, cf, cH, lane_run, lane_k, active,
+                       lps)  # fmt: skip
             lane_idx[r] = offsets[runs[nxt]]
             if first < 0:
                 first = r
@@ -1537,7 +1571,7 @@ def run_group(
     for r in range(L):  # lanes without a run idle on a copy of the first (valid, finite data)
         if not active[r]:
             _load_lane(r, lane_run[first], x0, P0, cfgs, x, P, cfg, s_rej, cvalid, cf, cH, lane_run, lane_k,
-                       active)  # fmt: skip
+                       active, lps)  # fmt: skip
             lane_idx[r] = lane_idx[first]
             active[r] = False
     while True:
@@ -1573,8 +1607,11 @@ def run_group(
             if cvalid[r] == 0.0:  # the force at the previous sample's inputs (uP)
                 for c in range(nu):
                     ul[c] = uP[c, r]
+                for c in range(cfg.shape[0]):
+                    cl[c] = cfg[c, r]
                 _force_scalar(
-                    r, x, ul, flags, cfg[K.C_TASMIN, r], prog, others, aw, xl, fl, Hl, hcols, cf, cH
+                    r, x, ul, flags, cl, prog, others, aw, xl, fl, Hl, hcols, cf, cH, dtp[r], False, lps[r],
+                    lpw,
                 )
         predict_lanes(dtp, uP, x, P, cvalid, cf, cH, cfg, fptr, fcol, hcols, n_aero, pws)
         update_vel_lanes(dtu, vm, x, P, s_rej, cvalid, cfg, est, bits, uws)
@@ -1591,15 +1628,20 @@ def run_group(
                     for r in range(L):
                         xm[st.DU + i, r] = 0.0
                 specific_force_lanes(xm, uC, n_aero, scale_form, cfg, prog, others, lw, sw, fa, cH)
+                _lowpass_lanes(xm, uC, fa, cH, n_aero, dtu, cfg, okf, lps, hcols, xl, ul, fl, Hl, cl, lpw)
                 specific_force_lanes(x, uC, n_aero, scale_form, cfg, prog, others, lw, sw, fa, Hs)
             else:
                 specific_force_lanes(x, uC, n_aero, scale_form, cfg, prog, others, lw, sw, fa, cH)
+                _lowpass_lanes(x, uC, fa, cH, n_aero, dtu, cfg, okf, lps, hcols, xl, ul, fl, Hl, cl, lpw)
         for r in range(L):
             if okf[r] and not lane_adb:
                 for c in range(nu):
                     ul[c] = uC[c, r]
+                for c in range(cfg.shape[0]):
+                    cl[c] = cfg[c, r]
                 _force_scalar(
-                    r, x, ul, flags, cfg[K.C_TASMIN, r], prog, others, aw, xl, fl, Hl, hcols, fa, cH
+                    r, x, ul, flags, cl, prog, others, aw, xl, fl, Hl, hcols, fa, cH, dtu[r], True, lps[r],
+                    lpw,
                 )
         update_force_lanes(dtu, uC, fm, okf, fa, x, P, s_rej, cvalid, cf, cH, cfg, hcols, est, bits, uws)
         air_data_lanes(x, P, uC, sig_l, bits, airL, aws)
@@ -1618,7 +1660,7 @@ def run_group(
                     nxt += 1
                 if nxt < n_runs:
                     _load_lane(r, runs[nxt], x0, P0, cfgs, x, P, cfg, s_rej, cvalid, cf, cH, lane_run, lane_k,
-                               active)  # fmt: skip
+                               active, lps)  # fmt: skip
                     nxt += 1
                 else:
                     active[r] = False  # lane_k stays on the run's last sample (read while idle)
@@ -1630,7 +1672,7 @@ def run_group(
 def _load_lane(
     r: int, run: int, x0: FloatArray, P0: FloatArray, cfgs: FloatArray, x: FloatArray, P: FloatArray,
     cfg: FloatArray, s_rej: FloatArray, cvalid: FloatArray, cf: FloatArray, cH: FloatArray,
-    lane_run: IntArray, lane_k: IntArray, active: Any,
+    lane_run: IntArray, lane_k: IntArray, active: Any, lps: FloatArray,
 ) -> None:  # fmt: skip
     """Put run ``run``'s prior into lane r (its cached force: zero, so that the first,
     ``dt = 0`` prediction is exactly the identity)."""
@@ -1651,6 +1693,8 @@ def _load_lane(
     lane_run[r] = run
     lane_k[r] = 0
     active[r] = True
+    for m in range(lps.shape[1]):
+        lps[r, m] = 0.0
 
 
 @njit(cache=True, parallel=True)
