@@ -471,11 +471,19 @@ def ned_acceleration(
         x, u, aero, n_aero, v_min, mean_flow_jacobian,
         c_ref=c_ref, auto_ref=auto_ref, induced_drag=induced_drag,
     )  # fmt: skip
+    a, A = acceleration_from_force(x, u, f, Hf)
+    return a, A, f
+
+
+def acceleration_from_force(
+    x: FloatArray, u: StepInput, f: FloatArray, Hf: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Eq. 8's ``dV/dt = C_ned_from_body f + (0, 0, g) - omega_c x V`` and its Jacobian from the
+    specific force f and its Jacobian Hf (3, n)."""
     C_nb = u.C_bn.T
     a = C_nb @ f
     a[2] += u.g
     A = C_nb @ Hf
-    v = x[st.VEL]
-    a -= np.cross(u.omega_c, v)
+    a -= np.cross(u.omega_c, x[st.VEL])
     A[:, st.VEL] -= skew(u.omega_c)
-    return a, A, f
+    return a, A

@@ -48,13 +48,13 @@ from vairdata.estimation.config import FilterConfig
 from vairdata.estimation.model import (
     AeroModel,
     StepInput,
+    acceleration_from_force,
     dryden_discrete,
     dryden_stationary,
     force_and_jacobian,
     force_scale_terms,
     gauss_markov_transition,
     mean_flow,
-    skew,
     specific_force,
     stability_coefficients,
     tas_body,
@@ -168,20 +168,9 @@ class VadEkf:
         if self._cache_u is u and self._cache_f is not None and self._cache_H is not None:
             # Reuse the force linearisation of the update at this sample, moved to the
             # posterior to first order: one ADB evaluation per sample.
-            C_nb = u.C_bn.T
-            a = C_nb @ self._cache_f
-            a[2] += u.g
-            a -= np.cross(u.omega_c, x[st.VEL])
-            A_v = C_nb @ self._cache_H
-            A_v[:, st.VEL] -= skew(u.omega_c)
+            a, A_v = acceleration_from_force(x, u, self._cache_f, self._cache_H)
         else:
-            f, H = self._linearise(x, u, dt, update_lowpass=False)
-            C_nb = u.C_bn.T
-            a = C_nb @ f
-            a[2] += u.g
-            a -= np.cross(u.omega_c, x[st.VEL])
-            A_v = C_nb @ H
-            A_v[:, st.VEL] -= skew(u.omega_c)
+            a, A_v = acceleration_from_force(x, u, *self._linearise(x, u, dt, update_lowpass=False))
         F = np.eye(n)
         F[st.VEL, :] += dt * A_v
         phi_gm, q_gm = gauss_markov_transition(dt, u.v_down_meas, self.wind_sigma, self.wind_scale_m)

@@ -32,11 +32,11 @@ from numpy.typing import NDArray
 from vairdata.estimation import state as st
 from vairdata.estimation.config import FilterConfig
 from vairdata.estimation.model import (
+    acceleration_from_force,
     dryden_discrete,
     force_and_jacobian,
     gauss_markov_transition,
     ned_acceleration,
-    skew,
     tas_body,
 )
 
@@ -100,12 +100,7 @@ class FilterPyBaseline:
         cfg, n, x = self.config, self.n, self.kf.x
         if self._cache is not None:
             f_post, H_aero = self._cache
-            C_nb = u.C_bn.T
-            a = C_nb @ f_post
-            a[2] += u.g
-            a -= np.cross(u.omega_c, x[st.VEL])
-            A_v = C_nb @ H_aero
-            A_v[:, st.VEL] -= skew(u.omega_c)
+            a, A_v = acceleration_from_force(x, u, f_post, H_aero)
         else:
             a, A_v, _ = ned_acceleration(x, u, self.aero, 0, cfg.tas_min, mean_flow_jacobian=self._mean_flow)
         F = np.eye(n)
