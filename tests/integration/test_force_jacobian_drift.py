@@ -1,8 +1,9 @@
 """The drift of the EKF along the weak lift-drag-dynamic-pressure direction in turbulence.
 
-The cleanest case found (docs/estimation.md, "The force Jacobian at the mean flow"): JSBSim's
-F-16 glides through 1.5 m/s Dryden turbulence with every sensor, control, forecast and
-aerodynamic error set to zero, and the filter is told that turbulence exactly. A
+The cleanest case found (docs/estimation.md, "The force Jacobian and the drift of the
+along-track wind"): JSBSim's F-16 glides through 1.5 m/s Dryden turbulence with every
+sensor, control, forecast and aerodynamic error set to zero, and the filter is told that
+turbulence exactly. A
 consistent filter stays at the truth to within its gust-limited scatter. With the force
 Jacobian taken at the estimate (the textbook EKF, ``force_jacobian = "estimate"``), the gain
 moves with the gust estimate, correlates with the innovation, and the along-track

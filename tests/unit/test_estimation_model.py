@@ -12,7 +12,7 @@ from vairdata.estimation.model import (
     StepInput,
     dryden_discrete,
     dryden_stationary,
-    force_and_jacobian,
+    force_linearisation,
     gauss_markov_transition,
     mean_flow,
     ned_acceleration,
@@ -80,7 +80,7 @@ def test_mean_flow_jacobian_is_the_derivative_at_the_gust_free_state(rng: np.ran
     for _ in range(10):
         x, u = _random_case(rng, 3)
         x[st.TURB_BODY] = rng.normal(0.0, 8.0, 3)  # strong gusts: the two points differ clearly
-        f, H = force_and_jacobian(x, u, aero, 3, 5.0, True)
+        f, H, _, _ = force_linearisation(x, u, aero, 3, 5.0, True)
         f_ref = specific_force(x, u, aero, 3, 5.0, jacobian=False)[0]
         np.testing.assert_allclose(f, f_ref, rtol=1e-12)
         xm = mean_flow(x)
@@ -95,7 +95,7 @@ def test_mean_flow_jacobian_is_the_derivative_at_the_gust_free_state(rng: np.ran
         np.testing.assert_allclose(H, num_mean, rtol=1e-6, atol=1e-6 * np.max(np.abs(num_mean)))
         num_x = _central_jacobian(force, x)
         assert np.max(np.abs(H - num_x)) > 1e-3 * np.max(np.abs(num_x))
-        _, H_est = force_and_jacobian(x, u, aero, 3, 5.0, False)
+        _, H_est, _, _ = force_linearisation(x, u, aero, 3, 5.0, False)
         np.testing.assert_allclose(H_est, num_x, rtol=1e-6, atol=1e-6 * np.max(np.abs(num_x)))
         _, A, _ = ned_acceleration(x, u, aero, 3, 5.0, mean_flow_jacobian=True)
         np.testing.assert_allclose(A[:, 3:], (u.C_bn.T @ H)[:, 3:], rtol=1e-12, atol=1e-15)

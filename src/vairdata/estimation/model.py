@@ -371,7 +371,7 @@ def mean_flow(x: FloatArray) -> FloatArray:
     return x_mean
 
 
-def force_and_jacobian(
+def force_linearisation(
     x: FloatArray,
     u: StepInput,
     aero: AeroModel,
@@ -381,17 +381,18 @@ def force_and_jacobian(
     c_ref: FloatArray | None = None,
     auto_ref: bool = False,
     induced_drag: bool = False,
-) -> tuple[FloatArray, FloatArray]:
-    """:func:`specific_force` at x with its Jacobian at x or at the mean flow.
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`specific_force` at x with its Jacobian at x or at the mean flow: ``(f, H, x_j, f_j)``.
 
-    ``mean_flow_jacobian``: the Jacobian is taken at :func:`mean_flow` ``(x)`` (the gusts
-    enter it as a perturbation of the mean flow, as in gust-response analysis), the force
-    itself at x. A Jacobian that moves with the gust estimate correlates the gain with the
-    innovation (a Ljung-type bias of the joint estimate), and along the weakly observable
-    direction where lift, drag and dynamic pressure scale together that bias accumulates
-    (docs/estimation.md, "The force Jacobian at the mean flow"). The force is not
-    linearised in the gusts (``f(x_m) + H Delta``): across the kinks of an ADB's tables
-    that was measurably worse (F-16 glide, smoother Mach 0.0102 against 0.0057).
+    ``mean_flow_jacobian``: the Jacobian is taken at ``x_j =`` :func:`mean_flow` ``(x)`` (the
+    gusts enter it as a perturbation of the mean flow, as in gust-response analysis), the
+    force f itself at x; ``f_j`` is the force at ``x_j`` (both evaluated once). A Jacobian
+    that moves with the gust estimate correlates the gain with the innovation (a
+    Ljung-type bias of the joint estimate), and along the weakly observable direction
+    where lift, drag and dynamic pressure scale together that bias accumulates
+    (docs/estimation.md, "The force Jacobian and the drift of the along-track wind"). The
+    force is not linearised in the gusts (``f(x_m) + H Delta``): across the kinks of an
+    ADB's tables that was measurably worse (F-16 glide, smoother Mach 0.0102 against 0.0057).
     """
 
     def at(z: FloatArray, jacobian: bool) -> tuple[FloatArray, FloatArray | None]:
@@ -400,54 +401,42 @@ def force_and_jacobian(
             induced_drag=induced_drag,
         )  # fmt: skip
 
-    if not mean_flow_jacobian:
-        f, H = at(x, True)
-    else:
-        f, _ = at(x, False)
-        _, H = at(mean_flow(x), True)
+    x_j = mean_flow(x) if mean_flow_jacobian else x
+    f_j, H = at(x_j, True)
     assert H is not None
-    return f, H
-
-
-def force_scale_terms(
-    x_j: FloatArray, u: StepInput, f_j: FloatArray, H: FloatArray, v_min: float
-) -> FloatArray:
-    """The force-proportional terms of the force Jacobian H taken at ``x_j``, (12,).
-
-    ``c_eff = f_j / (qbar S/m)`` (3, the coefficient in the dynamic-pressure part
-    ``2 f / V`` of the airspeed columns) and the aero-error block ``H[:, k] / (qbar S/m)``
-    (3 x 3, row-major; zero without aero-error states). ``f_j``: the force at ``x_j``.
-    """
-    uvw = tas_body(x_j, u.C_bn, u.wind_n, u.wind_e)
-    V, _, _, _ = air_data_scalar(uvw, v_min)
-    sq = u.s_over_m * u.rho_half * V * V
-    out = np.zeros(12)
-    if sq <= 0.0:
-        return out
-    out[:3] = f_j / sq
-    if H.shape[1] > st.N_CORE:
-        out[3:] = (H[:, st.AERO] / sq).ravel()
-    return out
+    f = at(x, False)[0] if mean_flow_jacobian else f_j
+    return f, H, x_j, f_j
 
 
 def with_lowpassed_terms(
-    H: FloatArray, x_j: FloatArray, u: StepInput, now: FloatArray, low: FloatArray, v_min: float
-) -> FloatArray:
-    """H with its force-proportional terms (:func:`force_scale_terms`) ``now`` replaced by ``low``.
+    H: FloatArray, x_j: FloatArray, u: StepInput, f_j: FloatArray, low: FloatArray | None, v_min: float
+) -> tuple[FloatArray, FloatArray]:
+    """H with its force-proportional terms from ``low``, and this sample's terms ``now``.
 
-    ``FilterConfig.jacobian_lowpass_s``: the terms from a low-pass of the previous samples,
-    so that the gain does not share the predicted force's noise with the innovation
-    (docs/estimation.md, "The force Jacobian and the drift of the along-track wind").
+    The terms of the force Jacobian H taken at ``x_j`` (where the force is ``f_j``), (12,):
+    ``c_eff = f_j / (qbar S/m)`` (the coefficient in the dynamic-pressure part ``2 f / V``
+    of the airspeed columns) and the aero-error block ``H[:, k] / (qbar S/m)`` (3 x 3,
+    row-major; zero without aero-error states). ``low`` (``None``: ``now``) is their
+    low-pass over the previous samples (``FilterConfig.jacobian_lowpass_s``), so that the
+    gain does not share the predicted force's noise with the innovation (docs/estimation.md,
+    "The force Jacobian and the drift of the along-track wind").
     """
     uvw = tas_body(x_j, u.C_bn, u.wind_n, u.wind_e)
     V, _, _, J_ad = air_data_scalar(uvw, v_min)
     sq = u.s_over_m * u.rho_half * V * V
-    dq = 2.0 * u.rho_half * V
     n = H.shape[1]
+    now = np.zeros(12)
+    if sq > 0.0:
+        now[:3] = f_j / sq
+        if n > st.N_CORE:
+            now[3:] = (H[:, st.AERO] / sq).ravel()
+    if low is None:
+        low = now
+    dq = 2.0 * u.rho_half * V
     H = H + u.s_over_m * np.outer((low[:3] - now[:3]) * dq, J_ad[0]) @ tas_body_jacobian(u.C_bn, n)
     if n > st.N_CORE:
         H[:, st.AERO] = sq * low[3:].reshape(3, 3)
-    return H
+    return H, now
 
 
 def ned_acceleration(
@@ -465,9 +454,9 @@ def ned_acceleration(
 
     ``dV/dt = C_ned_from_body f_body + (0, 0, g) - omega_c x V`` with
     ``omega_c = 2 w_ie + w_en`` (an input, computed from the measured trajectory).
-    ``mean_flow_jacobian``: the force's Jacobian at the mean flow (:func:`force_and_jacobian`).
+    ``mean_flow_jacobian``: the force's Jacobian at the mean flow (:func:`force_linearisation`).
     """
-    f, Hf = force_and_jacobian(
+    f, Hf, _, _ = force_linearisation(
         x, u, aero, n_aero, v_min, mean_flow_jacobian,
         c_ref=c_ref, auto_ref=auto_ref, induced_drag=induced_drag,
     )  # fmt: skip

@@ -51,11 +51,8 @@ from vairdata.estimation.model import (
     acceleration_from_force,
     dryden_discrete,
     dryden_stationary,
-    force_and_jacobian,
-    force_scale_terms,
+    force_linearisation,
     gauss_markov_transition,
-    mean_flow,
-    specific_force,
     stability_coefficients,
     tas_body,
     with_lowpassed_terms,
@@ -210,25 +207,20 @@ class VadEkf:
         with_lowpassed_terms`); ``update_lowpass``: then fold this sample's terms in.
         """
         cfg = self.config
-        auto_ref, induced = self._bias_form, cfg.aero_error_induced_drag
-        f, H = force_and_jacobian(
+        f, H, x_j, f_j = force_linearisation(
             x, u, self.aero, self.n_aero, cfg.tas_min, self._mean_flow,
-            auto_ref=auto_ref, induced_drag=induced,
-        )
+            auto_ref=self._bias_form, induced_drag=cfg.aero_error_induced_drag,
+        )  # fmt: skip
         tau = cfg.jacobian_lowpass_s
         if tau <= 0.0:
             return f, H
-        x_j = mean_flow(x) if self._mean_flow else x
-        f_j = specific_force(
-            x_j, u, self.aero, self.n_aero, cfg.tas_min, jacobian=False,
-            auto_ref=auto_ref, induced_drag=induced,
-        )[0]
-        now = force_scale_terms(x_j, u, f_j, H, cfg.tas_min)
-        low = now if self._terms_low is None else self._terms_low
+        low = self._terms_low
+        H, now = with_lowpassed_terms(H, x_j, u, f_j, low, cfg.tas_min)
         if update_lowpass:
             a = math.exp(-dt / tau)
-            self._terms_low = a * low + (1.0 - a) * now
-        return f, with_lowpassed_terms(H, x_j, u, now, low, cfg.tas_min)
+            base = now if low is None else low
+            self._terms_low = a * base + (1.0 - a) * now
+        return f, H
 
     # ------------------------------------------------------------------ update
     def _joseph(self, Hm: FloatArray, R: FloatArray, y: FloatArray, S_inv: FloatArray) -> None:
@@ -307,7 +299,7 @@ class VadEkf:
         y = y0
         for it in range(max(1, cfg.force_iterations)):
             if it > 0:
-                f_i, H_i = force_and_jacobian(
+                f_i, H_i, _, _ = force_linearisation(
                     xi, u, self.aero, self.n_aero, cfg.tas_min, self._mean_flow, c_ref=c_ref,
                     induced_drag=cfg.aero_error_induced_drag,
                 )

@@ -34,7 +34,7 @@ from vairdata.estimation.config import FilterConfig
 from vairdata.estimation.model import (
     acceleration_from_force,
     dryden_discrete,
-    force_and_jacobian,
+    force_linearisation,
     gauss_markov_transition,
     ned_acceleration,
     tas_body,
@@ -69,7 +69,10 @@ class FilterPyBaseline:
 
         unsupported = config.aero_error or config.gate_probability > 0 or config.force_iterations > 1
         if unsupported or config.jacobian_lowpass_s > 0:
-            raise ValueError("the FilterPy baseline needs baseline_config(): no aero-error states, no gate")
+            raise ValueError(
+                "the FilterPy baseline needs baseline_config(): "
+                "no aero-error states, no gate, no Jacobian low-pass"
+            )
         self.config = config
         self.aero = aero
         self._mean_flow = config.force_jacobian == "mean-flow"
@@ -142,7 +145,7 @@ class FilterPyBaseline:
             kf.P = 0.5 * (kf.P + kf.P.T)
         if np.all(np.isfinite(f_meas)):
             x_prior = kf.x.copy()
-            f_aero, H_aero = force_and_jacobian(x_prior, u, self.aero, 0, cfg.tas_min, self._mean_flow)
+            f_aero, H_aero, _, _ = force_linearisation(x_prior, u, self.aero, 0, cfg.tas_min, self._mean_flow)
             Hf = H_aero.copy()
             Hf[:, st.ACC_BIAS] = np.eye(3)
             f_pred = f_aero + x_prior[st.ACC_BIAS]
