@@ -61,7 +61,8 @@ def run_one(scenario: dict[str, Any], run_index: int, seed: int, options: dict[s
     tau = float(p["accel_tau"])
     r = float(p["sigma_v_meas"]) ** 2
     config = options.get("config") or {}
-    q = float(config.get("accel_noise_psd", options.get("accel_noise_psd", np.mean(2.0 * sigma**2 * tau))))
+    default_psd = float(np.mean(2.0 * sigma**2 * tau))
+    q = float(config.get("accel_noise_psd", options.get("accel_noise_psd", default_psd)))
     t_start = float(options.get("t_start", 1.0))
 
     phi = np.exp(-dt / tau)
