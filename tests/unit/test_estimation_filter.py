@@ -60,7 +60,9 @@ def test_consider_aero_states_keep_bounds_honest(drop_aero_error: tuple[xr.Datas
     assert naive["alpha"]["within_2sigma"] < honest["alpha"]["within_2sigma"]
 
 
-@pytest.mark.parametrize("mode", ["estimate,consider,consider", "consider", "estimate"])
+@pytest.mark.parametrize(
+    "mode", ["estimate,consider,consider", "consider", "estimate", "estimate,consider,partial"]
+)
 def test_covariance_stays_symmetric_positive_definite(drop: tuple[xr.Dataset, xr.Dataset], mode: str) -> None:
     flight, _ = drop
     cfg = FilterConfig(**BASE, aero_error_mode=mode)
@@ -69,7 +71,7 @@ def test_covariance_stays_symmetric_positive_definite(drop: tuple[xr.Dataset, xr
     run = run_ekf(ekf, inp.time, inp.step_inputs(), inp.v_meas, inp.f_meas, inp.turb_sigma)
     np.testing.assert_array_equal(run.P, np.swapaxes(run.P, 1, 2))
     assert np.all(np.linalg.eigvalsh(run.P[::50]) > 0)
-    if mode == "estimate,consider,consider":
+    if "consider" in mode and mode != "consider":
         # An RTS pass over a filter with some consider states is not guaranteed PD (the
         # ``smoother`` method does not use one: docs/estimation.md); the all-consider and
         # all-estimate cases below are.
@@ -78,6 +80,42 @@ def test_covariance_stays_symmetric_positive_definite(drop: tuple[xr.Dataset, xr
     assert np.all(np.linalg.eigvalsh(Ps[::50]) > 0)
     # The smoother never knows less than the filter.
     assert np.all(np.trace(Ps, axis1=1, axis2=2) <= np.trace(run.P, axis1=1, axis2=2) * (1 + 1e-3))
+
+
+def test_partial_update_covariance_is_that_of_its_estimation_error() -> None:
+    """Joseph form of the partial-update gain against the Monte Carlo error covariance.
+
+    For a prior error ``e ~ N(0, P)`` and a measurement ``y = H e + v``, the update with
+    the gain rows of ``k_x, k_y, k_z`` scaled by (1, 0, 0.3) (estimate, consider, partial)
+    leaves the error ``(I - K H) e - K v``; its sample covariance over 200,000 draws must
+    be the filter's ``P``, and the consider row must not move.
+    """
+    rng = np.random.default_rng(11)
+    cfg = FilterConfig(aero_error_mode="estimate,consider,partial", aero_partial_weight=(0.3, 0.2, 0.3))
+    ekf = VadEkf(cfg, ToyAero(), np.array([2.5, 2.5]), np.array([3000.0, 3000.0]))
+    n = ekf.n
+    A = rng.standard_normal((n, n))
+    P = A @ A.T / n + 0.1 * np.eye(n)
+    H = rng.standard_normal((3, n))
+    R = np.diag([0.2, 0.3, 0.5])
+    draws = 200_000
+    e = rng.multivariate_normal(np.zeros(n), P, draws)
+    v = rng.multivariate_normal(np.zeros(3), R, draws)
+    y = e @ H.T + v
+    S_inv = np.linalg.inv(H @ P @ H.T + R)
+    K = np.empty((n, 3))  # the filter's gain, column by column from unit innovations
+    for j in range(3):
+        ekf.P, ekf.x = P.copy(), np.zeros(n)
+        ekf._joseph(H, R, np.eye(3)[j], S_inv)
+        K[:, j] = ekf.x
+    e_post = e - y @ K.T
+    sample = np.cov(e_post.T)
+    scale = np.sqrt(np.outer(np.diag(ekf.P), np.diag(ekf.P)))
+    assert np.max(np.abs(sample - ekf.P) / scale) < 0.015
+    K_opt = P @ H.T @ S_inv
+    np.testing.assert_allclose(K[n - 3 :], K_opt[n - 3 :] * np.array([[1.0], [0.0], [0.3]]), atol=1e-12)
+    # the optimal-gain form P - K H P is not the covariance of this gain
+    assert np.max(np.abs((P - K_opt @ H @ P) - sample) / scale) > 0.05
 
 
 def test_smoother_improves_on_filter(drop: tuple[xr.Dataset, xr.Dataset]) -> None:
@@ -176,6 +214,19 @@ def test_config_from_toml(tmp_path) -> None:  # type: ignore[no-untyped-def]
     neg.write_text("sigma_f_meas = -1\n")
     with pytest.raises(InputError, match="sigma_f_meas"):
         FilterConfig.from_toml(neg)
+
+
+def test_aero_update_weights_and_their_bad_input() -> None:
+    cfg = FilterConfig(aero_error_mode="partial,consider,estimate", aero_partial_weight=(0.2, 0.5, 0.5))
+    assert cfg.aero_update_weights == (0.2, 0.0, 1.0)
+    assert cfg.aero_consider_axes == (True, True, False)
+    assert FilterConfig(aero_error_mode="partial").aero_update_weights == (0.1, 0.1, 0.1)
+    with pytest.raises(InputError, match="aero_partial_weight"):
+        FilterConfig(aero_error_mode="partial", aero_partial_weight=(1.0, 0.1, 0.1))
+    with pytest.raises(InputError, match="aero_partial_weight"):
+        FilterConfig(aero_partial_weight=(0.1, 0.1))  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="aero_error_mode"):
+        FilterConfig(aero_error_mode="estimate,learn,consider")
 
 
 def test_unknown_method_is_bad_input(drop: tuple[xr.Dataset, xr.Dataset]) -> None:

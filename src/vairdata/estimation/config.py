@@ -25,6 +25,9 @@ from typing import Any
 
 from vairdata.errors import InputError
 
+#: Words of ``aero_error_mode``.
+AERO_MODE_WORDS = ("estimate", "consider", "partial")
+
 
 @dataclass(frozen=True)
 class FilterConfig:
@@ -62,6 +65,12 @@ class FilterConfig:
         JSBSim missions, but it trades against alpha and a persistent forecast wind error,
         and where the wind error does not decorrelate along the flight the EKF settles
         confidently on a wrong lift (docs/estimation.md), so it is not the default.
+        ``partial``: the state is updated with ``aero_partial_weight`` times its Kalman
+        gain and its covariance is the Joseph form of that gain (a partial-update
+        Schmidt-Kalman filter, Brink 2017): between consider (0) and estimate (1), it
+        learns the error slowly and keeps the bounds of what it has not learnt.
+    aero_partial_weight
+        Share of the gain a ``partial`` state takes, drag, side, lift (each 0 < w < 1).
     aero_error_form
         ``scale`` (default): ``diag(1 + k) C_stab``, a scale factor on each coefficient;
         ``bias``: ``C_stab + k |C_stab|`` with ``|C_stab|`` an input. The two agree while a
@@ -73,9 +82,12 @@ class FilterConfig:
         :func:`vairdata.estimation.model.specific_force`).
     sigma_aero_scale
         Prior 1-sigma of ``(k_x, k_y, k_z)``, the relative errors of the stability-axis
-        force coefficients (drag, side force, lift side): 10 %, 15 %, 7 % by default
-        (lift, the largest and best-measured coefficient, is usually known best; side
-        force worst).
+        force coefficients (drag, side force, lift side): 10 %, 10 %, 7 % by default
+        (lift, the largest and best-measured coefficient, is usually known best). The
+        side force's was 15 % until 21 Dec 2026; 10 % leaves the beta bounds less
+        inflated with an exact ADB (RMS error / RMS sigma 0.47 -> 0.55 on the built-in
+        missions) at the same accuracy and at most 2 points less inside 2 sigma
+        (docs/estimation.md).
     aero_scale_rw
         Random-walk intensity of each aero-error state, 1/sqrt(s) (the error may change
         with Mach number along the flight). Small (3e-4): a larger walk let the lift
@@ -170,7 +182,7 @@ class FilterConfig:
     accel_bias_rw: float = 1e-4
     accel_noise_psd: float = 0.05
     aero_error: bool = True
-    sigma_aero_scale: tuple[float, float, float] = (0.1, 0.15, 0.07)
+    sigma_aero_scale: tuple[float, float, float] = (0.1, 0.1, 0.07)
     aero_scale_rw: float = 0.0003
     wind_sigma_east: float | None = None
     wind_sigma_north: float | None = None
@@ -192,6 +204,7 @@ class FilterConfig:
     force_iterations: int = 1
     aero_error_form: str = "scale"
     aero_error_mode: str = "estimate,consider,consider"
+    aero_partial_weight: tuple[float, float, float] = (0.1, 0.1, 0.1)
     aero_error_induced_drag: bool = True
     force_jacobian: str = "mean-flow"
     jacobian_lowpass_s: float = 0.2
@@ -216,11 +229,17 @@ class FilterConfig:
                 field="turbulence_severity",
             )
         modes = self._aero_modes()
-        if len(modes) not in (1, 3) or any(m not in ("consider", "estimate") for m in modes):
+        if len(modes) not in (1, 3) or any(m not in AERO_MODE_WORDS for m in modes):
             raise InputError(
-                "must be 'consider', 'estimate' or three of them for drag, side, lift "
-                "(e.g. 'estimate,estimate,consider')",
+                "must be 'consider', 'estimate', 'partial' or three of them for drag, side, "
+                "lift (e.g. 'estimate,consider,partial')",
                 field="aero_error_mode",
+            )
+        if len(self.aero_partial_weight) != 3 or not all(0.0 < w < 1.0 for w in self.aero_partial_weight):
+            raise InputError(
+                f"needs three values (drag, side, lift) between 0 and 1 (exclusive), got "
+                f"{self.aero_partial_weight!r}",
+                field="aero_partial_weight",
             )
         if self.aero_error_form not in ("bias", "scale"):
             raise InputError("must be 'bias' or 'scale'", field="aero_error_form")
@@ -240,12 +259,32 @@ class FilterConfig:
         return [m.strip() for m in self.aero_error_mode.split(",")]
 
     @property
-    def aero_consider_axes(self) -> tuple[bool, bool, bool]:
-        """Which aero-error states ``(k_x, k_y, k_z)`` are consider states (never updated)."""
+    def aero_update_weights(self) -> tuple[float, float, float]:
+        """Share of the Kalman gain applied to ``(k_x, k_y, k_z)``.
+
+        1 for ``estimate``, 0 for ``consider`` (Schmidt), ``aero_partial_weight`` for
+        ``partial`` (the partial-update Schmidt-Kalman filter, Brink 2017, JGCD 40(9)),
+        per axis (drag, side, lift).
+        """
         modes = self._aero_modes()
         if len(modes) == 1:
             modes = modes * 3
-        return (modes[0] == "consider", modes[1] == "consider", modes[2] == "consider")
+        weights = [
+            {"estimate": 1.0, "consider": 0.0, "partial": float(w)}[m]
+            for m, w in zip(modes, self.aero_partial_weight, strict=True)
+        ]
+        return (weights[0], weights[1], weights[2])
+
+    @property
+    def aero_consider_axes(self) -> tuple[bool, bool, bool]:
+        """Which aero-error states ``(k_x, k_y, k_z)`` are not fully estimated.
+
+        True for ``consider`` (never updated) and ``partial`` (updated with a share of the
+        gain): the filter's covariance is that of its (suboptimal) gain, and the smoother
+        conditions these axes on the ADB (docs/estimation.md, "Smoother").
+        """
+        w = self.aero_update_weights
+        return (w[0] < 1.0, w[1] < 1.0, w[2] < 1.0)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dictionary (TOML-writable: ``None`` entries dropped)."""

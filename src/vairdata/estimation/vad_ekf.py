@@ -124,10 +124,17 @@ class VadEkf:
         self._mean_flow = config.force_jacobian == "mean-flow"
         #: Low-pass of the force-proportional Jacobian terms (``jacobian_lowpass_s``).
         self._terms_low: FloatArray | None = None
-        #: Rows of the aero-error states carried as consider (Schmidt) states.
+        #: Rows of the aero-error states not fully estimated: consider (Schmidt) states and
+        #: partial-update states, and the share of the gain each takes (0 for consider).
         self.consider_rows = np.array(
             [st.K_X + i for i, c in enumerate(config.aero_consider_axes) if c and self.n_aero], dtype=np.intp
         )
+        self._consider_weights = np.array(
+            [w for w, c in zip(config.aero_update_weights, config.aero_consider_axes, strict=True) if c]
+            if self.n_aero
+            else [],
+            dtype=float,
+        )[:, None]
         self._cache_u: StepInput | None = None
         self._cache_f: FloatArray | None = None
         self._cache_H: FloatArray | None = None
@@ -226,8 +233,8 @@ class VadEkf:
     def _joseph(self, Hm: FloatArray, R: FloatArray, y: FloatArray, S_inv: FloatArray) -> None:
         P = self.P
         K = P @ Hm.T @ S_inv
-        if self.consider_rows.size:
-            K[self.consider_rows, :] = 0.0
+        if self.consider_rows.size:  # consider (0) and partial-update rows of the gain
+            K[self.consider_rows, :] *= self._consider_weights
         IKH = self._I - K @ Hm
         P = IKH @ P @ IKH.T + K @ R @ K.T
         self.P = 0.5 * (P + P.T)
@@ -310,8 +317,9 @@ class VadEkf:
                 y = (f_meas - f_i)[sel] - Hf @ (x_prior - xi)  # linearised about xi
             K = np.linalg.solve(Hf @ P_prior @ Hf.T + R_f, Hf @ P_prior).T
             if self.consider_rows.size:
-                # Schmidt (consider) states: covariance carried, never updated
-                K[self.consider_rows, :] = 0.0
+                # Schmidt (consider) states: covariance carried, never updated; partial-update
+                # states take a share of their gain (the Joseph form below holds for any gain)
+                K[self.consider_rows, :] *= self._consider_weights
             xi = x_prior + K @ y
         IKH = self._I - K @ Hf
         P = IKH @ P_prior @ IKH.T + K @ R_f @ K.T

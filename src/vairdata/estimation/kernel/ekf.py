@@ -58,7 +58,8 @@ U_CTRL = 26
 C_SV, C_SF, C_FREL, C_ACC, C_INSRW, C_BRW, C_AERORW, C_TASMIN, C_GATE, C_RECOV, C_LEN = range(11)
 C_WSIG_E, C_WSIG_N, C_WSCALE_E, C_WSCALE_N = range(11, 15)
 C_JLP = 15  # jacobian_lowpass_s
-N_CFG = 16
+C_KW = 16  # 16-18: share of the gain of k_x, k_y, k_z (1 estimate, 0 consider, partial)
+N_CFG = 19
 # Flags vector.
 F_NAERO, F_BIAS, F_CONSIDER, F_FORM_SCALE, F_MEAN_FLOW = range(5)
 # Filter scalars: rejected (2), cache valid, quality, nis (2), innovation (6), low-pass of
@@ -585,9 +586,15 @@ def _hp_s(H: FloatArray, P: FloatArray, R: FloatArray, HP: FloatArray, S: FloatA
 
 @njit(cache=True)
 def _joseph(
-    H: FloatArray, R: FloatArray, y: FloatArray, x: FloatArray, P: FloatArray, consider: int, w: Any
-) -> None:
-    """Gain from the current P, Joseph-form covariance (expanded, see module notes), mean."""
+    H: FloatArray, R: FloatArray, y: FloatArray, x: FloatArray, P: FloatArray, consider: int,
+    cfg: FloatArray, w: Any,
+) -> None:  # fmt: skip
+    """Gain from the current P, Joseph-form covariance (expanded, see module notes), mean.
+
+    The rows of the aero-error states flagged in ``consider`` are scaled by their share
+    ``cfg[C_KW + i]``: 0 for consider (Schmidt) states, between 0 and 1 for partial-update
+    states; the Joseph form is the covariance of whatever gain is applied.
+    """
     n = x.shape[0]
     HP, S, Si, K, KS = w[8], w[9], w[10], w[11], w[12]
     _hp_s(H, P, R, HP, S)
@@ -600,7 +607,7 @@ def _joseph(
         for i in range(3):
             if (consider >> i) & 1:
                 for j in range(3):
-                    K[st.K_X + i, j] = 0.0
+                    K[st.K_X + i, j] *= cfg[C_KW + i]
     for i in range(n):
         for j in range(3):
             KS[i, j] = K[i, 0] * S[0, j] + K[i, 1] * S[1, j] + K[i, 2] * S[2, j]
@@ -661,7 +668,7 @@ def update(
                 nis += y[i] * Si[i, j] * y[j]
         accept, b = _gate(0, nis, dt, s, P, cfg)
         if accept:
-            _joseph(Hm, R, y, x, P, consider, w)
+            _joseph(Hm, R, y, x, P, consider, cfg, w)
         bits |= b
     else:
         bits |= Q_MISSING
@@ -692,7 +699,7 @@ def update(
             cache_f[i] = fa[i]
         s[S_CACHE] = 1.0
         if accept:
-            _joseph(Hm, R, y, x, P, consider, w)
+            _joseph(Hm, R, y, x, P, consider, cfg, w)
             # first-order force at the posterior, reused by the next prediction
             for i in range(3):
                 acc = 0.0
@@ -827,11 +834,12 @@ def config_vectors(config: Any, wind_sigma: FloatArray, wind_scale_m: FloatArray
     cfg[C_WSIG_E], cfg[C_WSIG_N] = float(wind_sigma[0]), float(wind_sigma[1])
     cfg[C_WSCALE_E], cfg[C_WSCALE_N] = float(wind_scale_m[0]), float(wind_scale_m[1])
     cfg[C_JLP] = config.jacobian_lowpass_s
+    cfg[C_KW : C_KW + 3] = config.aero_update_weights
     n_aero = 3 if config.aero_error else 0
     flags = (
         n_aero,
         int(bool(n_aero) and config.aero_error_form == "bias"),
-        # bit i: aero-error state i (k_x, k_y, k_z) is a consider state
+        # bit i: aero-error state i (k_x, k_y, k_z) is a consider or partial-update state
         sum(1 << i for i, c in enumerate(config.aero_consider_axes) if c) if n_aero else 0,
         int(bool(n_aero) and config.aero_error_form == "scale"),
         int(config.force_jacobian == "mean-flow"),

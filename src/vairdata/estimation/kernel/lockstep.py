@@ -37,7 +37,9 @@ Structure exploited (the results equal the scalar kernel's to rounding):
   triangle, ``P_ij - K_i (H P)_j`` (i estimated), ``P_ij - K_j (H P)_i`` (only j
   estimated) or ``P_ij`` (both consider states), exactly in exact arithmetic
   (``K_i S K_j^T = K_i (H P)_j`` for two estimated states; the other terms vanish), which
-  is 3 products per entry instead of 27. The scalar kernel keeps the expanded Joseph form;
+  is 3 products per entry instead of 27. With partial-update states (``K_i = g_i K*_i``,
+  ``0 < g_i < 1``) the entry is ``P_ij - (g_i + g_j - g_i g_j) K*_i (H P)_j``, which is
+  the same form with a factor. The scalar kernel keeps the expanded Joseph form;
   the two agree to about 1e-13 relative over a whole flight
   (``tests/unit/test_kernel_lockstep.py``).
 
@@ -158,15 +160,15 @@ def h_columns(n: int) -> IntArray:
     return np.array(cols, dtype=np.int64)
 
 
-def estimated_states(config: Any, n: int) -> IntArray:
-    """1 for the states the update changes, 0 for the Schmidt consider states (never updated)."""
-    est = np.ones(n, dtype=np.int64)
+def estimated_states(config: Any, n: int) -> FloatArray:
+    """Share of the gain each state takes: 1 estimated, 0 Schmidt consider, between for partial."""
+    est = np.ones(n, dtype=np.float64)
     if n > st.N_CORE:
-        axes = getattr(config, "aero_consider_axes", None)
-        if axes is None:  # one mode for the three aero-error states
-            axes = (config.aero_error_mode == "consider",) * 3
-        for i, c in enumerate(axes):
-            est[st.K_X + i] = 0 if c else 1
+        weights = getattr(config, "aero_update_weights", None)
+        if weights is None:  # one mode for the three aero-error states
+            weights = (0.0 if config.aero_error_mode == "consider" else 1.0,) * 3
+        for i, g in enumerate(weights):
+            est[st.K_X + i] = float(g)
     return est
 
 
@@ -585,21 +587,23 @@ def _hp_s_force(
 
 @njit(**_JIT)
 def _apply_gain(
-    HP: FloatArray, Si: FloatArray, y: FloatArray, accept: Any, est: IntArray, x: FloatArray, P: FloatArray,
+    HP: FloatArray, Si: FloatArray, y: FloatArray, accept: Any, est: FloatArray, x: FloatArray, P: FloatArray,
     Kg: FloatArray,
 ) -> None:  # fmt: skip
-    """K = (HP)^T S^-1 on the estimated rows (0 on rejected lanes); P -= K HP (upper); x += K y.
+    """K* = (HP)^T S^-1 on the updated rows (0 on rejected lanes); P (upper); x += g K* y.
 
-    ``y`` is overwritten (zero on the rejected lanes).
+    ``y`` is overwritten (zero on the rejected lanes). ``est[i] = g_i`` is the share of the
+    optimal gain state i takes (1 estimated, 0 consider, between for partial update).
 
-    The upper triangle ``i <= j`` of the Joseph form with the consider rows of K zero:
-    ``P_ij - K_i (HP)_j`` when state i is estimated, ``P_ij - K_j (HP)_i`` when only j is,
-    ``P_ij`` when neither is (see the module notes).
+    The upper triangle ``i <= j`` of the Joseph form of the gain ``K_i = g_i K*_i``:
+    ``P_ij - (g_i + g_j - g_i g_j) K*_i (HP)_j`` (``K*_i (HP)_j = K*_j (HP)_i``), i.e.
+    ``P_ij - K*_i (HP)_j`` when either state is estimated, ``P_ij`` when both are consider
+    states (see the module notes).
     """
     n = x.shape[0]
     L = x.shape[1]
     for i in range(n):
-        if est[i]:
+        if est[i] > 0.0:
             for r in range(L):
                 h0, h1, h2 = HP[0, i, r], HP[1, i, r], HP[2, i, r]
                 k0 = h0 * Si[0, 0, r] + h1 * Si[1, 0, r] + h2 * Si[2, 0, r]
@@ -609,26 +613,37 @@ def _apply_gain(
                 Kg[i, 1, r] = k1 if accept[r] else 0.0
                 Kg[i, 2, r] = k2 if accept[r] else 0.0
     for i in range(n):
-        if est[i]:
+        gi = est[i]
+        if gi == 1.0:
             for j in range(i, n):
                 for r in range(L):
                     P[i, j, r] -= (
                         Kg[i, 0, r] * HP[0, j, r] + Kg[i, 1, r] * HP[1, j, r] + Kg[i, 2, r] * HP[2, j, r]
                     )
+        elif gi > 0.0:  # partial update
+            for j in range(i, n):
+                gj = est[j]
+                c = gi + gj - gi * gj
+                for r in range(L):
+                    P[i, j, r] -= c * (
+                        Kg[i, 0, r] * HP[0, j, r] + Kg[i, 1, r] * HP[1, j, r] + Kg[i, 2, r] * HP[2, j, r]
+                    )
         else:
             for j in range(i + 1, n):
-                if est[j]:
+                gj = est[j]
+                if gj > 0.0:
                     for r in range(L):
-                        P[i, j, r] -= (
+                        P[i, j, r] -= gj * (
                             Kg[j, 0, r] * HP[0, i, r] + Kg[j, 1, r] * HP[1, i, r] + Kg[j, 2, r] * HP[2, i, r]
                         )
     for r in range(L):  # y is not read after the gain: masked in place
         for m in range(3):
             y[m, r] = y[m, r] if accept[r] else 0.0
     for i in range(n):
-        if est[i]:
+        gi = est[i]
+        if gi > 0.0:
             for r in range(L):
-                x[i, r] += Kg[i, 0, r] * y[0, r] + Kg[i, 1, r] * y[1, r] + Kg[i, 2, r] * y[2, r]
+                x[i, r] += gi * (Kg[i, 0, r] * y[0, r] + Kg[i, 1, r] * y[1, r] + Kg[i, 2, r] * y[2, r])
 
 
 @njit(**_JIT)
@@ -651,7 +666,7 @@ def update_vel_lanes(
     s_rej: FloatArray,
     cvalid: FloatArray,
     cfg: FloatArray,
-    est: IntArray,
+    est: FloatArray,
     bits: IntArray,
     ws: Any,
 ) -> None:
@@ -706,7 +721,7 @@ def update_force_lanes(
     cH: FloatArray,
     cfg: FloatArray,
     hcols: IntArray,
-    est: IntArray,
+    est: FloatArray,
     bits: IntArray,
     ws: Any,
 ) -> None:
@@ -1485,7 +1500,7 @@ def run_group(
     fptr: IntArray,
     fcol: IntArray,
     hcols: IntArray,
-    est: IntArray,
+    est: FloatArray,
     x_out: FloatArray,
     Pd_out: FloatArray,
     air_out: FloatArray,
@@ -1717,7 +1732,7 @@ def run_groups(
     fptr: IntArray,
     fcol: IntArray,
     hcols: IntArray,
-    est: IntArray,
+    est: FloatArray,
     x_out: FloatArray,
     Pd_out: FloatArray,
     air_out: FloatArray,
