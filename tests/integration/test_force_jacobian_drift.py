@@ -60,5 +60,10 @@ def test_default_filter_does_not_drift_in_turbulence(case: tuple[Any, Any, Any])
 
 
 def test_jacobian_at_the_estimate_drifts(case: tuple[Any, Any, Any]) -> None:
-    r = _tas_bias(case, force_jacobian="estimate", jacobian_lowpass_s=0.0)  # the textbook EKF
+    # The textbook EKF with the aero-error priors of 13 Dec, when the drift was measured
+    # (-1.85 m/s). The drift depends on the consider priors: with the 10 % side-force prior
+    # of the current default it is -0.75 m/s in this case (measured 21 Dec 2026).
+    r = _tas_bias(
+        case, force_jacobian="estimate", jacobian_lowpass_s=0.0, sigma_aero_scale=(0.1, 0.15, 0.07)
+    )
     assert r["tas"]["bias"] < -1.2, r["tas"]
