@@ -134,6 +134,26 @@ def test_smoother_improves_on_filter(drop: tuple[xr.Dataset, xr.Dataset]) -> Non
     assert rts["alpha"]["rms"] <= ekf["alpha"]["rms"] * 1.05
 
 
+def test_smoother_with_partial_update_states(drop_aero_error: tuple[xr.Dataset, xr.Dataset]) -> None:
+    """Partial axes are smoothed like consider axes: bounds kept, no worse than the filter."""
+    flight, truth = drop_aero_error
+    cfg = FilterConfig(
+        **BASE, aero_error_mode="estimate,consider,partial", aero_partial_weight=(0.1, 0.1, 0.2)
+    )
+    ekf = evaluate(estimate(flight, SyntheticForecast(), ToyAero(), "ekf", cfg), truth, 8.0)
+    rts = evaluate(estimate(flight, SyntheticForecast(), ToyAero(), "smoother", cfg), truth, 8.0)
+    for q in ("alpha", "beta", "mach"):
+        assert ekf[q]["within_2sigma"] >= 0.85 and rts[q]["within_2sigma"] >= 0.85, (q, ekf[q], rts[q])
+    assert rts["beta"]["rms"] <= ekf["beta"]["rms"] * 1.05
+    # The lift fully estimated is confidently wrong on this drop (docs/estimation.md,
+    # "Which k are estimated"): the same check fails.
+    full = evaluate(
+        estimate(flight, SyntheticForecast(), ToyAero(), "smoother", cfg.replace(aero_error_mode="estimate")),
+        truth, 8.0,
+    )  # fmt: skip
+    assert full["alpha"]["within_2sigma"] < 0.85
+
+
 def test_nis_gate_flags_exactly_the_spikes(drop: tuple[xr.Dataset, xr.Dataset]) -> None:
     flight, _ = drop
     spiked = flight.copy(deep=True)

@@ -58,7 +58,14 @@ def _stream(vad: Any, rows: np.ndarray) -> np.ndarray:
     return out
 
 
-@pytest.mark.parametrize("changes", [{"turbulence_sigma": 0.5}, {"aero_error": False, "coriolis": False}])
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"turbulence_sigma": 0.5},
+        {"aero_error": False, "coriolis": False},
+        {"aero_error_mode": "partial,consider,partial", "aero_partial_weight": (0.3, 0.1, 0.1)},
+    ],
+)
 def test_streaming_equals_batch_estimate(
     sim: Any, vehicle: Any, column: Any, changes: dict[str, Any]
 ) -> None:
