@@ -70,8 +70,9 @@ class FilterConfig:
         Schmidt-Kalman filter, Brink 2017): between consider (0) and estimate (1), it
         learns the error slowly and keeps the bounds of what it has not learnt. Measured
         on 21 Dec 2026 (docs/estimation.md, "Partial update"): a partial lift cuts the
-        alpha and Mach errors by a third to a half on every aircraft checked, but some
-        runs become confidently wrong, so it is not the default.
+        alpha and Mach errors on the built-in missions by a third to a half and the
+        alpha error of most other aircraft checked, but some runs become confidently
+        wrong, so it is not the default.
     aero_partial_weight
         Share of the gain a ``partial`` state takes, drag, side, lift (each 0 < w < 1).
     aero_error_form
