@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -126,15 +127,9 @@ class VadEkf:
         self._terms_low: FloatArray | None = None
         #: Rows of the aero-error states not fully estimated: consider (Schmidt) states and
         #: partial-update states, and the share of the gain each takes (0 for consider).
-        self.consider_rows = np.array(
-            [st.K_X + i for i, c in enumerate(config.aero_consider_axes) if c and self.n_aero], dtype=np.intp
-        )
-        self._consider_weights = np.array(
-            [w for w, c in zip(config.aero_update_weights, config.aero_consider_axes, strict=True) if c]
-            if self.n_aero
-            else [],
-            dtype=float,
-        )[:, None]
+        weights = config.aero_update_weights if self.n_aero else ()
+        self.consider_rows = np.array([st.K_X + i for i, w in enumerate(weights) if w < 1.0], dtype=np.intp)
+        self._consider_weights = np.array([w for w in weights if w < 1.0], dtype=float)[:, None]
         self._cache_u: StepInput | None = None
         self._cache_f: FloatArray | None = None
         self._cache_H: FloatArray | None = None
@@ -230,11 +225,15 @@ class VadEkf:
         return f, H
 
     # ------------------------------------------------------------------ update
+    def _weigh_gain(self, K: NDArray[np.floating[Any]]) -> None:
+        """Scale the gain rows of the consider (0: never updated) and partial-update states."""
+        if self.consider_rows.size:
+            K[self.consider_rows, :] *= self._consider_weights
+
     def _joseph(self, Hm: FloatArray, R: FloatArray, y: FloatArray, S_inv: FloatArray) -> None:
         P = self.P
         K = P @ Hm.T @ S_inv
-        if self.consider_rows.size:  # consider (0) and partial-update rows of the gain
-            K[self.consider_rows, :] *= self._consider_weights
+        self._weigh_gain(K)
         IKH = self._I - K @ Hm
         P = IKH @ P @ IKH.T + K @ R @ K.T
         self.P = 0.5 * (P + P.T)
@@ -316,10 +315,7 @@ class VadEkf:
                 Hf = Hf[sel]
                 y = (f_meas - f_i)[sel] - Hf @ (x_prior - xi)  # linearised about xi
             K = np.linalg.solve(Hf @ P_prior @ Hf.T + R_f, Hf @ P_prior).T
-            if self.consider_rows.size:
-                # Schmidt (consider) states: covariance carried, never updated; partial-update
-                # states take a share of their gain (the Joseph form below holds for any gain)
-                K[self.consider_rows, :] *= self._consider_weights
+            self._weigh_gain(K)  # the Joseph form below holds for any gain
             xi = x_prior + K @ y
         IKH = self._I - K @ Hf
         P = IKH @ P_prior @ IKH.T + K @ R_f @ K.T
