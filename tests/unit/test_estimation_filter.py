@@ -249,6 +249,38 @@ def test_aero_update_weights_and_their_bad_input() -> None:
         FilterConfig(aero_error_mode="estimate,learn,consider")
 
 
+def test_wind_error_inflation_scales_the_filters_gauss_markov_model(
+    drop: tuple[xr.Dataset, xr.Dataset],
+) -> None:
+    """``wind_error_inflation``: the EKF's wind-error prior and its stationary variance under
+    prediction (the exact Gauss-Markov transition of Eq. 1-3) are those of ``c sigma``; the
+    compiled configuration carries the same; the basic VAD's bounds keep ``sigma``."""
+    flight, _ = drop
+    sigma = np.array([2.5, 2.0])
+    inp = prepare_inputs(flight, SyntheticForecast(), ToyAero(), FilterConfig(**BASE))
+    for c in (1.0, 1.4):
+        cfg = FilterConfig(**BASE, wind_error_inflation=c)
+        ekf = VadEkf(cfg, ToyAero(), sigma, np.array([3000.0, 3000.0]))
+        ekf.x, ekf.P = ekf.prior(inp.v_meas[0], float(inp.turb_sigma[0]))
+        d = [ekf.layout.index("delta_e"), ekf.layout.index("delta_n")]
+        np.testing.assert_allclose(np.diag(ekf.P)[d], (c * sigma) ** 2, rtol=1e-12)
+        for k in range(600):  # predictions only, through 6 s of the descent
+            ekf.predict(float(inp.time[k + 1] - inp.time[k]), inp.step_input(k), float(inp.turb_sigma[k]))
+        # cross-covariances of the prediction leave the wind-error block stationary
+        np.testing.assert_allclose(np.diag(ekf.P)[d], (c * sigma) ** 2, rtol=1e-9)
+        from vairdata.estimation.kernel import ekf as kernel_ekf
+
+        cfg_vec, _ = kernel_ekf.config_vectors(cfg, sigma, np.array([3000.0, 3000.0]))
+        np.testing.assert_allclose(cfg_vec[[kernel_ekf.C_WSIG_E, kernel_ekf.C_WSIG_N]], c * sigma)
+    basic = [
+        estimate(flight, SyntheticForecast(), ToyAero(), "basic", FilterConfig(**BASE, wind_error_inflation=c))
+        for c in (1.0, 1.4)
+    ]
+    np.testing.assert_array_equal(basic[0]["alpha_std"].values, basic[1]["alpha_std"].values)
+    with pytest.raises(InputError, match="wind_error_inflation"):
+        FilterConfig(wind_error_inflation=0.0)
+
+
 def test_unknown_method_is_bad_input(drop: tuple[xr.Dataset, xr.Dataset]) -> None:
     with pytest.raises(InputError):
         estimate(drop[0], SyntheticForecast(), ToyAero(), "kalman")

@@ -263,6 +263,7 @@ def test_kernel_matches_python_filter_on_dtft1(flight: Any, forecast: Any, vehic
         {"jacobian_lowpass_s": 0.05, "aero_error_mode": "estimate"},
         {"force_jacobian": "mean-flow", "aero_error_form": "bias", "aero_error_mode": "estimate"},
         {"aero_error_mode": "partial,consider,partial", "aero_partial_weight": (0.3, 0.2, 0.3)},
+        {"aero_error_mode": "estimate,consider,estimate", "wind_error_inflation": 1.4, "aero_scale_rw": 1e-3},
     ],
 )
 def test_kernel_matches_python_filter_variants(

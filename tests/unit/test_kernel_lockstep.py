@@ -66,10 +66,11 @@ def _with_faults(run: Any, seed: int) -> Any:
         FilterConfig(force_jacobian="mean-flow", jacobian_lowpass_s=0.0),
         FilterConfig(force_jacobian="estimate", jacobian_lowpass_s=0.1, aero_error_form="bias"),
         FilterConfig(aero_error_mode="partial,consider,partial", aero_partial_weight=(0.3, 0.2, 0.3)),
+        FilterConfig(aero_error_mode="estimate,consider,estimate", wind_error_inflation=1.4),
     ],
     ids=[
         "default", "estimate", "16-state-surrogate", "scale-form", "textbook-jacobian", "mean-flow-only",
-        "lowpass-at-estimate-bias-form", "partial-update",
+        "lowpass-at-estimate-bias-form", "partial-update", "learnt-lift-inflated-wind-error",
     ],
 )
 def test_lockstep_equals_scalar_kernel(flights: list[Any], cfg: FilterConfig) -> None:

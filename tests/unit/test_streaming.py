@@ -64,6 +64,7 @@ def _stream(vad: Any, rows: np.ndarray) -> np.ndarray:
         {"turbulence_sigma": 0.5},
         {"aero_error": False, "coriolis": False},
         {"aero_error_mode": "partial,consider,partial", "aero_partial_weight": (0.3, 0.1, 0.1)},
+        {"aero_error_mode": "estimate,consider,estimate", "wind_error_inflation": 1.4},
     ],
 )
 def test_streaming_equals_batch_estimate(

@@ -101,6 +101,17 @@ class FilterConfig:
         ``wind_error_model``, and the defaults below where it has none.
     default_wind_sigma, default_wind_scale_m
         Used when neither the settings nor the forecast give the wind-error model.
+    wind_error_inflation
+        Factor (> 0) on the forecast's wind-error RMS that the EKF and the smoother carry
+        (their prior, Gauss-Markov noise and divergence re-inflation; the basic VAD's
+        bounds keep the RMS itself). Default 1 (the RMS as given). With the lift error
+        estimated (``aero_error_mode = "estimate,consider,estimate"``) the lift scale is
+        told from the along-track forecast error only through that error's prior (in
+        steady flight the lift measures ``k_z + 2 delta / V``): told the exact RMS, the
+        filter learnt a 1.5-sigma forecast draw as a lift error with too narrow a bound;
+        1.4 with that mode and ``aero_scale_rw = 1e-3`` halves the alpha error of the
+        default on the JSBSim checks but fails in severe turbulence the filter is not
+        told of (docs/estimation.md, "A learnt lift with a wider wind-error prior").
     turbulence_severity
         ``none``, ``light``, ``moderate`` or ``severe`` (MIL-F-8785C, Eq. 5).
     turbulence_sigma
@@ -194,6 +205,7 @@ class FilterConfig:
     wind_scale_north_m: float | None = None
     default_wind_sigma: float = 2.5
     default_wind_scale_m: float = 3000.0
+    wind_error_inflation: float = 1.0
     turbulence_severity: str = "moderate"
     turbulence_sigma: float | None = None
     turbulence_fit: bool = True
@@ -253,6 +265,8 @@ class FilterConfig:
             raise InputError("must be 'kernel' or 'python'", field="backend")
         if self.turbulence_length_m <= 0:
             raise InputError("must be > 0", field="turbulence_length_m")
+        if self.wind_error_inflation <= 0:
+            raise InputError("must be > 0", field="wind_error_inflation")
         if self.gate_probability >= 1:
             raise InputError("must be < 1", field="gate_probability")
         if self.sigma_v_meas <= 0 or self.sigma_f_meas <= 0:

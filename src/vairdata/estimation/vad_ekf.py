@@ -107,7 +107,10 @@ class VadEkf:
         self.layout = st.StateLayout(config.aero_error)
         self.n = self.layout.n
         self.n_aero = 3 if config.aero_error else 0
+        #: The forecast's wind-error RMS as given (what the compiled paths are built from).
         self.wind_sigma = np.asarray(wind_sigma, dtype=float)
+        #: The RMS the filter carries: ``wind_sigma * config.wind_error_inflation``.
+        self._wind_sigma_filter = self.wind_sigma * float(config.wind_error_inflation)
         self.wind_scale_m = np.asarray(wind_scale_m, dtype=float)
         self.gate = chi2_3_quantile(config.gate_probability)
         # Gates of a force group with 1, 2 or 3 usable axes (index: number of axes).
@@ -141,8 +144,8 @@ class VadEkf:
         x[st.VEL] = np.where(np.isfinite(v_ned), v_ned, 0.0)
         P = np.zeros((self.n, self.n))
         P[st.VEL, st.VEL] = np.eye(3) * self.config.sigma_v_meas**2
-        P[st.DELTA_E, st.DELTA_E] = self.wind_sigma[0] ** 2
-        P[st.DELTA_N, st.DELTA_N] = self.wind_sigma[1] ** 2
+        P[st.DELTA_E, st.DELTA_E] = self._wind_sigma_filter[0] ** 2
+        P[st.DELTA_N, st.DELTA_N] = self._wind_sigma_filter[1] ** 2
         P[st.TURB, st.TURB] = dryden_stationary(turb_sigma)
         P[st.TURB, st.TURB] += np.eye(5) * 1e-8  # keep PD where the intensity is zero
         P[st.INS_ERR, st.INS_ERR] = np.eye(3) * self.config.sigma_ins_v0**2
@@ -172,7 +175,7 @@ class VadEkf:
             a, A_v = acceleration_from_force(x, u, *self._linearise(x, u, dt, update_lowpass=False))
         F = np.eye(n)
         F[st.VEL, :] += dt * A_v
-        phi_gm, q_gm = gauss_markov_transition(dt, u.v_down_meas, self.wind_sigma, self.wind_scale_m)
+        phi_gm, q_gm = gauss_markov_transition(dt, u.v_down_meas, self._wind_sigma_filter, self.wind_scale_m)
         F[st.DELTA_E, st.DELTA_E] = phi_gm[0]
         F[st.DELTA_N, st.DELTA_N] = phi_gm[1]
         V = float(np.linalg.norm(tas_body(x, u.C_bn, u.wind_n, u.wind_e)))
@@ -266,8 +269,8 @@ class VadEkf:
     def _reopen(self) -> None:
         cfg = self.config
         P = self.P
-        P[st.DELTA_E, st.DELTA_E] += self.wind_sigma[0] ** 2
-        P[st.DELTA_N, st.DELTA_N] += self.wind_sigma[1] ** 2
+        P[st.DELTA_E, st.DELTA_E] += self._wind_sigma_filter[0] ** 2
+        P[st.DELTA_N, st.DELTA_N] += self._wind_sigma_filter[1] ** 2
         P[st.VEL, st.VEL] += np.eye(3) * cfg.sigma_v_meas**2
 
     def _force_update(

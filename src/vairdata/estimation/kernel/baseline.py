@@ -76,7 +76,8 @@ class FilterPyBaseline:
         self.config = config
         self.aero = aero
         self._mean_flow = config.force_jacobian == "mean-flow"
-        self.wind_sigma = np.asarray(wind_sigma, dtype=float)
+        # The RMS the filter carries (``VadEkf``): the forecast's times the inflation.
+        self.wind_sigma = np.asarray(wind_sigma, dtype=float) * float(config.wind_error_inflation)
         self.wind_scale_m = np.asarray(wind_scale_m, dtype=float)
         self.n = st.StateLayout(False).n
         driver = self
