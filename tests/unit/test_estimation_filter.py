@@ -273,8 +273,8 @@ def test_wind_error_inflation_scales_the_filters_gauss_markov_model(
         cfg_vec, _ = kernel_ekf.config_vectors(cfg, sigma, np.array([3000.0, 3000.0]))
         np.testing.assert_allclose(cfg_vec[[kernel_ekf.C_WSIG_E, kernel_ekf.C_WSIG_N]], c * sigma)
     basic = [
-        estimate(flight, SyntheticForecast(), ToyAero(), "basic", FilterConfig(**BASE, wind_error_inflation=c))
-        for c in (1.0, 1.4)
+        estimate(flight, SyntheticForecast(), ToyAero(), "basic", cfg_c)
+        for cfg_c in (FilterConfig(**BASE, wind_error_inflation=c) for c in (1.0, 1.4))
     ]
     np.testing.assert_array_equal(basic[0]["alpha_std"].values, basic[1]["alpha_std"].values)
     with pytest.raises(InputError, match="wind_error_inflation"):
