@@ -76,8 +76,9 @@ class FilterPyBaseline:
         self.config = config
         self.aero = aero
         self._mean_flow = config.force_jacobian == "mean-flow"
-        # The RMS the filter carries (``VadEkf``): the forecast's times the inflation.
-        self.wind_sigma = np.asarray(wind_sigma, dtype=float) * float(config.wind_error_inflation)
+        self.wind_sigma = np.asarray(wind_sigma, dtype=float)
+        # The RMS the filter carries, as in ``VadEkf``: the forecast's times the inflation.
+        self._wind_sigma_filter = self.wind_sigma * float(config.wind_error_inflation)
         self.wind_scale_m = np.asarray(wind_scale_m, dtype=float)
         self.n = st.StateLayout(False).n
         driver = self
@@ -109,7 +110,7 @@ class FilterPyBaseline:
             a, A_v, _ = ned_acceleration(x, u, self.aero, 0, cfg.tas_min, mean_flow_jacobian=self._mean_flow)
         F = np.eye(n)
         F[st.VEL, :] += dt * A_v
-        phi_gm, q_gm = gauss_markov_transition(dt, u.v_down_meas, self.wind_sigma, self.wind_scale_m)
+        phi_gm, q_gm = gauss_markov_transition(dt, u.v_down_meas, self._wind_sigma_filter, self.wind_scale_m)
         F[st.DELTA_E, st.DELTA_E] = phi_gm[0]
         F[st.DELTA_N, st.DELTA_N] = phi_gm[1]
         V = float(np.linalg.norm(tas_body(x, u.C_bn, u.wind_n, u.wind_e)))
