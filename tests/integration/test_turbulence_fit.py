@@ -39,14 +39,23 @@ def test_fitted_intensity_follows_jsbsim_turbulence(vehicle: Any, severity: str)
     res, forecast = _run(severity)
     truth = res.truth
     est = estimate(res.flight, forecast, vehicle, "ekf", FilterConfig())
-    scale = float(est.attrs["turbulence_scale"])
-    assert scale == float(est.attrs["turbulence_scale_fitted"])  # outside the kept band
+    scale = float(est.attrs["turbulence_scale_fitted"])
     # The truth's gust power relative to the filter's (moderate) curve, where it is defined.
     curve = np.asarray(dryden_sigma(truth["alt"].values, "moderate"), dtype=float)
     m = curve > 0.2
     gusts = np.stack([truth[f"turbulence_{c}"].values for c in "uvw"], axis=1)
     true_scale = float(np.sqrt(np.mean(gusts[m] ** 2 / curve[m, None] ** 2)))
     assert abs(np.log(scale / true_scale)) < np.log(2.5), (scale, true_scale)
+    if severity == "light":  # outside the kept band: the moderate curve scaled
+        assert est.attrs["turbulence_class"] == "moderate"
+        assert float(est.attrs["turbulence_scale"]) == scale
+    else:  # the severe class's shape, gusts above 65 kft too, at about its own level
+        assert est.attrs["turbulence_class"] == "severe"
+        heavier = float(est.attrs["turbulence_scale_heavier_fitted"])
+        severe = np.asarray(dryden_sigma(truth["alt"].values, "severe"), dtype=float)
+        ms = severe > 0.2
+        true_severe = float(np.sqrt(np.mean(gusts[ms] ** 2 / severe[ms, None] ** 2)))
+        assert abs(np.log(heavier / true_severe)) < np.log(2.5), (heavier, true_severe)
     # and the bounds follow: alpha inside 2 sigma, and not inflated
     fixed = estimate(res.flight, forecast, vehicle, "ekf", FilterConfig(turbulence_fit=False))
     r_fit, r_fixed = evaluate(est, truth, 15.0), evaluate(fixed, truth, 15.0)
@@ -67,5 +76,6 @@ def test_the_configured_class_is_kept_near_it(vehicle: Any) -> None:
     est = estimate(flight, forecast, vehicle, "ekf", FilterConfig())
     fitted = float(est.attrs["turbulence_scale_fitted"])
     assert 1 / 1.6 < fitted < 1.6 and est.attrs["turbulence_scale"] == 1.0
+    assert est.attrs["turbulence_class"] == "moderate"
     fixed = estimate(flight, forecast, vehicle, "ekf", FilterConfig(turbulence_fit=False))
     np.testing.assert_array_equal(est["alpha"].values, fixed["alpha"].values)

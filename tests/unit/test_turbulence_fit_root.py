@@ -64,3 +64,49 @@ def test_keeps_one_when_the_log_matches_and_stops_at_the_range_end() -> None:
     # More variance than any intensity in the range explains: the upper end.
     s, passes = _bracketed_root(lambda ls: 1.0, LO, HI)
     assert math.isclose(s, SCALE_MAX) and passes < MAX_PASSES
+
+
+def _ideal_pass(true_sigma: np.ndarray) -> Callable[[np.ndarray], object]:
+    """A filter pass whose gust states hold exactly the truth's power: ``x^2 + P = true^2``
+    on every channel, whatever the intensity it is given (the matched statistic's limit)."""
+    from types import SimpleNamespace
+
+    from vairdata.estimation import state as st
+
+    def run_pass(sigma: np.ndarray) -> object:
+        n = true_sigma.shape[0]
+        x = np.zeros((n, st.DW + 1))
+        x[:, st.DU : st.DW + 1] = true_sigma[:, None]
+        return SimpleNamespace(x=x, P=np.zeros((n, st.DW + 1, st.DW + 1)))
+
+    return run_pass
+
+
+def test_heavier_class_replaces_the_configured_one_only_where_the_log_holds_it() -> None:
+    """``heavier_class_sigma``: the severe curve's shape (gusts above 65 kft, where the
+    moderate curve is zero) where the log's gust power is the severe class's, the scaled
+    moderate curve where a large factor has another cause (its severe factor is small)."""
+    from vairdata.atmosphere.turbulence import dryden_sigma
+    from vairdata.estimation import FilterConfig
+    from vairdata.estimation.turbulence_fit import SWITCH_WITHIN, fit_turbulence_scale, heavier_class_sigma
+
+    alt = np.linspace(20_200.0, 9_000.0, 3000)
+    cfg = FilterConfig()
+    floor = cfg.turbulence_sigma_min
+    moderate = np.maximum(dryden_sigma(alt, "moderate"), floor)
+    severe = np.maximum(dryden_sigma(alt, "severe"), floor)
+    for level, switches in ((1.0, True), (0.9, True), (0.65, False)):
+        run_pass = _ideal_pass(level * severe)
+        fitted, _ = fit_turbulence_scale(run_pass, moderate, floor)
+        # the ideal statistic's root: the RMS power ratio where the curve exceeds 0.2 m/s
+        m = moderate > 0.2
+        assert abs(math.log(fitted) - 0.5 * math.log(np.mean((level * severe[m] / moderate[m]) ** 2))) < 0.03
+        out = heavier_class_sigma(run_pass, alt, cfg, fitted)
+        assert (out is not None) == switches, (level, fitted)
+        if out is not None:
+            sigma, heavier, factor = out
+            assert heavier == "severe" and abs(factor - level) < 0.03 and factor >= 1 / SWITCH_WITHIN
+            np.testing.assert_allclose(sigma, severe)  # within the kept band: the curve itself
+    # a fit inside the kept band, or a configured class with no heavier one, never switches
+    assert heavier_class_sigma(_ideal_pass(severe), alt, cfg, 1.5) is None
+    assert heavier_class_sigma(_ideal_pass(severe), alt, FilterConfig(turbulence_severity="severe"), 3.0) is None

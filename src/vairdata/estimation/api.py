@@ -180,7 +180,11 @@ def estimate(
     turbulence_scale = 1.0
     if config.turbulence_fit and config.turbulence_sigma is None:
         # Dryden intensity fitted to the log (covariance matching, docs/estimation.md).
-        from vairdata.estimation.turbulence_fit import applied_scale, fit_turbulence_scale
+        from vairdata.estimation.turbulence_fit import (
+            applied_scale,
+            fit_turbulence_scale,
+            heavier_class_sigma,
+        )
 
         passes = ekf_runner(
             VadEkf(config, aero, inp.wind_sigma, inp.wind_scale_m), inp.time, steps, inp.v_meas, inp.f_meas,
@@ -188,11 +192,19 @@ def estimate(
         )
         fitted, _passes = fit_turbulence_scale(passes, inp.turb_sigma, config.turbulence_sigma_min)
         turbulence_scale = applied_scale(fitted)
-        if turbulence_scale != 1.0:
+        turbulence_class = config.turbulence_severity
+        # A log far above the configured class may hold the next heavier class's shape.
+        switched = heavier_class_sigma(passes, inp.alt, config, turbulence_scale)
+        if switched is not None:
+            inp.turb_sigma, turbulence_class, fitted_heavier = switched
+            turbulence_scale = applied_scale(fitted_heavier)
+            inp.attrs = {**inp.attrs, "turbulence_scale_heavier_fitted": fitted_heavier}
+        elif turbulence_scale != 1.0:
             inp.turb_sigma = np.maximum(inp.turb_sigma * turbulence_scale, config.turbulence_sigma_min)
         inp.attrs = {
-            **inp.attrs, "turbulence_scale_fitted": float(fitted), "turbulence_scale": float(turbulence_scale)
-        }
+            **inp.attrs, "turbulence_scale_fitted": float(fitted), "turbulence_class": turbulence_class,
+            "turbulence_scale": float(turbulence_scale),
+        }  # fmt: skip
     ekf = VadEkf(config, aero, inp.wind_sigma, inp.wind_scale_m)
     run = run_ekf(
         ekf, inp.time, steps, inp.v_meas, inp.f_meas, inp.turb_sigma,

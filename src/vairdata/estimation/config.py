@@ -122,8 +122,13 @@ class FilterConfig:
         (:mod:`vairdata.estimation.turbulence_fit`, a few extra filter passes), so that a
         flight in lighter or heavier turbulence than ``turbulence_severity`` gets honest
         bounds. The configured class is kept while the fitted factor is within a factor
-        1.6 of 1 (the fit's spread on the built-in missions). The estimate's attributes
-        ``turbulence_scale_fitted`` and ``turbulence_scale`` (applied) record it.
+        1.6 of 1 (the fit's spread on the built-in missions). Beyond x1.6 the next heavier
+        class's curve (light -> moderate -> severe) replaces it where the log holds that
+        class's turbulence (its own factor at least 1/1.3; the classes differ in shape:
+        the moderate curve is zero above 65 kft). The estimate's attributes
+        ``turbulence_scale_fitted`` (on the configured curve), ``turbulence_class`` and
+        ``turbulence_scale`` (the curve and factor applied), and
+        ``turbulence_scale_heavier_fitted`` where the heavier class was applied, record it.
         Streaming, the Monte Carlo batch and a fixed ``turbulence_sigma`` use the
         intensity as configured.
     turbulence_sigma_min

@@ -51,6 +51,11 @@ KEEP_WITHIN = 1.6
 #: Samples whose curve intensity is below this (m/s) do not enter the statistic (above
 #: about 65 kft the moderate curve is zero and only the floor remains).
 MIN_CURVE_SIGMA = 0.2
+#: The next heavier MIL-F-8785C class of a configured one (:func:`heavier_class_sigma`).
+HEAVIER_CLASS = {"light": "moderate", "moderate": "severe"}
+#: The heavier class replaces the configured one when its own fitted factor is at least
+#: ``1 / SWITCH_WITHIN``: the log then holds that class's turbulence, not a model error.
+SWITCH_WITHIN = 1.3
 
 
 def fit_turbulence_scale(
@@ -157,3 +162,37 @@ def _bracketed_root(g: Callable[[float], float], lo: float, hi: float) -> tuple[
 def applied_scale(fitted: float) -> float:
     """The factor applied to the intensity curve: 1 while ``fitted`` is within :data:`KEEP_WITHIN`."""
     return 1.0 if abs(math.log(fitted)) < math.log(KEEP_WITHIN) else fitted
+
+
+def heavier_class_sigma(
+    run_pass: Callable[[FloatArray], Any], alt_m: FloatArray, config: Any, fitted: float
+) -> tuple[FloatArray, str, float] | None:
+    """The next heavier class's curve where the log holds its turbulence, else ``None``.
+
+    Called when the configured class's curve needed a factor ``fitted`` above
+    :data:`KEEP_WITHIN`. The classes differ in shape, not only in level: the moderate
+    curve is zero above 65 kft where the severe one is 2-4 m/s, so a log in severe
+    turbulence at release (dtft1 at 20 km) gets no gusts from a scaled moderate curve,
+    and the filter puts them into its drag and wind-error states (docs/estimation.md,
+    "Robustness"). The heavier class's own factor tells the two causes of a large
+    ``fitted`` apart: 0.90-1.13 on logs in severe turbulence, 0.58-0.67 where the excess
+    came from aerodynamic or forecast errors in moderate turbulence (dtft1/dtft2); it
+    replaces the configured class when at least ``1 / SWITCH_WITHIN``.
+
+    Returns
+    -------
+    sigma, class, factor
+        The intensity per sample (the heavier curve times :func:`applied_scale` of its
+        factor, floored at ``turbulence_sigma_min``), the class and its fitted factor.
+    """
+    from vairdata.atmosphere.turbulence import dryden_sigma
+
+    heavier = HEAVIER_CLASS.get(str(config.turbulence_severity))
+    if heavier is None or fitted <= KEEP_WITHIN:
+        return None
+    floor = float(config.turbulence_sigma_min)
+    base = np.maximum(np.asarray(dryden_sigma(alt_m, heavier), dtype=float), floor)  # type: ignore[arg-type,type-var]
+    factor, _ = fit_turbulence_scale(run_pass, base, floor)
+    if factor < 1.0 / SWITCH_WITHIN:
+        return None
+    return np.maximum(base * applied_scale(factor), floor), heavier, float(factor)
