@@ -109,4 +109,5 @@ def test_heavier_class_replaces_the_configured_one_only_where_the_log_holds_it()
             np.testing.assert_allclose(sigma, severe)  # within the kept band: the curve itself
     # a fit inside the kept band, or a configured class with no heavier one, never switches
     assert heavier_class_sigma(_ideal_pass(severe), alt, cfg, 1.5) is None
-    assert heavier_class_sigma(_ideal_pass(severe), alt, FilterConfig(turbulence_severity="severe"), 3.0) is None
+    told_severe = FilterConfig(turbulence_severity="severe")
+    assert heavier_class_sigma(_ideal_pass(severe), alt, told_severe, 3.0) is None
