@@ -194,7 +194,7 @@ def estimate(
         turbulence_scale = applied_scale(fitted)
         turbulence_class = config.turbulence_severity
         # A log far above the configured class may hold the next heavier class's shape.
-        switched = heavier_class_sigma(passes, inp.alt, config, turbulence_scale)
+        switched = heavier_class_sigma(passes, inp.alt, config, fitted)
         if switched is not None:
             inp.turb_sigma, turbulence_class, fitted_heavier = switched
             turbulence_scale = applied_scale(fitted_heavier)

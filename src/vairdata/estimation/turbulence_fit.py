@@ -21,8 +21,10 @@ contradicts it by more than that spread, a factor :data:`KEEP_WITHIN` (1.6) eith
 (:func:`applied_scale`); beyond it the fitted factor is used. Measured (dtft1/dtft2,
 docs/estimation.md): light turbulence 0.05-0.6, severe 3.2, and 2.0-2.2 where the truth's
 lift and drag were both 10 % above the ADB (the inflation then also covers that error).
-The streaming filter and the Monte Carlo batch use the curve as configured (they cannot
-look ahead).
+Beyond that band the next heavier class's curve replaces the configured one where the
+log holds that class's turbulence (:func:`heavier_class_sigma`: the classes differ in
+shape, and the moderate curve is zero above 65 kft). The streaming filter and the Monte
+Carlo batch use the curve as configured (they cannot look ahead).
 """
 
 from __future__ import annotations
