@@ -255,6 +255,8 @@ def test_wind_error_inflation_scales_the_filters_gauss_markov_model(
     """``wind_error_inflation``: the EKF's wind-error prior and its stationary variance under
     prediction (the exact Gauss-Markov transition of Eq. 1-3) are those of ``c sigma``; the
     compiled configuration carries the same; the basic VAD's bounds keep ``sigma``."""
+    from vairdata.estimation.kernel import ekf as kernel_ekf
+
     flight, _ = drop
     sigma = np.array([2.5, 2.0])
     inp = prepare_inputs(flight, SyntheticForecast(), ToyAero(), FilterConfig(**BASE))
@@ -268,8 +270,6 @@ def test_wind_error_inflation_scales_the_filters_gauss_markov_model(
             ekf.predict(float(inp.time[k + 1] - inp.time[k]), inp.step_input(k), float(inp.turb_sigma[k]))
         # cross-covariances of the prediction leave the wind-error block stationary
         np.testing.assert_allclose(np.diag(ekf.P)[d], (c * sigma) ** 2, rtol=1e-9)
-        from vairdata.estimation.kernel import ekf as kernel_ekf
-
         cfg_vec, _ = kernel_ekf.config_vectors(cfg, sigma, np.array([3000.0, 3000.0]))
         np.testing.assert_allclose(cfg_vec[[kernel_ekf.C_WSIG_E, kernel_ekf.C_WSIG_N]], c * sigma)
     basic = [

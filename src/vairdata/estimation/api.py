@@ -192,19 +192,19 @@ def estimate(
         )
         fitted, _passes = fit_turbulence_scale(passes, inp.turb_sigma, config.turbulence_sigma_min)
         turbulence_scale = applied_scale(fitted)
-        turbulence_class = config.turbulence_severity
+        fit_attrs: dict[str, object] = {"turbulence_scale_fitted": float(fitted)}
         # A log far above the configured class may hold the next heavier class's shape.
         switched = heavier_class_sigma(passes, inp.alt, config, fitted)
         if switched is not None:
             inp.turb_sigma, turbulence_class, fitted_heavier = switched
             turbulence_scale = applied_scale(fitted_heavier)
-            inp.attrs = {**inp.attrs, "turbulence_scale_heavier_fitted": fitted_heavier}
-        elif turbulence_scale != 1.0:
-            inp.turb_sigma = np.maximum(inp.turb_sigma * turbulence_scale, config.turbulence_sigma_min)
-        inp.attrs = {
-            **inp.attrs, "turbulence_scale_fitted": float(fitted), "turbulence_class": turbulence_class,
-            "turbulence_scale": float(turbulence_scale),
-        }  # fmt: skip
+            fit_attrs["turbulence_scale_heavier_fitted"] = fitted_heavier
+        else:
+            turbulence_class = config.turbulence_severity
+            if turbulence_scale != 1.0:
+                inp.turb_sigma = np.maximum(inp.turb_sigma * turbulence_scale, config.turbulence_sigma_min)
+        fit_attrs.update(turbulence_class=turbulence_class, turbulence_scale=float(turbulence_scale))
+        inp.attrs = {**inp.attrs, **fit_attrs}
     ekf = VadEkf(config, aero, inp.wind_sigma, inp.wind_scale_m)
     run = run_ekf(
         ekf, inp.time, steps, inp.v_meas, inp.f_meas, inp.turb_sigma,

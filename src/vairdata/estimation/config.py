@@ -281,6 +281,12 @@ class FilterConfig:
         """The words of ``aero_error_mode`` (one for all axes, or drag, side, lift)."""
         return [m.strip() for m in self.aero_error_mode.split(",")]
 
+    def carried_wind_sigma(self, wind_sigma: Any) -> tuple[float, float]:
+        """The wind-error RMS ``(east, north)`` the EKF and smoother carry for a forecast's
+        ``wind_sigma``: times ``wind_error_inflation`` (every filter path takes it here)."""
+        c = float(self.wind_error_inflation)
+        return (float(wind_sigma[0]) * c, float(wind_sigma[1]) * c)
+
     @property
     def aero_update_weights(self) -> tuple[float, float, float]:
         """Share of the Kalman gain applied to ``(k_x, k_y, k_z)``.

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from vairdata.atmosphere.turbulence import Severity, dryden_sigma
 from vairdata.estimation import state as st
 
 FloatArray = NDArray[np.float64]
@@ -54,7 +55,7 @@ KEEP_WITHIN = 1.6
 #: about 65 kft the moderate curve is zero and only the floor remains).
 MIN_CURVE_SIGMA = 0.2
 #: The next heavier MIL-F-8785C class of a configured one (:func:`heavier_class_sigma`).
-HEAVIER_CLASS = {"light": "moderate", "moderate": "severe"}
+HEAVIER_CLASS: dict[str, Severity] = {"light": "moderate", "moderate": "severe"}
 #: The heavier class replaces the configured one when its own fitted factor is at least
 #: ``1 / SWITCH_WITHIN``: the log then holds that class's turbulence, not a model error.
 SWITCH_WITHIN = 1.3
@@ -187,13 +188,11 @@ def heavier_class_sigma(
         The intensity per sample (the heavier curve times :func:`applied_scale` of its
         factor, floored at ``turbulence_sigma_min``), the class and its fitted factor.
     """
-    from vairdata.atmosphere.turbulence import dryden_sigma
-
     heavier = HEAVIER_CLASS.get(str(config.turbulence_severity))
-    if heavier is None or fitted <= KEEP_WITHIN:
+    if heavier is None or applied_scale(fitted) <= 1.0:  # inside the kept band, or below it
         return None
     floor = float(config.turbulence_sigma_min)
-    base = np.maximum(np.asarray(dryden_sigma(alt_m, heavier), dtype=float), floor)  # type: ignore[arg-type,type-var]
+    base = np.maximum(dryden_sigma(alt_m, heavier), floor)
     factor, _ = fit_turbulence_scale(run_pass, base, floor)
     if factor < 1.0 / SWITCH_WITHIN:
         return None

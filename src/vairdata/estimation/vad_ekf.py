@@ -109,8 +109,8 @@ class VadEkf:
         self.n_aero = 3 if config.aero_error else 0
         #: The forecast's wind-error RMS as given (what the compiled paths are built from).
         self.wind_sigma = np.asarray(wind_sigma, dtype=float)
-        #: The RMS the filter carries: ``wind_sigma * config.wind_error_inflation``.
-        self._wind_sigma_filter = self.wind_sigma * float(config.wind_error_inflation)
+        #: The RMS the filter carries (``FilterConfig.carried_wind_sigma``).
+        self._wind_sigma_filter = np.array(config.carried_wind_sigma(self.wind_sigma))
         self.wind_scale_m = np.asarray(wind_scale_m, dtype=float)
         self.gate = chi2_3_quantile(config.gate_probability)
         # Gates of a force group with 1, 2 or 3 usable axes (index: number of axes).

@@ -77,8 +77,8 @@ class FilterPyBaseline:
         self.aero = aero
         self._mean_flow = config.force_jacobian == "mean-flow"
         self.wind_sigma = np.asarray(wind_sigma, dtype=float)
-        # The RMS the filter carries, as in ``VadEkf``: the forecast's times the inflation.
-        self._wind_sigma_filter = self.wind_sigma * float(config.wind_error_inflation)
+        # The RMS the filter carries, as in ``VadEkf``.
+        self._wind_sigma_filter = np.array(config.carried_wind_sigma(self.wind_sigma))
         self.wind_scale_m = np.asarray(wind_scale_m, dtype=float)
         self.n = st.StateLayout(False).n
         driver = self

@@ -831,9 +831,7 @@ def config_vectors(config: Any, wind_sigma: FloatArray, wind_scale_m: FloatArray
     cfg[C_AERORW], cfg[C_TASMIN] = config.aero_scale_rw, config.tas_min
     cfg[C_GATE], cfg[C_RECOV] = chi2_3_quantile(config.gate_probability), config.gate_recovery_s
     cfg[C_LEN] = config.turbulence_length_m
-    # The forecast's RMS as given, times the filter's inflation (as in ``VadEkf``).
-    inflation = float(config.wind_error_inflation)
-    cfg[C_WSIG_E], cfg[C_WSIG_N] = float(wind_sigma[0]) * inflation, float(wind_sigma[1]) * inflation
+    cfg[C_WSIG_E], cfg[C_WSIG_N] = config.carried_wind_sigma(wind_sigma)  # as in ``VadEkf``
     cfg[C_WSCALE_E], cfg[C_WSCALE_N] = float(wind_scale_m[0]), float(wind_scale_m[1])
     cfg[C_JLP] = config.jacobian_lowpass_s
     cfg[C_KW : C_KW + 3] = config.aero_update_weights
