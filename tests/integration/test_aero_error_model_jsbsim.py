@@ -3,7 +3,8 @@
 The truth X15 of a scenario with ``vehicle.aero_scale`` has its LIFT and DRAG axes scaled in
 JSBSim's XML. JSBSim's induced drag reads ``aero/cl-squared`` of the *scaled* lift, so the
 drag of the truth aircraft is ``s_drag (C_D0 + C_Di s_lift^2)``, not ``s_drag C_D``. The
-filter's force model (:func:`vairdata.estimation.model.specific_force`) with the aero-error
+filter's force model (the numpy oracle, tests/oracle/model.py, equal to the compiled filter)
+with the aero-error
 states set to the truth's scale errors must reproduce JSBSim's specific force along the
 flown trajectory when the induced-drag coupling is on, and must not without it.
 """
@@ -13,10 +14,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from oracle.model import StepInput, VehicleAero, specific_force
 from vairdata.aero import load_vehicle
 from vairdata.estimation import state as st
-from vairdata.estimation.inputs import VehicleAero
-from vairdata.estimation.model import StepInput, specific_force
 from vairdata.frames import C_body_from_ned
 from vairdata.simulation.scenario import load_scenario
 from vairdata.simulation.simulate import simulate

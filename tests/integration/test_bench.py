@@ -9,7 +9,7 @@ from click.testing import CliRunner
 
 from vairdata.cli.main import cli
 
-KEYS = ("ekf_speedup_vs_filterpy", "ekf_steps_per_s", "stream_p99_us", "batch_steps_per_s", "help_s")
+KEYS = ("ekf_speedup_vs_filterpy", "ekf_steps_per_s", "stream_p99_us", "help_s")
 
 
 def test_bench_json_quick() -> None:
@@ -37,3 +37,12 @@ def test_bench_long_log_child_process() -> None:
     res = _child(1)
     assert res["samples"] == 6000
     assert 0 < res["peak_rss_gb"] < 1.5
+
+
+@pytest.mark.slow
+def test_bench_cold_and_warm_start() -> None:
+    """``cold_start_s`` / ``warm_estimate_s``: two fresh processes on one new numba cache."""
+    from vairdata.cli.bench import _start_figures
+
+    res = _start_figures()
+    assert res["cold_start_s"] > res["warm_estimate_s"] > 0

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import pytest
 
 from vairdata.aero import load_vehicle
@@ -48,7 +49,7 @@ def _tas_bias(case: tuple[Any, Any, Any], **settings: Any) -> dict[str, Any]:
 
 
 def test_mean_flow_jacobian_does_not_drift_in_turbulence(case: tuple[Any, Any, Any]) -> None:
-    r = _tas_bias(case, force_jacobian="mean-flow", jacobian_lowpass_s=0.0)
+    r = _tas_bias(case, jacobian_lowpass_s=0.0)
     assert abs(r["tas"]["bias"]) < 0.6, r["tas"]
     assert r["mach"]["rms"] < 0.005 and r["mach"]["within_2sigma"] > 0.95, r["mach"]
 
@@ -59,11 +60,27 @@ def test_default_filter_does_not_drift_in_turbulence(case: tuple[Any, Any, Any])
     assert r["mach"]["rms"] < 0.005 and r["mach"]["within_2sigma"] > 0.95, r["mach"]
 
 
+@pytest.mark.slow
 def test_jacobian_at_the_estimate_drifts(case: tuple[Any, Any, Any]) -> None:
-    # The textbook EKF with the aero-error priors of 13 Dec, when the drift was measured
-    # (-1.85 m/s). The drift depends on the consider priors: with the 10 % side-force prior
-    # of the current default it is -0.75 m/s in this case (measured 21 Dec 2026).
-    r = _tas_bias(
-        case, force_jacobian="estimate", jacobian_lowpass_s=0.0, sigma_aero_scale=(0.1, 0.15, 0.07)
+    """The textbook EKF (Jacobian at the estimate; the numpy oracle, the package has no such
+    option since 22 Dec 2026) with the aero-error priors of 13 Dec, when the drift was measured
+    (-1.85 m/s). The drift depends on the consider priors: with the 10 % side-force prior of the
+    current default it is -0.75 m/s in this case (measured 21 Dec 2026)."""
+    from oracle.filter import VadEkf, run_ekf
+    from oracle.model import VehicleAero, step_inputs
+    from vairdata.estimation.airdata import tas_from_states
+    from vairdata.estimation.inputs import prepare_inputs
+    from vairdata.estimation.run import input_matrix
+
+    res, forecast, vehicle = case
+    cfg = FilterConfig(turbulence_sigma=SIGMA_TURB, turbulence_fit=False, jacobian_lowpass_s=0.0,
+                       sigma_aero_scale=(0.1, 0.15, 0.07))  # fmt: skip
+    inp = prepare_inputs(res.flight, forecast, vehicle, cfg)
+    ekf = VadEkf(
+        cfg, VehicleAero(vehicle, cfg.representation), inp.wind_sigma, inp.wind_scale_m, mean_flow=False
     )
-    assert r["tas"]["bias"] < -1.2, r["tas"]
+    run = run_ekf(ekf, inp.time, step_inputs(inp), inp.v_meas, inp.f_meas, inp.turb_sigma, False)
+    tas_b, _ = tas_from_states(run.x, run.P, input_matrix(inp, tuple(vehicle.control_names)))
+    err = np.linalg.norm(tas_b, axis=1) - res.truth["tas"].values
+    bias = float(np.mean(err[inp.time >= inp.time[0] + 15.0]))
+    assert bias < -1.2, bias

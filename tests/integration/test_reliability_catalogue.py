@@ -20,7 +20,7 @@ import xarray as xr
 
 from vairdata.cli.main import main
 from vairdata.estimation.health import Q_GAP
-from vairdata.estimation.vad_ekf import Q_MISSING
+from vairdata.estimation.layout import Q_MISSING
 from vairdata.io.netcdf import open_time_series, write_netcdf_atomic
 from vairdata.simulation.scenario import load_scenario
 from vairdata.simulation.simulate import SimulationResult, simulate, write_result

@@ -17,7 +17,8 @@ import vairdata.estimation.api as api
 from vairdata.aero import load_vehicle
 from vairdata.estimation import estimate, evaluate
 from vairdata.estimation.health import Q_FROZEN
-from vairdata.estimation.vad_ekf import Q_DIVERGED, Q_GATE_F, Q_GATE_V, Q_MISSING, EkfRun
+from vairdata.estimation.layout import Q_DIVERGED, Q_GATE_F, Q_GATE_V, Q_MISSING
+from vairdata.estimation.run import EkfRun
 from vairdata.io.forecast import open_forecast
 from vairdata.simulation.faults import inject_standard_faults, ins_dropout
 from vairdata.simulation.simulate import SimulationResult, simulate
@@ -41,7 +42,7 @@ def faulted(mission: SimulationResult) -> Any:
 def run(mission: SimulationResult, faulted: Any) -> tuple[xr.Dataset, EkfRun]:
     """The EKF estimate of the faulted flight, and its forward pass (covariances)."""
     runs: list[EkfRun] = []
-    original = api.run_ekf
+    original = api.run_filter
 
     def spy(*args: Any, **kwargs: Any) -> EkfRun:
         out = original(*args, **kwargs)
@@ -49,7 +50,7 @@ def run(mission: SimulationResult, faulted: Any) -> tuple[xr.Dataset, EkfRun]:
         return out
 
     mp = pytest.MonkeyPatch()
-    mp.setattr(api, "run_ekf", spy)
+    mp.setattr(api, "run_filter", spy)
     try:
         est = estimate(faulted.flight, open_forecast(mission.forecast_grid), load_vehicle("X15"), "ekf")
     finally:

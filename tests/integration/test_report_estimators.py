@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import synthetic
 from vairdata.report import figures as figs
 from vairdata.report import load_run, write_report
 
-synthetic = pytest.importorskip("vairdata.estimation._synthetic", reason="estimation's synthetic drop absent")
 api = pytest.importorskip("vairdata.estimation.api", reason="vairdata.estimation.api absent")
 netcdf = pytest.importorskip("vairdata.io.netcdf", reason="vairdata.io.netcdf absent")
 
@@ -28,7 +28,7 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     netcdf.write_netcdf_atomic(flight, path / "flight.nc")
     netcdf.write_netcdf_atomic(truth, path / "truth.nc")
     for method in ("zero-wind", "basic", "ekf", "smoother"):
-        est = api.estimate(flight, synthetic.SyntheticForecast(), aero, method)
+        est = api.estimate(flight, synthetic.SyntheticForecast(), synthetic.toy_vehicle(aero), method)
         netcdf.write_netcdf_atomic(est, path / f"estimate_{method}.nc")
     return path
 

@@ -6,16 +6,20 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from synthetic import SyntheticForecast, ToyAero, forecast_wind, simulate_drop, toy_vehicle
 from vairdata.errors import InputError
 from vairdata.estimation import FilterConfig, estimate, evaluate
-from vairdata.estimation._synthetic import SyntheticForecast, ToyAero, forecast_wind, simulate_drop
+from vairdata.estimation import state as st
 from vairdata.estimation.airdata import total_pressure
 from vairdata.estimation.inputs import prepare_inputs
+from vairdata.estimation.layout import Q_GATE_F, new_memory, new_work, settings_from_config
+from vairdata.estimation.run import CompiledModel, input_matrix, prior, run_filter
 from vairdata.estimation.smoother import rts_smooth
-from vairdata.estimation.vad_ekf import Q_GATE_F, VadEkf, run_ekf
 from vairdata.frames import C_body_from_ned, air_data_from_tas_body
 
 BASE = {"coriolis": False, "turbulence_sigma": 1.0, "sigma_v_meas": 0.05, "sigma_f_meas": 0.03}
+TOY = toy_vehicle()
+"""The toy aerodynamics of the drop (:class:`synthetic.ToyAero`) as the filter's vehicle."""
 
 
 @pytest.fixture(scope="module")
@@ -30,12 +34,10 @@ def drop_aero_error() -> tuple[xr.Dataset, xr.Dataset]:
 
 def test_ten_state_filter_is_consistent_with_exact_model(drop: tuple[xr.Dataset, xr.Dataset]) -> None:
     flight, truth = drop
-    # The textbook linearisation: the default's low-passed Jacobian terms lag the fast
-    # acceleration of this 25 s toy drop (Mach 81 % inside 2 sigma, docs/estimation.md).
-    cfg = FilterConfig(
-        aero_error=False, f_model_rel=0.0, force_jacobian="estimate", jacobian_lowpass_s=0.0, **BASE
-    )
-    est = estimate(flight, SyntheticForecast(), ToyAero(), "ekf", cfg)
+    # No low-pass of the Jacobian terms: the default's lag the fast acceleration of this
+    # 25 s toy drop (Mach 81 % inside 2 sigma, docs/estimation.md).
+    cfg = FilterConfig(aero_error=False, f_model_rel=0.0, jacobian_lowpass_s=0.0, **BASE)
+    est = estimate(flight, SyntheticForecast(), TOY, "ekf", cfg)
     res = evaluate(est, truth, t_start=8.0)
     for q in ("alpha", "beta", "mach", "tas"):
         assert res[q]["within_2sigma"] >= 0.85, (q, res[q])
@@ -49,10 +51,11 @@ def test_ten_state_filter_is_consistent_with_exact_model(drop: tuple[xr.Dataset,
 def test_consider_aero_states_keep_bounds_honest(drop_aero_error: tuple[xr.Dataset, xr.Dataset]) -> None:
     flight, truth = drop_aero_error
     fc = SyntheticForecast()
-    honest = evaluate(estimate(flight, fc, ToyAero(), "ekf", FilterConfig(**BASE)), truth, 8.0)
+    honest = evaluate(estimate(flight, fc, TOY, "ekf", FilterConfig(**BASE)), truth, 8.0)
     naive = evaluate(
-        estimate(flight, SyntheticForecast(), ToyAero(), "ekf", FilterConfig(aero_error=False, **BASE)),
-        truth, 8.0,
+        estimate(flight, SyntheticForecast(), TOY, "ekf", FilterConfig(aero_error=False, **BASE)),
+        truth,
+        8.0,
     )
     for q in ("alpha", "mach", "tas"):
         assert honest[q]["within_2sigma"] >= 0.85, (q, honest[q])
@@ -66,9 +69,11 @@ def test_consider_aero_states_keep_bounds_honest(drop_aero_error: tuple[xr.Datas
 def test_covariance_stays_symmetric_positive_definite(drop: tuple[xr.Dataset, xr.Dataset], mode: str) -> None:
     flight, _ = drop
     cfg = FilterConfig(**BASE, aero_error_mode=mode)
-    inp = prepare_inputs(flight, SyntheticForecast(), ToyAero(), cfg)
-    ekf = VadEkf(cfg, ToyAero(), inp.wind_sigma, inp.wind_scale_m)
-    run = run_ekf(ekf, inp.time, inp.step_inputs(), inp.v_meas, inp.f_meas, inp.turb_sigma)
+    inp = prepare_inputs(flight, SyntheticForecast(), TOY, cfg)
+    model = CompiledModel(TOY, cfg, inp.wind_sigma, inp.wind_scale_m)
+    run = run_filter(
+        model, inp.time, input_matrix(inp, model.control_names), inp.v_meas, inp.f_meas, keep=True
+    )
     np.testing.assert_array_equal(run.P, np.swapaxes(run.P, 1, 2))
     assert np.all(np.linalg.eigvalsh(run.P[::50]) > 0)
     if "consider" in mode and mode != "consider":
@@ -76,7 +81,8 @@ def test_covariance_stays_symmetric_positive_definite(drop: tuple[xr.Dataset, xr
         # ``smoother`` method does not use one: docs/estimation.md); the all-consider and
         # all-estimate cases below are.
         return
-    _, Ps = rts_smooth(run, ekf.consider_rows)
+    consider_rows = np.array([st.K_X + i for i, c in enumerate(cfg.aero_consider_axes) if c], dtype=np.intp)
+    _, Ps = rts_smooth(run, consider_rows)
     assert np.all(np.linalg.eigvalsh(Ps[::50]) > 0)
     # The smoother never knows less than the filter.
     assert np.all(np.trace(Ps, axis1=1, axis2=2) <= np.trace(run.P, axis1=1, axis2=2) * (1 + 1e-3))
@@ -90,10 +96,15 @@ def test_partial_update_covariance_is_that_of_its_estimation_error() -> None:
     leaves the error ``(I - K H) e - K v``; its sample covariance over 200,000 draws must
     be the filter's ``P``, and the consider row must not move.
     """
+    from vairdata.estimation.update import apply_group
+
     rng = np.random.default_rng(11)
-    cfg = FilterConfig(aero_error_mode="estimate,consider,partial", aero_partial_weight=(0.3, 0.2, 0.3))
-    ekf = VadEkf(cfg, ToyAero(), np.array([2.5, 2.5]), np.array([3000.0, 3000.0]))
-    n = ekf.n
+    cfg = FilterConfig(
+        aero_error_mode="estimate,consider,partial", aero_partial_weight=(0.3, 0.2, 0.3), gate_probability=0.0
+    )
+    settings = settings_from_config(cfg, np.array([2.5, 2.5]), np.array([3000.0, 3000.0]))
+    n = st.StateLayout(True).n
+    mem, wk = new_memory(n), new_work(n)
     A = rng.standard_normal((n, n))
     P = A @ A.T / n + 0.1 * np.eye(n)
     H = rng.standard_normal((3, n))
@@ -103,15 +114,18 @@ def test_partial_update_covariance_is_that_of_its_estimation_error() -> None:
     v = rng.multivariate_normal(np.zeros(3), R, draws)
     y = e @ H.T + v
     S_inv = np.linalg.inv(H @ P @ H.T + R)
-    K = np.empty((n, 3))  # the filter's gain, column by column from unit innovations
+    K = np.empty((n, 3))  # the compiled update's gain, column by column from unit innovations
     for j in range(3):
-        ekf.P, ekf.x = P.copy(), np.zeros(n)
-        ekf._joseph(H, R, np.eye(3)[j], S_inv)
-        K[:, j] = ekf.x
+        P_post, x = P.copy(), np.zeros(n)
+        wk.Hm[:] = H
+        wk.R[:] = R
+        wk.y[:] = np.eye(3)[j]
+        assert apply_group(1, 3, 0.01, x, P_post, settings, mem, wk) == (True, 0)
+        K[:, j] = x
     e_post = e - y @ K.T
     sample = np.cov(e_post.T)
-    scale = np.sqrt(np.outer(np.diag(ekf.P), np.diag(ekf.P)))
-    assert np.max(np.abs(sample - ekf.P) / scale) < 0.015
+    scale = np.sqrt(np.outer(np.diag(P_post), np.diag(P_post)))
+    assert np.max(np.abs(sample - P_post) / scale) < 0.015
     K_opt = P @ H.T @ S_inv
     np.testing.assert_allclose(K[n - 3 :], K_opt[n - 3 :] * np.array([[1.0], [0.0], [0.3]]), atol=1e-12)
     # the optimal-gain form P - K H P is not the covariance of this gain
@@ -122,14 +136,14 @@ def test_smoother_improves_on_filter(drop: tuple[xr.Dataset, xr.Dataset]) -> Non
     flight, truth = drop
     fc = SyntheticForecast()
     cfg = FilterConfig(**BASE)
-    ekf = evaluate(estimate(flight, fc, ToyAero(), "ekf", cfg), truth, 8.0)
-    rts = evaluate(estimate(flight, fc, ToyAero(), "smoother", cfg), truth, 8.0)
+    ekf = evaluate(estimate(flight, fc, TOY, "ekf", cfg), truth, 8.0)
+    rts = evaluate(estimate(flight, fc, TOY, "smoother", cfg), truth, 8.0)
     assert rts["beta"]["rms"] <= ekf["beta"]["rms"] * 1.05
     assert rts["alpha"]["within_2sigma"] >= 0.85 and rts["beta"]["within_2sigma"] >= 0.85
     # Without consider states the plain RTS smoother knows more than its filter.
     cfg = FilterConfig(aero_error=False, **BASE)
-    ekf = evaluate(estimate(flight, fc, ToyAero(), "ekf", cfg), truth, 8.0)
-    rts = evaluate(estimate(flight, fc, ToyAero(), "smoother", cfg), truth, 8.0)
+    ekf = evaluate(estimate(flight, fc, TOY, "ekf", cfg), truth, 8.0)
+    rts = evaluate(estimate(flight, fc, TOY, "smoother", cfg), truth, 8.0)
     assert rts["alpha"]["sigma_rms"] < ekf["alpha"]["sigma_rms"]
     assert rts["alpha"]["rms"] <= ekf["alpha"]["rms"] * 1.05
 
@@ -140,15 +154,15 @@ def test_smoother_with_partial_update_states(drop_aero_error: tuple[xr.Dataset, 
     cfg = FilterConfig(
         **BASE, aero_error_mode="estimate,consider,partial", aero_partial_weight=(0.1, 0.1, 0.2)
     )
-    ekf = evaluate(estimate(flight, SyntheticForecast(), ToyAero(), "ekf", cfg), truth, 8.0)
-    rts = evaluate(estimate(flight, SyntheticForecast(), ToyAero(), "smoother", cfg), truth, 8.0)
+    ekf = evaluate(estimate(flight, SyntheticForecast(), TOY, "ekf", cfg), truth, 8.0)
+    rts = evaluate(estimate(flight, SyntheticForecast(), TOY, "smoother", cfg), truth, 8.0)
     for q in ("alpha", "beta", "mach"):
         assert ekf[q]["within_2sigma"] >= 0.85 and rts[q]["within_2sigma"] >= 0.85, (q, ekf[q], rts[q])
     assert rts["beta"]["rms"] <= ekf["beta"]["rms"] * 1.05
     # The lift fully estimated is confidently wrong on this drop (docs/estimation.md,
     # "Which k are estimated"): the same check fails.
     full = evaluate(
-        estimate(flight, SyntheticForecast(), ToyAero(), "smoother", cfg.replace(aero_error_mode="estimate")),
+        estimate(flight, SyntheticForecast(), TOY, "smoother", cfg.replace(aero_error_mode="estimate")),
         truth, 8.0,
     )  # fmt: skip
     assert full["alpha"]["within_2sigma"] < 0.85
@@ -161,7 +175,7 @@ def test_nis_gate_flags_exactly_the_spikes(drop: tuple[xr.Dataset, xr.Dataset]) 
     fz = spiked["f_z"].values.copy()
     fz[idx] += 30.0
     spiked["f_z"] = ("time", fz, {"units": "m/s^2"})
-    est = estimate(spiked, SyntheticForecast(), ToyAero(), "ekf", FilterConfig(**BASE))
+    est = estimate(spiked, SyntheticForecast(), TOY, "ekf", FilterConfig(**BASE))
     flagged = np.flatnonzero(est["quality"].values & Q_GATE_F)
     np.testing.assert_array_equal(flagged, idx)
     assert np.all(np.isfinite(est["alpha"].values))
@@ -177,7 +191,7 @@ def test_basic_and_zero_wind_are_the_algebraic_compositions(drop: tuple[xr.Datas
     for method, w in (("zero-wind", (0 * wn, 0 * we)), ("basic", (wn, we))):
         tas_ned = v - np.stack([w[0], w[1], 0 * wn], axis=1)
         tas, alpha, beta, mach = air_data_from_tas_body(np.einsum("kij,kj->ki", C, tas_ned), T)
-        est = estimate(flight, fc, ToyAero(), method, FilterConfig(**BASE))
+        est = estimate(flight, fc, TOY, method, FilterConfig(**BASE))
         assert est.attrs["method"] == method
         np.testing.assert_allclose(est["alpha"].values, alpha, rtol=1e-12, atol=1e-14)
         np.testing.assert_allclose(est["beta"].values, beta, rtol=1e-12, atol=1e-14)
@@ -187,7 +201,7 @@ def test_basic_and_zero_wind_are_the_algebraic_compositions(drop: tuple[xr.Datas
 
 def test_output_has_the_contract_variables(drop: tuple[xr.Dataset, xr.Dataset]) -> None:
     flight, _ = drop
-    est = estimate(flight, SyntheticForecast(), ToyAero(), "ekf", FilterConfig(**BASE))
+    est = estimate(flight, SyntheticForecast(), TOY, "ekf", FilterConfig(**BASE))
     for name in ("alpha", "beta", "mach", "tas", "wind_n", "wind_e"):
         assert name in est and f"{name}_std" in est
         assert np.all(np.isfinite(est[f"{name}_std"].values)) and np.all(est[f"{name}_std"].values > 0)
@@ -208,8 +222,9 @@ def test_total_pressure_isentropic_and_rayleigh_pitot() -> None:
 
 def test_evaluate_counts_and_rms() -> None:
     t = np.arange(0.0, 30.0, 0.5)
-    truth = xr.Dataset({q: ("time", np.zeros_like(t)) for q in ("alpha", "beta", "mach", "tas")},
-                       coords={"time": t})
+    truth = xr.Dataset(
+        {q: ("time", np.zeros_like(t)) for q in ("alpha", "beta", "mach", "tas")}, coords={"time": t}
+    )
     err = np.where(np.arange(t.size) % 2 == 0, 1.0, -3.0)
     est = xr.Dataset({q: ("time", err) for q in ("alpha", "beta", "mach", "tas")}, coords={"time": t})
     for q in ("alpha", "beta", "mach", "tas"):
@@ -223,7 +238,7 @@ def test_evaluate_counts_and_rms() -> None:
 
 def test_config_from_toml(tmp_path) -> None:  # type: ignore[no-untyped-def]
     good = tmp_path / "f.toml"
-    good.write_text('[estimation]\naccel_noise_psd = 0.02\nsigma_aero_scale = [0.1, 0.2, 0.1]\n')
+    good.write_text("[estimation]\naccel_noise_psd = 0.02\nsigma_aero_scale = [0.1, 0.2, 0.1]\n")
     cfg = FilterConfig.from_toml(good)
     assert cfg.accel_noise_psd == 0.02 and cfg.sigma_aero_scale == (0.1, 0.2, 0.1)
     bad = tmp_path / "bad.toml"
@@ -255,25 +270,27 @@ def test_wind_error_inflation_scales_the_filters_gauss_markov_model(
     """``wind_error_inflation``: the EKF's wind-error prior and its stationary variance under
     prediction (the exact Gauss-Markov transition of Eq. 1-3) are those of ``c sigma``; the
     compiled configuration carries the same; the basic VAD's bounds keep ``sigma``."""
-    from vairdata.estimation.kernel import ekf as kernel_ekf
+    from vairdata.estimation.process import predict
 
     flight, _ = drop
     sigma = np.array([2.5, 2.0])
-    inp = prepare_inputs(flight, SyntheticForecast(), ToyAero(), FilterConfig(**BASE))
+    inp = prepare_inputs(flight, SyntheticForecast(), TOY, FilterConfig(**BASE))
     for c in (1.0, 1.4):
         cfg = FilterConfig(**BASE, wind_error_inflation=c)
-        ekf = VadEkf(cfg, ToyAero(), sigma, np.array([3000.0, 3000.0]))
-        ekf.x, ekf.P = ekf.prior(inp.v_meas[0], float(inp.turb_sigma[0]))
-        d = [ekf.layout.index("delta_e"), ekf.layout.index("delta_n")]
-        np.testing.assert_allclose(np.diag(ekf.P)[d], (c * sigma) ** 2, rtol=1e-12)
+        model = CompiledModel(TOY, cfg, sigma, np.array([3000.0, 3000.0]))
+        U = input_matrix(inp, model.control_names)
+        x, P = prior(cfg, sigma, inp.v_meas[0], float(inp.turb_sigma[0]))
+        d = [st.DELTA_E, st.DELTA_N]
+        np.testing.assert_allclose(np.diag(P)[d], (c * sigma) ** 2, rtol=1e-12)
+        mem, aw, wk = model.scratch()
         for k in range(600):  # predictions only, through 6 s of the descent
-            ekf.predict(float(inp.time[k + 1] - inp.time[k]), inp.step_input(k), float(inp.turb_sigma[k]))
+            predict(float(inp.time[k + 1] - inp.time[k]), U[k], x, P, model.settings, mem, model.prog, aw, wk)
         # cross-covariances of the prediction leave the wind-error block stationary
-        np.testing.assert_allclose(np.diag(ekf.P)[d], (c * sigma) ** 2, rtol=1e-9)
-        cfg_vec, _ = kernel_ekf.config_vectors(cfg, sigma, np.array([3000.0, 3000.0]))
-        np.testing.assert_allclose(cfg_vec[[kernel_ekf.C_WSIG_E, kernel_ekf.C_WSIG_N]], c * sigma)
+        np.testing.assert_allclose(np.diag(P)[d], (c * sigma) ** 2, rtol=1e-9)
+        settings = model.settings
+        np.testing.assert_allclose([settings.wind_sigma_e, settings.wind_sigma_n], c * sigma)
     basic = [
-        estimate(flight, SyntheticForecast(), ToyAero(), "basic", cfg_c)
+        estimate(flight, SyntheticForecast(), TOY, "basic", cfg_c)
         for cfg_c in (FilterConfig(**BASE, wind_error_inflation=c) for c in (1.0, 1.4))
     ]
     np.testing.assert_array_equal(basic[0]["alpha_std"].values, basic[1]["alpha_std"].values)
@@ -283,4 +300,4 @@ def test_wind_error_inflation_scales_the_filters_gauss_markov_model(
 
 def test_unknown_method_is_bad_input(drop: tuple[xr.Dataset, xr.Dataset]) -> None:
     with pytest.raises(InputError):
-        estimate(drop[0], SyntheticForecast(), ToyAero(), "kalman")
+        estimate(drop[0], SyntheticForecast(), TOY, "kalman")

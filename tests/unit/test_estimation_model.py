@@ -6,9 +6,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from vairdata.estimation import state as st
-from vairdata.estimation._synthetic import ToyAero
-from vairdata.estimation.model import (
+from oracle.model import (
     StepInput,
     dryden_discrete,
     dryden_stationary,
@@ -18,6 +16,8 @@ from vairdata.estimation.model import (
     ned_acceleration,
     specific_force,
 )
+from synthetic import ToyAero
+from vairdata.estimation import state as st
 from vairdata.frames import C_body_from_ned
 
 
@@ -106,8 +106,8 @@ def test_induced_drag_coupling_jacobian_matches_central_differences(
     rng: np.random.Generator, form: str
 ) -> None:
     """X15 (its drag reads aero/cl-squared): the lift error acts on the induced drag too."""
+    from oracle.model import VehicleAero
     from vairdata.aero import load_vehicle
-    from vairdata.estimation.inputs import VehicleAero
 
     aero = VehicleAero(load_vehicle("X15"), "surrogate")  # smooth, for differences
     n_aero = 3

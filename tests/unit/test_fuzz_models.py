@@ -18,16 +18,23 @@ import xarray as xr
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from synthetic import SyntheticForecast, ToyAero, simulate_drop, toy_vehicle
 from vairdata.estimation import FilterConfig
-from vairdata.estimation._synthetic import SyntheticForecast, ToyAero, simulate_drop
 from vairdata.estimation.airdata import total_pressure
 from vairdata.estimation.inputs import prepare_inputs
-from vairdata.estimation.vad_ekf import Q_GATE_F, Q_GATE_V, Q_MISSING, VadEkf, run_ekf
+from vairdata.estimation.layout import Q_GATE_F, Q_GATE_V, Q_MISSING
+from vairdata.estimation.run import CompiledModel, input_matrix, run_filter
 from vairdata.io.flight_log import GAP_FACTOR, data_gaps
 from vairdata.simulation.faults import accelerometer_spikes, frozen_axis, ins_dropout
 
 PROPS = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 DOCUMENTED_BITS = 1 | 2 | 4 | 8 | 16 | 32 | 64
+
+
+@lru_cache(maxsize=1)
+def toy() -> object:
+    """The toy drop's aerodynamics as the filter's vehicle."""
+    return toy_vehicle()
 
 
 @lru_cache(maxsize=1)
@@ -97,13 +104,14 @@ def test_filter_stays_healthy_under_random_measurement_faults(
 ) -> None:
     flight = drop().isel(time=slice(0, 200))
     cfg = FilterConfig(coriolis=False, turbulence_sigma=1.0)
-    inp = prepare_inputs(flight, SyntheticForecast(), ToyAero(), cfg)
+    vehicle = toy()
+    inp = prepare_inputs(flight, SyntheticForecast(), vehicle, cfg)
     v, f = inp.v_meas.copy(), inp.f_meas.copy()
     for k, which, axis, value in faults:
         target = f if which == "f" else v
         target[k, axis] = value if np.isnan(value) else target[k, axis] + value
-    ekf = VadEkf(cfg, ToyAero(), inp.wind_sigma, inp.wind_scale_m)
-    run = run_ekf(ekf, inp.time, inp.step_inputs(), v, f, inp.turb_sigma, store_for_smoother=False)
+    model = CompiledModel(vehicle, cfg, inp.wind_sigma, inp.wind_scale_m)
+    run = run_filter(model, inp.time, input_matrix(inp, model.control_names), v, f)
     assert np.all(np.isfinite(run.x)) and np.all(np.isfinite(run.P))
     np.testing.assert_array_equal(run.P, np.swapaxes(run.P, 1, 2))
     assert np.linalg.eigvalsh(run.P).min() > 0

@@ -2,24 +2,25 @@
 
 Figures (JSON keys with ``--json``):
 
-- ``ekf_steps_per_s``: compiled kernel, full filter (default configuration: 19 states,
-  consider aero errors, ADB tables), one core, over the bundled dtft1 flight;
+- ``ekf_steps_per_s``: the compiled filter (:mod:`vairdata.estimation.step`), default
+  configuration (19 states, consider aero errors, ADB tables), one core, over the dtft1 flight;
 - ``ekf_speedup_vs_filterpy``: FilterPy's ``ExtendedKalmanFilter`` driven with exactly our
-  model (16 states, ADB surrogates, no gate: what FilterPy can express) against the kernel
-  on the same configuration and log; their largest difference is reported too;
+  model (``benchmarks/filterpy_baseline.py`` with the numpy oracle of ``tests/oracle``: 16
+  states, ADB surrogates, no gate, what FilterPy can express) against the compiled filter
+  on the same configuration and log (``kernel_baseline_step_us_cpu``, the yardstick of a
+  run: a fixed workload of the compiled filter); their largest difference is reported too.
+  Measured only from a source checkout with filterpy installed (the test extra);
 - ``stream_p99_us``: latency of one :class:`~vairdata.estimation.streaming.StreamingVad` step;
-- ``batch_steps_per_s``: many runs at once (:func:`~vairdata.estimation.batch.run_batch`,
-  lockstep: 32 runs on two threads, 16 per thread advanced together), default filter;
-  ``batch64_*`` 64 runs (32 per thread); ``batch16_*`` 32 runs of the 16-state filter (no
-  aero-error states); ``batch_per_run_*`` the one-run-per-thread batch;
+- ``cold_start_s``, ``warm_estimate_s``: ``vairdata estimate`` of the demo flight (dtft1
+  seed 1, its GRIB2 forecast) in a fresh process, with an empty numba cache (the filter is
+  compiled) and then with that cache (loaded);
 - ``hour_peak_memory_gb``, ``hour_time_ratio``: a one-hour 100 Hz log (360,000 samples)
   estimated in a fresh process (peak resident memory), and its time over 6x the time of
   the first ten minutes;
 - ``help_s``: ``vairdata --help`` in a fresh process.
 
 Rates use the process CPU time where the wall clock is polluted by other work on the
-machine (both are reported: ``*_cpu``/``*_wall``); the batch rate is wall clock (it uses
-several threads) with its CPU time alongside.
+machine (both are reported: ``*_cpu``/``*_wall``); the start-up figures are wall clock.
 """
 
 from __future__ import annotations
@@ -111,11 +112,9 @@ def measure(quick: bool = False, hour: bool = True) -> dict[str, Any]:
 
     from vairdata.aero import load_vehicle
     from vairdata.estimation.config import FilterConfig
-    from vairdata.estimation.inputs import VehicleAero, prepare_inputs
-    from vairdata.estimation.kernel import ekf as kernel
-    from vairdata.estimation.kernel.baseline import FilterPyBaseline, baseline_config, run_filterpy
+    from vairdata.estimation.inputs import prepare_inputs
+    from vairdata.estimation.run import CompiledModel, input_matrix, run_filter
     from vairdata.estimation.streaming import AtmosphereColumn, StreamingVad
-    from vairdata.estimation.vad_ekf import VadEkf
 
     res: dict[str, Any] = {"machine": _machine(), "quick": quick}
     res["machine"]["parallel_capacity_cores"] = parallel_capacity()
@@ -123,17 +122,15 @@ def measure(quick: bool = False, hour: bool = True) -> dict[str, Any]:
     vehicle = load_vehicle("X15")
     n_all = flight.sizes["time"]
 
-    # --- full filter on the kernel ---------------------------------------------------
+    # --- full filter ------------------------------------------------------------------------
     cfg = FilterConfig()
     inp = prepare_inputs(flight, forecast, vehicle, cfg)
-    model = kernel.CompiledModel(vehicle, cfg, inp.wind_sigma, inp.wind_scale_m)
-    U = kernel.input_matrix(inp, model.control_names)
-    ekf = VadEkf(cfg, VehicleAero(vehicle, cfg.representation), inp.wind_sigma, inp.wind_scale_m)
+    model = CompiledModel(vehicle, cfg, inp.wind_sigma, inp.wind_scale_m)
+    U = input_matrix(inp, model.control_names)
     n = 1500 if quick else n_all
 
     def run_full() -> None:
-        kernel.run_ekf_fast(ekf, inp.time[:n], [], inp.v_meas[:n], inp.f_meas[:n], inp.turb_sigma[:n],
-                            store_for_smoother=False, U=U[:n], model=model)  # fmt: skip
+        run_filter(model, inp.time[:n], U[:n], inp.v_meas[:n], inp.f_meas[:n])
 
     run_full()  # compile / load the cache
     c, w = _timed(run_full)
@@ -143,54 +140,8 @@ def measure(quick: bool = False, hour: bool = True) -> dict[str, Any]:
     res["ekf_step_us_cpu"] = 1e6 * c / n
     res["ekf_step_vs_naive_c"] = res["ekf_step_us_cpu"] / NAIVE_C_STEP_US
 
-    # --- FilterPy baseline, exactly our model ------------------------------------------
-    bcfg = baseline_config()
-    binp = prepare_inputs(flight, forecast, vehicle, bcfg)
-    aero = VehicleAero(vehicle, bcfg.representation)
-    n_fp = 300 if quick else 1500
-    steps = binp.step_inputs()[:n_fp]
-    args = (binp.time[:n_fp], steps, binp.v_meas[:n_fp], binp.f_meas[:n_fp], binp.turb_sigma[:n_fp])
-    bekf = VadEkf(bcfg, aero, binp.wind_sigma, binp.wind_scale_m)
-    x0, P0 = bekf.prior(binp.v_meas[0], float(binp.turb_sigma[0]))
-    fp = FilterPyBaseline(bcfg, aero, binp.wind_sigma, binp.wind_scale_m)
-    out: dict[str, Any] = {}
-
-    def run_fp() -> None:
-        out["fp"] = run_filterpy(fp, x0, P0, *args)
-
-    c_fp, w_fp = _timed(run_fp, repeat=1)
-    bmodel = kernel.CompiledModel(vehicle, bcfg, binp.wind_sigma, binp.wind_scale_m)
-    bU = kernel.input_matrix(binp, bmodel.control_names)
-    nb = binp.time.shape[0] if not quick else 1500
-
-    def run_kernel_baseline() -> None:
-        out["k"] = kernel.run_ekf_fast(
-            bekf,
-            binp.time[:nb],
-            [],
-            binp.v_meas[:nb],
-            binp.f_meas[:nb],
-            binp.turb_sigma[:nb],
-            store_for_smoother=False,
-            U=bU[:nb],
-            model=bmodel,
-        )
-
-    run_kernel_baseline()
-    c_k, w_k = _timed(run_kernel_baseline)
-    xs, Ps = out["fp"]
-    kx, kP = out["k"].x[:n_fp], out["k"].P[:n_fp]
-    sd = np.sqrt(np.diagonal(Ps, axis1=1, axis2=2))
-    err_x = float(np.max(np.abs(kx - xs) / np.maximum(np.abs(xs), sd)))
-    err_P = float(np.max(np.abs(kP - Ps) / (sd[:, :, None] * sd[:, None, :])))
-    res["filterpy_states"] = bmodel.n
-    res["filterpy_step_us_cpu"] = 1e6 * c_fp / n_fp
-    res["filterpy_step_us_wall"] = 1e6 * w_fp / n_fp
-    res["kernel_baseline_step_us_cpu"] = 1e6 * c_k / nb
-    res["ekf_speedup_vs_filterpy"] = (c_fp / n_fp) / (c_k / nb)
-    res["ekf_speedup_vs_filterpy_wall"] = (w_fp / n_fp) / (w_k / nb)
-    res["filterpy_max_rel_error_x"] = err_x
-    res["filterpy_max_rel_error_P"] = err_P
+    # --- FilterPy baseline, exactly our model (from a source checkout) -------------------------
+    res.update(_filterpy_figures(flight, forecast, vehicle, quick))
 
     # --- streaming latency ---------------------------------------------------------------
     from vairdata.estimation.inputs import utc_times
@@ -223,13 +174,9 @@ def measure(quick: bool = False, hour: bool = True) -> dict[str, Any]:
     res["stream_max_us"] = float(lat_us.max())
     res["stream_mean_us_cpu"] = 1e6 * c_stream / ns
 
-    # --- batch ---------------------------------------------------------------------------
-    res.update(_batch_figures(flight, forecast, vehicle, cfg, quick, res["ekf_steps_per_s"]))
-    bcfg16 = FilterConfig(aero_error=False)
-    b16 = _batch_figures(flight, forecast, vehicle, bcfg16, quick, None, per_run=False)
-    res["batch16_states"] = b16["batch_states"]
-    res["batch16_steps_per_s"] = b16["batch_steps_per_s"]
-    res["batch16_step_us_cpu"] = b16["batch_step_us_cpu"]
+    # --- cold start and warm estimate of the demo flight --------------------------------------
+    if not quick:
+        res.update(_start_figures())
 
     # --- one hour at 100 Hz --------------------------------------------------------------
     if hour:
@@ -264,7 +211,8 @@ def measure(quick: bool = False, hour: bool = True) -> dict[str, Any]:
         "ekf_speedup_vs_filterpy": [">=", 30],
         "ekf_steps_per_s": [">=", 100000],
         "stream_p99_us": ["<=", 50],
-        "batch_steps_per_s": [">=", 1000000],
+        "cold_start_s": ["<=", 20],
+        "warm_estimate_s": ["<=", 3],
         "hour_peak_memory_gb": ["<=", 1.5],
         "hour_time_ratio": ["within", [0.85, 1.15]],
         "help_s": ["<", 0.5],
@@ -272,53 +220,93 @@ def measure(quick: bool = False, hour: bool = True) -> dict[str, Any]:
     return res
 
 
-def _batch_figures(
-    flight: Any, forecast: Any, vehicle: Any, cfg: Any, quick: bool, ekf_steps_per_s: float | None,
-    per_run: bool = True,
-) -> dict[str, Any]:  # fmt: skip
-    """``batch_steps_per_s``: 32 copies of the flight through :func:`run_batch` on two threads.
+def _filterpy_figures(flight: Any, forecast: Any, vehicle: Any, quick: bool) -> dict[str, Any]:
+    """FilterPy's EKF with our model against the compiled filter on the baseline configuration.
 
-    The default lockstep batch (16 runs per thread advanced together), best wall clock of
-    three calls, with its CPU time per step; with ``per_run`` also the one-run-per-thread
-    batch (``lockstep=False``) on the same runs and the lockstep batch of 64 runs (32 per
-    thread: full groups of ``lockstep.LANES``). Wall clock includes everything ``run_batch``
-    does: its set-up (compiled ADB, per-run configuration, the lane self-check) and the
-    fresh output arrays (the lockstep batch reads the runs' inputs in place).
+    The baseline lives in the source tree (``benchmarks/filterpy_baseline.py``, with the numpy
+    oracle of ``tests/oracle``); filterpy is a test extra. Elsewhere: no figure, and a note.
     """
-    from vairdata.estimation.batch import prepare_run, run_batch
+    import importlib.util
+    from pathlib import Path
 
-    run0 = prepare_run(flight, forecast, vehicle, cfg)
-    if quick:
-        run0.time, run0.U, run0.v_meas, run0.f_meas = (
-            run0.time[:800],
-            run0.U[:800],
-            run0.v_meas[:800],
-            run0.f_meas[:800],
-        )
-    n_runs = 4 if quick else 32
-    runs = [run0] * n_runs
-    total = sum(r.time.shape[0] for r in runs)
-    out: dict[str, Any] = {"batch_runs": n_runs, "batch_threads": 2, "batch_states": int(run0.x0.shape[0])}
-    run_batch(runs[:2], vehicle, cfg, threads=2)  # compile / load
-    c_b, w_b = _timed(lambda: run_batch(runs, vehicle, cfg, threads=2), repeat=3)
-    out["batch_steps_per_s"] = total / w_b
-    out["batch_steps_per_s_cpu"] = total / c_b  # per CPU-second (all threads)
-    out["batch_step_us_cpu"] = 1e6 * c_b / total
-    if per_run:
-        run_batch(runs[:2], vehicle, cfg, threads=2, lockstep=False)
-        c_p, w_p = _timed(lambda: run_batch(runs, vehicle, cfg, threads=2, lockstep=False), repeat=2)
-        out["batch_per_run_steps_per_s"] = total / w_p
-        out["batch_per_run_step_us_cpu"] = 1e6 * c_p / total
-    if per_run and not quick:
-        # twice the runs: 32 per thread, i.e. full lockstep groups of LANES = 32
-        runs64 = [run0] * (2 * n_runs)
-        c_6, w_6 = _timed(lambda: run_batch(runs64, vehicle, cfg, threads=2), repeat=3)
-        out["batch64_steps_per_s"] = 2 * total / w_6
-        out["batch64_step_us_cpu"] = 1e6 * c_6 / (2 * total)
-    if ekf_steps_per_s:
-        # wall-clock rate over what two cores of the single-run kernel would give
-        out["batch_vs_two_scalar_cores"] = out["batch_steps_per_s"] / (2.0 * ekf_steps_per_s)
-    return out
+    import numpy as np
+
+    from vairdata.estimation.inputs import prepare_inputs
+    from vairdata.estimation.run import CompiledModel, input_matrix, prior, run_filter
+
+    root = Path(__file__).resolve().parents[3]
+    path = root / "benchmarks" / "filterpy_baseline.py"
+    if not path.is_file() or importlib.util.find_spec("filterpy") is None:
+        note = "not measured: needs a source checkout and filterpy (pip install -e '.[test]')"
+        return {"filterpy_note": note}
+    spec = importlib.util.spec_from_file_location("vairdata_filterpy_baseline", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    bcfg = mod.baseline_config()
+    binp = prepare_inputs(flight, forecast, vehicle, bcfg)
+    n_fp = 300 if quick else 1500
+    x0, P0 = prior(bcfg, binp.wind_sigma, binp.v_meas[0], float(binp.turb_sigma[0]))
+    fp = mod.FilterPyBaseline(bcfg, mod.VehicleAero(vehicle, bcfg.representation), binp.wind_sigma,
+                              binp.wind_scale_m)  # fmt: skip
+    steps = mod.step_inputs(binp)[:n_fp]
+    args = (binp.time[:n_fp], steps, binp.v_meas[:n_fp], binp.f_meas[:n_fp], binp.turb_sigma[:n_fp])
+    out: dict[str, Any] = {}
+
+    def run_fp() -> None:
+        out["fp"] = mod.run_filterpy(fp, x0, P0, *args)
+
+    c_fp, w_fp = _timed(run_fp, repeat=1)
+    bmodel = CompiledModel(vehicle, bcfg, binp.wind_sigma, binp.wind_scale_m)
+    bU = input_matrix(binp, bmodel.control_names)
+    nb = binp.time.shape[0] if not quick else 1500
+
+    def run_kernel_baseline() -> None:
+        out["k"] = run_filter(bmodel, binp.time[:nb], bU[:nb], binp.v_meas[:nb], binp.f_meas[:nb])
+
+    run_kernel_baseline()
+    c_k, w_k = _timed(run_kernel_baseline)
+    xs, Ps = out["fp"]
+    kx, kP = out["k"].x[:n_fp], out["k"].P[:n_fp]
+    sd = np.sqrt(np.diagonal(Ps, axis1=1, axis2=2))
+    return {
+        "filterpy_states": bmodel.n,
+        "filterpy_step_us_cpu": 1e6 * c_fp / n_fp,
+        "filterpy_step_us_wall": 1e6 * w_fp / n_fp,
+        "kernel_baseline_step_us_cpu": 1e6 * c_k / nb,
+        "ekf_speedup_vs_filterpy": (c_fp / n_fp) / (c_k / nb),
+        "ekf_speedup_vs_filterpy_wall": (w_fp / n_fp) / (w_k / nb),
+        "filterpy_max_rel_error_x": float(np.max(np.abs(kx - xs) / np.maximum(np.abs(xs), sd))),
+        "filterpy_max_rel_error_P": float(np.max(np.abs(kP - Ps) / (sd[:, :, None] * sd[:, None, :]))),
+    }
+
+
+def _start_figures() -> dict[str, Any]:
+    """``cold_start_s`` and ``warm_estimate_s``: ``vairdata estimate`` of the demo flight in a
+    fresh process, first with an empty numba cache (``NUMBA_CACHE_DIR``: a new folder, so the
+    user's cache is untouched), then with the cache that run left."""
+    import tempfile
+    from pathlib import Path
+
+    from vairdata.simulation.simulate import simulate, write_result
+
+    with tempfile.TemporaryDirectory(prefix="vairdata-bench-") as tmp:
+        run = Path(tmp) / "run"
+        write_result(simulate("dtft1", seed=1), run)
+        cache = Path(tmp) / "numba-cache"
+        cache.mkdir()
+        env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+        script = Path(sys.executable).parent / "vairdata"
+        exe = [str(script)] if script.exists() else [sys.executable, "-m", "vairdata.cli.main"]
+        times = []
+        for k in range(2):
+            out = Path(tmp) / f"est{k}.nc"
+            cmd = [*exe, "-q", "estimate", str(run / "flight.nc"), "--forecast", str(run / "forecast.grib2"),
+                   "--vehicle", "X15", "--out", str(out)]  # fmt: skip
+            w0 = time.perf_counter()
+            subprocess.run(cmd, capture_output=True, check=True, env=env)
+            times.append(time.perf_counter() - w0)
+    return {"cold_start_s": times[0], "warm_estimate_s": times[1]}
 
 
 def _best_child(minutes: int, repeat: int) -> dict[str, Any]:
@@ -418,8 +406,6 @@ def _report(res: dict[str, Any]) -> str:
     for key in ("ekf_step_us_cpu", "ekf_step_vs_naive_c", "filterpy_step_us_cpu",
                 "kernel_baseline_step_us_cpu",
                 "filterpy_max_rel_error_x", "filterpy_max_rel_error_P", "stream_p50_us", "stream_max_us",
-                "batch_steps_per_s_cpu", "batch_step_us_cpu", "batch_per_run_steps_per_s",
-                "batch64_steps_per_s", "batch64_step_us_cpu", "batch16_steps_per_s", "batch16_step_us_cpu",
                 "hour_time_s_cpu", "ten_min_time_s_cpu"):  # fmt: skip
         if key in res:
             lines.append(f"  {key:26s} {res[key]:14.4g}")
@@ -431,6 +417,7 @@ def _report(res: dict[str, Any]) -> str:
 @click.option("--quick", is_flag=True, help="Small sizes (seconds, for tests); figures not representative.")
 @click.option("--no-hour", is_flag=True, help="Skip the one-hour log (two child processes, about a minute).")
 def bench(as_json: bool, quick: bool, no_hour: bool) -> None:
-    """Measure the filter's speed: kernel, FilterPy baseline, streaming, batch, long log, --help."""
+    """Measure the filter's speed: compiled filter, FilterPy baseline, streaming, cold start, long log,
+    --help."""
     res = measure(quick=quick, hour=not no_hour)
     click.echo(json.dumps(res, indent=2) if as_json else _report(res))

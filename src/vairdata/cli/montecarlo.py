@@ -126,8 +126,9 @@ def format_summary(summary: dict[str, Any]) -> str:
     type=click.Choice(["python", "kernel"]),
     default="python",
     show_default=True,
-    help="ekf method through the public estimator (python, with NIS series) or the compiled "
-    "forward pass (kernel: same estimate, ~10x faster, no NIS series).",
+    help="ekf method through the public estimator (python: turbulence fit, NIS series) or the "
+    "compact forward pass (kernel: the same compiled filter with the configured turbulence curve, "
+    "no NIS series, faster).",
 )
 @click.option("--retry-failed", is_flag=True, help="Run again the runs recorded as failed.")
 @click.option(

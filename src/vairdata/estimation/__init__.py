@@ -5,14 +5,14 @@ Public API (imported lazily)::
     estimate(flight, forecast, vehicle, method="ekf"|"smoother"|"basic"|"zero-wind", config=None)
     evaluate(estimate, truth, t_start=15.0) -> dict
     FilterConfig   # settings, TOML-readable
-    VadEkf         # streaming filter
+    StreamingVad   # the streaming filter, one call per sample
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["FilterConfig", "VadEkf", "estimate", "evaluate"]
+__all__ = ["FilterConfig", "StreamingVad", "estimate", "evaluate"]
 
 
 def __getattr__(name: str) -> Any:
@@ -28,8 +28,8 @@ def __getattr__(name: str) -> Any:
         from vairdata.estimation.config import FilterConfig
 
         return FilterConfig
-    if name == "VadEkf":
-        from vairdata.estimation.vad_ekf import VadEkf
+    if name == "StreamingVad":
+        from vairdata.estimation.streaming import StreamingVad
 
-        return VadEkf
+        return StreamingVad
     raise AttributeError(name)

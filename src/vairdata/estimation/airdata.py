@@ -14,20 +14,158 @@ Mach 1 the Rayleigh pitot formula (total pressure behind a normal shock)::
 
 (both equal at Mach 1). Pressure altitude is the standard-atmosphere geopotential
 altitude of p_s.
+
+One compiled routine (:func:`air_data_row`) computes the air data and their 1-sigma for
+every path (offline, smoother, streaming, Monte Carlo runs); :func:`state_air_data` gives
+the compact row of the streaming filter and the long runs from the state.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 import xarray as xr
+from numba import njit
 from numpy.typing import NDArray
 
-from vairdata.constants import GAMMA_AIR
-from vairdata.frames import air_data_from_tas_body, air_data_jacobian, speed_of_sound
+from vairdata.constants import GAMMA_AIR, R_AIR
+from vairdata.estimation import state as st
+from vairdata.estimation.layout import U_PS, U_T, U_WE, U_WN
 
 FloatArray = NDArray[np.float64]
+
+AIR_COLUMNS: tuple[str, ...] = (
+    "alpha",
+    "beta",
+    "mach",
+    "tas",
+    "alpha_std",
+    "beta_std",
+    "mach_std",
+    "tas_std",
+    "qbar",
+)
+"""Columns of :func:`air_data_row`."""
+OUTPUTS: tuple[str, ...] = (
+    "alpha", "beta", "mach", "tas", "wind_n", "wind_e", "alpha_std", "beta_std", "mach_std", "tas_std",
+    "wind_n_std", "wind_e_std", "temperature", "pressure", "qbar", "quality",
+)  # fmt: skip
+"""The compact per-sample row of the streaming filter and the long runs (:func:`state_air_data`;
+contract Estimate names, quality bit flags as in :mod:`vairdata.estimation.layout`)."""
+N_OUT = len(OUTPUTS)
+_ROW_TO_OUT = np.array([OUTPUTS.index(c) for c in AIR_COLUMNS], dtype=np.int64)
+
+
+@njit(cache=True)
+def air_data_row(
+    tas_b: FloatArray, P_tas: FloatArray, T: float, p: float, sigma_t: float, out: FloatArray
+) -> None:
+    """Eq. 17 from the body TAS vector and its covariance, into ``out`` (:data:`AIR_COLUMNS`).
+
+    The 1-sigma of (TAS, alpha, beta) through the Jacobian of Eq. 17; the Mach 1-sigma adds
+    the forecast temperature error ``sigma_t``: ``(sigma_M/M)^2 = (sigma_TAS/TAS)^2 + (sigma_T/2T)^2``.
+    """
+    uu, vv, ww = tas_b[0], tas_b[1], tas_b[2]
+    V2 = uu * uu + vv * vv + ww * ww
+    V = math.sqrt(V2)
+    alpha = math.atan2(ww, uu)
+    beta = math.asin(min(1.0, max(-1.0, vv / V))) if V > 0 else 0.0
+    a_s = math.sqrt(GAMMA_AIR * R_AIR * T)
+    mach = V / a_s
+    uw2 = uu * uu + ww * ww
+    uw = math.sqrt(uw2)
+    jac = (
+        (uu / V, vv / V, ww / V),
+        (-ww / uw2, 0.0, uu / uw2),
+        (-vv * uu / (V2 * uw), uw / V2, -vv * ww / (V2 * uw)),
+    )
+    sd = [0.0, 0.0, 0.0]  # 1-sigma of TAS, alpha, beta
+    for r in range(3):
+        j = jac[r]
+        acc = 0.0
+        for a in range(3):
+            acc += j[a] * (P_tas[a, 0] * j[0] + P_tas[a, 1] * j[1] + P_tas[a, 2] * j[2])
+        sd[r] = math.sqrt(max(acc, 0.0))
+    rel_t = sigma_t / (2.0 * T) if T > 0 else 0.0
+    out[0], out[1], out[2], out[3] = alpha, beta, mach, V
+    out[4], out[5], out[7] = sd[1], sd[2], sd[0]
+    out[6] = math.sqrt((sd[0] / a_s) ** 2 + (mach * rel_t) ** 2)
+    out[8] = 0.5 * GAMMA_AIR * p * mach * mach
+
+
+@njit(cache=True)
+def air_data_rows(
+    tas_b: FloatArray, P_tas: FloatArray, T: FloatArray, p: FloatArray, sigma_t: float
+) -> FloatArray:
+    """:func:`air_data_row` along a flight: (N, 9)."""
+    out = np.empty((tas_b.shape[0], len(AIR_COLUMNS)))
+    for k in range(tas_b.shape[0]):
+        air_data_row(tas_b[k], P_tas[k], T[k], p[k], sigma_t, out[k])
+    return out
+
+
+@njit(cache=True)
+def tas_from_state(
+    x: FloatArray, P: FloatArray, u: FloatArray, tas_b: FloatArray, P_tas: FloatArray, J: FloatArray
+) -> None:
+    """Body TAS vector (Eq. 15-16) and its covariance from a state and its covariance.
+
+    ``J`` (3, 8): scratch for ``d TAS_body / d x``, zero outside the leading states
+    (V, delta_e, delta_n, du, dv, dw).
+    """
+    tn = x[st.V_N] - u[U_WN] - x[st.DELTA_N]
+    te = x[st.V_E] - u[U_WE] - x[st.DELTA_E]
+    td = x[st.V_D]
+    m = st.DW + 1
+    J[:, :] = 0.0
+    for i in range(3):
+        tas_b[i] = u[3 * i] * tn + u[3 * i + 1] * te + u[3 * i + 2] * td + x[st.DU + i]
+        for j in range(3):
+            J[i, st.V_N + j] = u[3 * i + j]
+        J[i, st.DELTA_N] = -u[3 * i]
+        J[i, st.DELTA_E] = -u[3 * i + 1]
+        J[i, st.DU + i] = 1.0
+    for i in range(3):
+        for j in range(i, 3):
+            acc = 0.0
+            for a in range(m):
+                row = 0.0
+                for b in range(m):
+                    row += P[a, b] * J[j, b]
+                acc += J[i, a] * row
+            P_tas[i, j] = acc
+            P_tas[j, i] = acc
+
+
+@njit(cache=True)
+def tas_from_states(X: FloatArray, P: FloatArray, U: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """:func:`tas_from_state` along a flight: (N, 3) and (N, 3, 3)."""
+    N = X.shape[0]
+    tas_b, P_tas, J = np.empty((N, 3)), np.empty((N, 3, 3)), np.zeros((3, st.DW + 1))
+    for k in range(N):
+        tas_from_state(X[k], P[k], U[k], tas_b[k], P_tas[k], J)
+    return tas_b, P_tas
+
+
+@njit(cache=True)
+def state_air_data(
+    x: FloatArray, P: FloatArray, u: FloatArray, sigma_t: float, quality: int, out: FloatArray, wk: Any
+) -> None:
+    """The compact row :data:`OUTPUTS` of a state and its covariance (scratch ``wk``:
+    :class:`~vairdata.estimation.layout.Work`; allocation-free)."""
+    tas_from_state(x, P, u, wk.tas_vec, wk.tas_cov, wk.tas_jac)
+    row = wk.air_row
+    air_data_row(wk.tas_vec, wk.tas_cov, u[U_T], u[U_PS], sigma_t, row)
+    for c in range(row.shape[0]):
+        out[_ROW_TO_OUT[c]] = row[c]
+    out[4] = u[U_WN] + x[st.DELTA_N]
+    out[5] = u[U_WE] + x[st.DELTA_E]
+    out[10] = math.sqrt(max(P[st.DELTA_N, st.DELTA_N], 0.0))
+    out[11] = math.sqrt(max(P[st.DELTA_E, st.DELTA_E], 0.0))
+    out[12], out[13] = u[U_T], u[U_PS]
+    out[15] = quality
 
 
 def total_pressure(pressure: FloatArray, mach: FloatArray) -> FloatArray:
@@ -94,16 +232,12 @@ def air_data_dataset(
     extra
         Further variables: name -> (dims, data, attrs).
     """
-    tas, alpha, beta, mach = air_data_from_tas_body(tas_body, temperature)
-    J = air_data_jacobian(tas_body)  # rows TAS, alpha, beta
-    cov = np.einsum("kij,kjl,kml->kim", J, P_tas, J)
-    var = np.clip(np.diagonal(cov, axis1=1, axis2=2), 0.0, None)
-    tas_std, alpha_std, beta_std = np.sqrt(var[:, 0]), np.sqrt(var[:, 1]), np.sqrt(var[:, 2])
-    a = speed_of_sound(temperature)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rel_t = np.where(temperature > 0, sigma_temperature / (2.0 * temperature), 0.0)
-    mach_std = np.sqrt((tas_std / a) ** 2 + (mach * rel_t) ** 2)
-    qbar = 0.5 * GAMMA_AIR * pressure * mach**2
+    rows = air_data_rows(
+        np.ascontiguousarray(tas_body, dtype=float), np.ascontiguousarray(P_tas, dtype=float),
+        np.ascontiguousarray(temperature, dtype=float), np.ascontiguousarray(pressure, dtype=float),
+        float(sigma_temperature),
+    )  # fmt: skip
+    alpha, beta, mach, tas, alpha_std, beta_std, mach_std, tas_std, qbar = rows.T
     p0 = total_pressure(pressure, mach)
 
     def var_(data: FloatArray, units: str, long_name: str) -> tuple[tuple[str], FloatArray, dict[str, str]]:
@@ -126,8 +260,11 @@ def air_data_dataset(
         "pressure": var_(pressure, "Pa", "static pressure (forecast)"),
         "total_pressure": var_(p0, "Pa", "pitot total pressure: isentropic M<1, Rayleigh pitot M>=1"),
         "qbar": var_(qbar, "Pa", "dynamic pressure gamma/2 p M^2 (Eq. 13)"),
-        "pressure_altitude": var_(_pressure_altitude(np.asarray(pressure, dtype=float)), "m",
-                                  "standard-atmosphere geopotential altitude of the static pressure"),
+        "pressure_altitude": var_(
+            _pressure_altitude(np.asarray(pressure, dtype=float)),
+            "m",
+            "standard-atmosphere geopotential altitude of the static pressure",
+        ),
         "u_body": var_(tas_body[:, 0], "m/s", "body TAS x component (Eq. 16)"),
         "v_body": var_(tas_body[:, 1], "m/s", "body TAS y component (Eq. 16)"),
         "w_body": var_(tas_body[:, 2], "m/s", "body TAS z component (Eq. 16)"),

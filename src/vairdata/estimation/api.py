@@ -11,7 +11,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any, Literal
 
 import numpy as np
@@ -20,48 +19,39 @@ from numpy.typing import NDArray
 
 from vairdata.errors import InputError
 from vairdata.estimation import state as st
-from vairdata.estimation.airdata import air_data_dataset
+from vairdata.estimation.airdata import air_data_dataset, tas_from_states
 from vairdata.estimation.basic import algebraic_tas
 from vairdata.estimation.config import FilterConfig
-from vairdata.estimation.health import Q_GAP, screen
-from vairdata.estimation.inputs import FlightInputs, VehicleAero, prepare_inputs
-from vairdata.estimation.model import N_TAS_STATES, AeroModel, tas_body_jacobian_block
+from vairdata.estimation.health import screen
+from vairdata.estimation.inputs import FlightInputs, prepare_inputs
+from vairdata.estimation.layout import Q_GAP, Q_LOW_TAS, Q_MISSING, U_TURB
+from vairdata.estimation.run import CompiledModel, EkfRun, input_matrix, run_filter
 from vairdata.estimation.smoother import rts_smooth
-from vairdata.estimation.vad_ekf import Q_LOW_TAS, Q_MISSING, EkfRun, VadEkf
-from vairdata.estimation.vad_ekf import run_ekf as run_ekf_python
 
 FloatArray = NDArray[np.float64]
 Method = Literal["ekf", "smoother", "basic", "zero-wind"]
 METHODS: tuple[str, ...] = ("ekf", "smoother", "basic", "zero-wind")
 
 
-def aero_model_of(vehicle: Any, config: FilterConfig) -> AeroModel:
-    """The filter's per-sample aero model for a vehicle (or the vehicle itself if it is one)."""
-    if hasattr(vehicle, "coefficients"):
-        return vehicle
-    return VehicleAero(vehicle, config.representation)
-
-
-def _states_to_tas(inp: FlightInputs, x: FloatArray, P: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _states_to_tas(x: FloatArray, P: FloatArray, U: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Body TAS vector (N, 3) and covariance (N, 3, 3) from filter states (Eq. 15-16)."""
-    tas_ned = np.stack(
-        [
-            x[:, st.V_N] - inp.wind_n - x[:, st.DELTA_N],
-            x[:, st.V_E] - inp.wind_e - x[:, st.DELTA_E],
-            x[:, st.V_D],
-        ],
-        axis=1,
-    )
-    tas_b = np.einsum("kij,kj->ki", inp.C_bn, tas_ned) + x[:, st.TURB_BODY]
-    # d TAS_body / d x is zero outside its leading block: propagate only that block.
-    J = tas_body_jacobian_block(inp.C_bn)
-    m = N_TAS_STATES
-    P_tas = np.einsum("kia,kab,kjb->kij", J, P[:, :m, :m], J, optimize=True)
-    return tas_b, P_tas
+    return tas_from_states(np.ascontiguousarray(x), np.ascontiguousarray(P), np.ascontiguousarray(U))
+
+
+class _Passes:
+    """Forward passes of one log for a given Dryden intensity (the turbulence fit's)."""
+
+    def __init__(self, model: CompiledModel, inp: FlightInputs, U: FloatArray, keep: bool) -> None:
+        self.model, self.inp, self.U, self.keep = model, inp, U, keep
+
+    def __call__(self, turb_sigma: FloatArray) -> EkfRun:
+        self.U[:, U_TURB] = turb_sigma
+        return run_filter(self.model, self.inp.time, self.U, self.inp.v_meas, self.inp.f_meas, self.keep)
 
 
 def _filter_dataset(
     inp: FlightInputs,
+    U: FloatArray,
     config: FilterConfig,
     run: EkfRun,
     x: FloatArray,
@@ -70,7 +60,7 @@ def _filter_dataset(
     tas_shift: FloatArray | None = None,
     tas_cov_shift: FloatArray | None = None,
 ) -> xr.Dataset:
-    tas_b, P_tas = _states_to_tas(inp, x, P)
+    tas_b, P_tas = _states_to_tas(x, P, U)
     if tas_shift is not None:
         tas_b = tas_b + tas_shift
     if tas_cov_shift is not None:
@@ -127,9 +117,7 @@ def estimate(
         Forecast field (``open_forecast``), or ``None`` for the standard atmosphere
         with zero wind.
     vehicle
-        Vehicle (``load_vehicle``), a vehicle name/path, or any object with
-        ``reference_area_m2``, ``mass_kg``, ``control_names`` and a per-sample
-        ``coefficients`` method (:class:`vairdata.estimation.model.AeroModel`).
+        Vehicle (``load_vehicle``) or a vehicle name/path.
     method
         ``ekf`` (advanced VAD), ``smoother`` (EKF + RTS), ``basic`` (V_NED - W_forecast)
         or ``zero-wind`` (V_NED).
@@ -174,85 +162,50 @@ def estimate(
             extra=extra,
         )
     inp.f_meas = f_screened
-    aero = aero_model_of(vehicle, config)
-    steps = inp.step_inputs()
+    model = CompiledModel(vehicle, config, inp.wind_sigma, inp.wind_scale_m)
+    U = input_matrix(inp, model.control_names)
     consider = config.aero_error and any(config.aero_consider_axes)
-    turbulence_scale = 1.0
     if config.turbulence_fit and config.turbulence_sigma is None:
-        # Dryden intensity fitted to the log (covariance matching, docs/estimation.md).
-        from vairdata.estimation.turbulence_fit import (
-            applied_scale,
-            fit_turbulence_scale,
-            heavier_class_sigma,
-        )
-
-        passes = ekf_runner(
-            VadEkf(config, aero, inp.wind_sigma, inp.wind_scale_m), inp.time, steps, inp.v_meas, inp.f_meas,
-            store_for_smoother=False,
-        )
-        fitted, _passes = fit_turbulence_scale(passes, inp.turb_sigma, config.turbulence_sigma_min)
-        turbulence_scale = applied_scale(fitted)
-        fit_attrs: dict[str, object] = {"turbulence_scale_fitted": float(fitted)}
-        # A log far above the configured class may hold the next heavier class's shape.
-        switched = heavier_class_sigma(passes, inp.alt, config, fitted)
-        if switched is not None:
-            inp.turb_sigma, turbulence_class, fitted_heavier = switched
-            turbulence_scale = applied_scale(fitted_heavier)
-            fit_attrs["turbulence_scale_heavier_fitted"] = fitted_heavier
-        else:
-            turbulence_class = config.turbulence_severity
-            if turbulence_scale != 1.0:
-                inp.turb_sigma = np.maximum(inp.turb_sigma * turbulence_scale, config.turbulence_sigma_min)
-        fit_attrs.update(turbulence_class=turbulence_class, turbulence_scale=float(turbulence_scale))
-        inp.attrs = {**inp.attrs, **fit_attrs}
-    ekf = VadEkf(config, aero, inp.wind_sigma, inp.wind_scale_m)
-    run = run_ekf(
-        ekf, inp.time, steps, inp.v_meas, inp.f_meas, inp.turb_sigma,
-        store_for_smoother=(method == "smoother" and not consider),
-    )
+        _fit_turbulence(inp, U, model, config)
+    U[:, U_TURB] = inp.turb_sigma
+    run = run_filter(model, inp.time, U, inp.v_meas, inp.f_meas, keep=(method == "smoother" and not consider))
     run.quality = (run.quality | health_bits).astype(np.int32)
     if method == "smoother" and consider:
-        shift, cov_shift = _consider_smoother(inp, config, aero, steps, run)
+        shift, cov_shift = _consider_smoother(inp, U, config, vehicle, run)
         return _filter_dataset(
-            inp, config, run, run.x, run.P, method, tas_shift=shift, tas_cov_shift=cov_shift
+            inp, U, config, run, run.x, run.P, method, tas_shift=shift, tas_cov_shift=cov_shift
         )
     if method == "smoother":
         xs, Ps = rts_smooth(run)
-        return _filter_dataset(inp, config, run, xs, Ps, method)
-    return _filter_dataset(inp, config, run, run.x, run.P, method)
+        return _filter_dataset(inp, U, config, run, xs, Ps, method)
+    return _filter_dataset(inp, U, config, run, run.x, run.P, method)
 
 
-def run_ekf(
-    ekf: VadEkf,
-    time: FloatArray,
-    steps: list[Any],
-    v_meas: FloatArray,
-    f_meas: FloatArray,
-    turb_sigma: FloatArray,
-    store_for_smoother: bool = True,
-) -> EkfRun:
-    """The forward pass on the configured backend (``FilterConfig.backend``)."""
-    return ekf_runner(ekf, time, steps, v_meas, f_meas, store_for_smoother)(turb_sigma)
+def _fit_turbulence(inp: FlightInputs, U: FloatArray, model: CompiledModel, config: FilterConfig) -> None:
+    """The Dryden intensity fitted to the log (covariance matching, docs/estimation.md): sets
+    ``inp.turb_sigma`` and the fit's attributes in ``inp.attrs``."""
+    from vairdata.estimation.turbulence_fit import applied_scale, fit_turbulence_scale, heavier_class_sigma
 
-
-def ekf_runner(
-    ekf: VadEkf,
-    time: FloatArray,
-    steps: list[Any],
-    v_meas: FloatArray,
-    f_meas: FloatArray,
-    store_for_smoother: bool = True,
-) -> Callable[[FloatArray], EkfRun]:
-    """``turb_sigma -> EkfRun``: forward passes of one log, set up once (:func:`run_ekf`)."""
-    if ekf.config.backend == "kernel":
-        from vairdata.estimation.kernel.ekf import ekf_runner as kernel_runner
-
-        return kernel_runner(ekf, time, steps, v_meas, f_meas, store_for_smoother)
-    return lambda turb_sigma: run_ekf_python(ekf, time, steps, v_meas, f_meas, turb_sigma, store_for_smoother)
+    passes = _Passes(model, inp, U, keep=False)
+    fitted, _ = fit_turbulence_scale(passes, inp.turb_sigma, config.turbulence_sigma_min)
+    turbulence_scale = applied_scale(fitted)
+    fit_attrs: dict[str, object] = {"turbulence_scale_fitted": float(fitted)}
+    # A log far above the configured class may hold the next heavier class's shape.
+    switched = heavier_class_sigma(passes, inp.alt, config, fitted)
+    if switched is not None:
+        inp.turb_sigma, turbulence_class, fitted_heavier = switched
+        turbulence_scale = applied_scale(fitted_heavier)
+        fit_attrs["turbulence_scale_heavier_fitted"] = fitted_heavier
+    else:
+        turbulence_class = config.turbulence_severity
+        if turbulence_scale != 1.0:
+            inp.turb_sigma = np.maximum(inp.turb_sigma * turbulence_scale, config.turbulence_sigma_min)
+    fit_attrs.update(turbulence_class=turbulence_class, turbulence_scale=float(turbulence_scale))
+    inp.attrs = {**inp.attrs, **fit_attrs}
 
 
 def _consider_smoother(
-    inp: FlightInputs, config: FilterConfig, aero: AeroModel, steps: list[Any], run13: EkfRun
+    inp: FlightInputs, U: FloatArray, config: FilterConfig, vehicle: Any, run13: EkfRun
 ) -> tuple[FloatArray, FloatArray]:
     """Smoothing correction of the body TAS vector for a filter with consider aero states.
 
@@ -269,9 +222,9 @@ def _consider_smoother(
         s if not c else 1e-6 for s, c in zip(config.sigma_aero_scale, config.aero_consider_axes, strict=True)
     )
     cfg_s = config.replace(aero_error_mode="estimate", sigma_aero_scale=prior)
-    ekf_s = VadEkf(cfg_s, aero, inp.wind_sigma, inp.wind_scale_m)
-    run_s = run_ekf(ekf_s, inp.time, steps, inp.v_meas, inp.f_meas, inp.turb_sigma, store_for_smoother=True)
+    model_s = CompiledModel(vehicle, cfg_s, inp.wind_sigma, inp.wind_scale_m)
+    run_s = run_filter(model_s, inp.time, U, inp.v_meas, inp.f_meas, keep=True)
     xs, Ps = rts_smooth(run_s)
-    tas_s, P_s = _states_to_tas(inp, xs, Ps)
-    tas_f, P_f = _states_to_tas(inp, run_s.x, run_s.P)
+    tas_s, P_s = _states_to_tas(xs, Ps, U)
+    tas_f, P_f = _states_to_tas(run_s.x, run_s.P, U)
     return tas_s - tas_f, P_s - P_f

@@ -28,6 +28,15 @@ from vairdata.errors import InputError
 #: Words of ``aero_error_mode``.
 AERO_MODE_WORDS = ("estimate", "consider", "partial")
 
+#: Settings removed on 22 Dec 2026 (issue 19: options that lost their comparison), with the
+#: one value that remains: a settings file may still name it.
+RETIRED: dict[str, Any] = {
+    "force_iterations": 1,
+    "aero_error_form": "scale",
+    "force_jacobian": "mean-flow",
+    "backend": "kernel",
+}
+
 
 @dataclass(frozen=True)
 class FilterConfig:
@@ -75,11 +84,6 @@ class FilterConfig:
         wrong, so it is not the default.
     aero_partial_weight
         Share of the gain a ``partial`` state takes, drag, side, lift (each 0 < w < 1).
-    aero_error_form
-        ``scale`` (default): ``diag(1 + k) C_stab``, a scale factor on each coefficient;
-        ``bias``: ``C_stab + k |C_stab|`` with ``|C_stab|`` an input. The two agree while a
-        coefficient keeps its sign; where it changes sign (lift at negative alpha after
-        release) the bias form reads a scale error as the opposite one, so ``scale``.
     aero_error_induced_drag
         Let the lift error ``k_z`` change the induced drag where the ADB's drag reads
         ``aero/cl-squared`` (the drag of the actual lift, see
@@ -154,43 +158,27 @@ class FilterConfig:
         An accelerometer axis repeating exactly one value this long (s) while another
         axis changes is frozen: withheld from the filter, quality bit 64
         (:mod:`vairdata.estimation.health`). 0 disables the check.
-    force_iterations
-        Gauss-Newton iterations of the specific-force update (1: plain EKF, default; more:
-        the iterated EKF, Python backend). Experimental: on the toy drop of the tests it
-        made every estimate worse (docs/estimation.md, "Which k are estimated"); keep 1.
-    force_jacobian
-        Where the specific-force Jacobian (the gain and the velocity dynamics' linearisation)
-        is taken: ``mean-flow`` (default), at the estimate with the Dryden gust states set to
-        zero, the gusts entering as a perturbation of the mean flow; ``estimate``, at the
-        estimate (the textbook EKF). The predicted force is always the full nonlinear model
-        at the estimate (with ``mean-flow`` a second, derivative-free ADB evaluation). A
-        Jacobian that moves with the gust estimate correlates the gain with the innovation,
-        and the filter drifts along the weakly observable direction where lift, drag and
-        dynamic pressure scale together (docs/estimation.md, "The force Jacobian and the
-        drift of the along-track wind"; F-16 glide, exact data in matched 1.5 m/s
-        turbulence: TAS bias -1.85 m/s at the estimate, +0.16 at the mean flow).
     jacobian_lowpass_s
-        Time constant, s, of the first-order low-pass of the previous samples' force-
-        proportional Jacobian terms (the coefficient in the dynamic-pressure part of the
+        The specific-force Jacobian is taken at the mean flow (the estimate with the Dryden
+        gust states set to zero; the predicted force is the full model at the estimate): a
+        Jacobian that moves with the gust estimate correlates the gain with the innovation
+        and the filter drifts along the weakly observable direction where lift, drag and
+        dynamic pressure scale together (docs/notes/2026-12-13-force-jacobian-drift.md).
+        This setting is the time constant, s, of the first-order low-pass of the previous
+        samples' force-proportional Jacobian terms (the coefficient in the dynamic-pressure part of the
         airspeed columns, the aero-error columns) used instead of the current sample's, so
         that the gain does not share the current prediction's noise (noisy control
         deflections, attitude) with the innovation; 0 disables. Default 0.2 s: with
         ``mean-flow`` it removes the drift on every aircraft measured (F-16 Mach 0.0110 ->
         0.0055, global5000 0.0096 -> 0.0061, the X15 on the F-16's glide 0.0126 -> 0.0097,
-        dtft1/dtft2 0.0047 -> 0.0041; docs/estimation.md). ``mean-flow`` alone is worse than
+        dtft1/dtft2 0.0047 -> 0.0041; docs/estimation.md). The mean flow alone is worse than
         the textbook filter where input noise drives the drift.
     coriolis
         Include the Coriolis and transport-rate terms in the velocity dynamics.
     representation
-        Aerodynamic model representation passed to ``Vehicle.force_coefficients``
-        (``table``: the ADB's own tables with analytic derivatives, default;
-        ``surrogate``: the tanh networks of Sec. IV.B; ``spline``).
-    backend
-        ``kernel`` (default): the compiled filter of ``estimation/kernel`` (same numbers
-        as the Python filter to 1e-9, about 100x faster; it falls back to the Python
-        filter for what it does not cover: the ``spline`` representation,
-        ``force_iterations > 1``, an aero model that is not a vairdata Vehicle);
-        ``python``: the reference ``VadEkf`` step by step.
+        Aerodynamic model representation the filter compiles (``table``: the ADB's own
+        tables, clamped multilinear, with analytic derivatives, default; ``surrogate``: the
+        tanh networks of Sec. IV.B).
     """
 
     sigma_v_meas: float = 0.1
@@ -222,16 +210,12 @@ class FilterConfig:
     gate_probability: float = 1e-6
     gate_recovery_s: float = 1.0
     frozen_window_s: float = 0.25
-    force_iterations: int = 1
-    aero_error_form: str = "scale"
     aero_error_mode: str = "estimate,consider,consider"
     aero_partial_weight: tuple[float, float, float] = (0.1, 0.1, 0.1)
     aero_error_induced_drag: bool = True
-    force_jacobian: str = "mean-flow"
     jacobian_lowpass_s: float = 0.2
     coriolis: bool = True
     representation: str = field(default="table")
-    backend: str = "kernel"
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -262,12 +246,8 @@ class FilterConfig:
                 f"{self.aero_partial_weight!r}",
                 field="aero_partial_weight",
             )
-        if self.aero_error_form not in ("bias", "scale"):
-            raise InputError("must be 'bias' or 'scale'", field="aero_error_form")
-        if self.force_jacobian not in ("mean-flow", "estimate"):
-            raise InputError("must be 'mean-flow' or 'estimate'", field="force_jacobian")
-        if self.backend not in ("kernel", "python"):
-            raise InputError("must be 'kernel' or 'python'", field="backend")
+        if self.representation not in ("table", "surrogate"):
+            raise InputError("must be 'table' or 'surrogate'", field="representation")
         if self.turbulence_length_m <= 0:
             raise InputError("must be > 0", field="turbulence_length_m")
         if self.wind_error_inflation <= 0:
@@ -331,6 +311,14 @@ class FilterConfig:
         known = {f.name: f for f in fields(cls)}
         kwargs: dict[str, Any] = {}
         for key, value in data.items():
+            if key in RETIRED:
+                kept = RETIRED[key]
+                if value != kept:
+                    raise InputError(
+                        f"retired setting: only {kept!r} remains (the others were removed on 22 Dec 2026, "
+                        "docs/estimation.md)", path, key,
+                    )  # fmt: skip
+                continue
             if key not in known:
                 raise InputError(f"unknown setting (known: {', '.join(sorted(known))})", path, key)
             if isinstance(value, list):

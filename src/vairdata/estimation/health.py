@@ -1,14 +1,14 @@
 """Measurement screening before the filters: frozen accelerometer axes and data gaps.
 
-Applied by :func:`vairdata.estimation.api.estimate` to every method, whichever filter
-backend runs (the Python :class:`~vairdata.estimation.vad_ekf.VadEkf` or the compiled
-kernel). See docs/reliability.md.
+Applied by :func:`vairdata.estimation.api.estimate` to every method (and, sample by
+sample, by the streaming filter: :func:`vairdata.estimation.streaming.screen_sample`).
+See docs/reliability.md.
 
 - **Frozen axis**: an accelerometer axis that has repeated exactly the same value for
   ``window_s`` while at least one other axis changed. A noisy MEMS axis never repeats
   a float for tens of samples; a stuck converter does. From that sample on, as long as
-  the value stays the same, the axis is withheld from the filter (``NaN``: the Python
-  filter updates with the other two axes, the compiled kernel predicts through) and the
+  the value stays the same, the axis is withheld from the filter (``NaN``: the force
+  update uses the other two axes) and the
   sample is flagged (``quality`` bit 64). The detection is causal (a streaming filter
   can do the same), so the first ``window_s`` of a freeze are used, then flagged.
   All three axes repeating (a constant synthetic log) is not a fault of one axis.
@@ -21,12 +21,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from vairdata.estimation.layout import Q_FROZEN, Q_GAP
 from vairdata.io.flight_log import data_gaps
 
 FloatArray = NDArray[np.float64]
 
-Q_GAP = 32
-Q_FROZEN = 64
+__all__ = ["FROZEN_WINDOW_S", "Q_FROZEN", "Q_GAP", "frozen_axes", "screen"]
 #: Default ``FilterConfig.frozen_window_s``.
 FROZEN_WINDOW_S = 0.25
 

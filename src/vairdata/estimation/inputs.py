@@ -7,7 +7,6 @@ flight log (contract names), the forecast field and the vehicle.
 from __future__ import annotations
 
 import logging
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -19,7 +18,6 @@ from numpy.typing import NDArray
 from vairdata.constants import WGS84_A, WGS84_E2, WGS84_OMEGA
 from vairdata.errors import InputError
 from vairdata.estimation.config import FilterConfig
-from vairdata.estimation.model import StepInput
 from vairdata.frames import C_body_from_ned
 
 FloatArray = NDArray[np.float64]
@@ -27,73 +25,6 @@ log = logging.getLogger(__name__)
 
 REQUIRED = ("lat", "lon", "alt", "v_n", "v_e", "v_d", "roll", "pitch", "yaw", "f_x", "f_y", "f_z")
 OPTIONAL_ZERO = ("p", "q", "r")
-
-
-class VehicleAero:
-    """Adapter: a :class:`vairdata.aero` vehicle as the filter's per-sample aero model."""
-
-    def __init__(self, vehicle: Any, representation: str = "surrogate") -> None:
-        self.vehicle = vehicle
-        self.representation = representation
-        self.reference_area_m2 = float(vehicle.reference_area_m2)
-        from vairdata.aero import AeroState
-
-        self._state_cls = AeroState
-
-    def coefficients(
-        self,
-        alpha: float,
-        beta: float,
-        mach: float,
-        tas: float,
-        altitude: float,
-        p: float,
-        q: float,
-        r: float,
-        controls: Mapping[str, float],
-    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-        """Force coefficient and its derivatives at one sample (shapes (3,))."""
-        return self.coefficients_and_induced(alpha, beta, mach, tas, altitude, p, q, r, controls)[:5]
-
-    def coefficients_and_induced(
-        self,
-        alpha: float,
-        beta: float,
-        mach: float,
-        tas: float,
-        altitude: float,
-        p: float,
-        q: float,
-        r: float,
-        controls: Mapping[str, float],
-    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray | None]:
-        """:meth:`coefficients`, and the induced-drag part of C_D with its derivatives.
-
-        The sixth element is ``(C_Di, dC_Di/d alpha, d beta, d Mach, d TAS)``, (5,): the
-        part of the drag read through ``aero/cl-squared``; None when the vehicle has none.
-        """
-
-        def one(v: float) -> FloatArray:
-            return np.array([v], dtype=float)
-
-        st = self._state_cls(
-            alpha=one(alpha), beta=one(beta), mach=one(mach), tas=one(tas), altitude=one(altitude),
-            p=one(p), q=one(q), r=one(r), controls={k: one(v) for k, v in controls.items()},
-        )
-        co = self.vehicle.force_coefficients(st, self.representation)
-        induced = (
-            None
-            if co.c_induced is None or co.d_induced is None
-            else np.concatenate([np.asarray(co.c_induced, float)[:1], np.asarray(co.d_induced, float)[0]])
-        )
-        return (
-            np.asarray(co.c_body, dtype=float)[0],
-            np.asarray(co.d_alpha, dtype=float)[0],
-            np.asarray(co.d_beta, dtype=float)[0],
-            np.asarray(co.d_mach, dtype=float)[0],
-            np.asarray(co.d_tas, dtype=float)[0],
-            induced,
-        )
 
 
 @dataclass
@@ -118,29 +49,6 @@ class FlightInputs:
     turb_sigma: FloatArray
     wind_sigma: FloatArray  # (2,) east, north
     wind_scale_m: FloatArray  # (2,)
-
-    def step_input(self, k: int) -> StepInput:
-        """The model inputs at sample k."""
-        return StepInput(
-            C_bn=self.C_bn[k],
-            wind_n=float(self.wind_n[k]),
-            wind_e=float(self.wind_e[k]),
-            temperature=float(self.temperature[k]),
-            pressure=float(self.pressure[k]),
-            g=float(self.g[k]),
-            altitude=float(self.alt[k]),
-            p=float(self.rates[k, 0]),
-            q=float(self.rates[k, 1]),
-            r=float(self.rates[k, 2]),
-            controls={name: float(v[k]) for name, v in self.controls.items()},
-            s_over_m=float(self.s_over_m[k]),
-            omega_c=self.omega_c[k],
-            v_down_meas=float(self.v_meas[k, 2]) if math.isfinite(self.v_meas[k, 2]) else 0.0,
-        )
-
-    def step_inputs(self) -> list[StepInput]:
-        """All samples' inputs."""
-        return [self.step_input(k) for k in range(self.time.shape[0])]
 
 
 def utc_times(time: FloatArray, attrs: Mapping[str, Any]) -> NDArray[np.datetime64]:
@@ -251,27 +159,34 @@ def prepare_inputs(flight: xr.Dataset, forecast: Any, vehicle: Any, config: Filt
         turb = np.asarray(dryden_sigma(alt, config.turbulence_severity), dtype=float)  # type: ignore[arg-type]
     turb = np.maximum(turb, config.turbulence_sigma_min)
 
-    model = getattr(forecast, "wind_error_model", None)
-    sig_e = config.wind_sigma_east
-    sig_n = config.wind_sigma_north
-    h_e = config.wind_scale_east_m
-    h_n = config.wind_scale_north_m
-    if model is not None:
-        sig_e = model.sigma_east if sig_e is None else sig_e
-        sig_n = model.sigma_north if sig_n is None else sig_n
-        h_e = model.scale_east_m if h_e is None else h_e
-        h_n = model.scale_north_m if h_n is None else h_n
-    wind_sigma = np.array([
-        config.default_wind_sigma if sig_e is None else sig_e,
-        config.default_wind_sigma if sig_n is None else sig_n,
-    ])
-    wind_scale = np.array([
-        config.default_wind_scale_m if h_e is None else h_e,
-        config.default_wind_scale_m if h_n is None else h_n,
-    ])
+    wind_sigma, wind_scale = wind_error_parameters(config, getattr(forecast, "wind_error_model", None))
     attrs = {k: v for k, v in flight.attrs.items() if k in ("time_origin", "scenario", "seed")}
     return FlightInputs(
         time=time, attrs=attrs, C_bn=C_bn, v_meas=v_meas, f_meas=f_meas, wind_n=wind_n, wind_e=wind_e,
         temperature=temperature, pressure=pressure, g=g, alt=alt, rates=rates, controls=controls,
         s_over_m=s_over_m, omega_c=omega_c, turb_sigma=turb, wind_sigma=wind_sigma, wind_scale_m=wind_scale,
     )
+
+
+def wind_error_parameters(config: FilterConfig, model: Any) -> tuple[FloatArray, FloatArray]:
+    """The Gauss-Markov wind-error RMS and altitude scale ``(east, north)`` the filter starts from.
+
+    The settings' ``wind_sigma_*`` / ``wind_scale_*`` where given, else the forecast's
+    ``wind_error_model`` (``model``), else ``default_wind_sigma`` / ``default_wind_scale_m``.
+    """
+    sig_e, sig_n = config.wind_sigma_east, config.wind_sigma_north
+    h_e, h_n = config.wind_scale_east_m, config.wind_scale_north_m
+    if model is not None:
+        sig_e = model.sigma_east if sig_e is None else sig_e
+        sig_n = model.sigma_north if sig_n is None else sig_n
+        h_e = model.scale_east_m if h_e is None else h_e
+        h_n = model.scale_north_m if h_n is None else h_n
+    sigma = np.array([
+        config.default_wind_sigma if sig_e is None else sig_e,
+        config.default_wind_sigma if sig_n is None else sig_n,
+    ])
+    scale = np.array([
+        config.default_wind_scale_m if h_e is None else h_e,
+        config.default_wind_scale_m if h_n is None else h_n,
+    ])
+    return sigma, scale

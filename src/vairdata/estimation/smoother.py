@@ -1,7 +1,7 @@
 """Rauch-Tung-Striebel smoother over the EKF's forward pass (post-flight; beyond the paper).
 
 With the filtered ``x_k|k, P_k|k``, the predictions ``x_k+1|k, P_k+1|k`` and the
-transition Jacobians ``F_k+1`` stored by :func:`vairdata.estimation.vad_ekf.run_ekf`::
+transition Jacobians ``F_k+1`` stored by :func:`vairdata.estimation.run.run_filter`::
 
     C_k    = P_k|k F_k+1^T P_k+1|k^-1
     x_k|N  = x_k|k + C_k (x_k+1|N - x_k+1|k)
@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from vairdata.estimation.vad_ekf import EkfRun
+from vairdata.estimation.run import EkfRun
 
 FloatArray = NDArray[np.float64]
 

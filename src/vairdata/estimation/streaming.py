@@ -8,13 +8,13 @@
 ...     out = vad.step(sample)           # the same preallocated output row every call
 ...     alpha, tas = out[vad.index["alpha"]], out[vad.index["tas"]]
 
-Each :meth:`StreamingVad.step` is one compiled call (:mod:`vairdata.estimation.kernel.ekf`):
-the model inputs of Eq. 18 (attitude matrix, forecast wind, temperature and pressure,
-normal gravity, Coriolis rate, Dryden intensity) are computed from the raw sample, then
-the prediction and update of ``VadEkf`` run on preallocated arrays, and the air data
-(Eq. 17) with their 1-sigma are written into the output row. In the steady state a step
-creates no array and no Python object (the first sample sets up the prior with
-``VadEkf.prior``).
+Each :meth:`StreamingVad.step` is one compiled call: the model inputs of Eq. 18 (attitude
+matrix, forecast wind, temperature and pressure, normal gravity, Coriolis rate, Dryden
+intensity) are computed from the raw sample, then the filter step of
+:mod:`vairdata.estimation.step` (the one every path runs) on preallocated arrays, and the
+air data (Eq. 17) with their 1-sigma (:func:`vairdata.estimation.airdata.state_air_data`)
+are written into the output row. In the steady state a step creates no array and no
+Python object (the first sample sets up the prior, :func:`vairdata.estimation.run.prior`).
 
 The virtual sensor onboard is an :class:`AtmosphereColumn`: the forecast sampled once,
 before the flight, along altitude at one place and time (the DTFT drops stay within a few
@@ -48,10 +48,12 @@ from vairdata.constants import (
     WGS84_OMEGA,
 )
 from vairdata.errors import InputError
-from vairdata.estimation import state as st
+from vairdata.estimation import layout as K  # noqa: N812
+from vairdata.estimation.aero_program import AeroWork, Program
+from vairdata.estimation.airdata import N_OUT, OUTPUTS, state_air_data
 from vairdata.estimation.config import FilterConfig
-from vairdata.estimation.health import Q_FROZEN, Q_GAP
-from vairdata.estimation.kernel import ekf as K  # noqa: N812
+from vairdata.estimation.layout import Q_FROZEN, Q_GAP, Memory, Settings, Work
+from vairdata.estimation.step import step as filter_step
 from vairdata.io.flight_log import GAP_FACTOR
 
 FloatArray = NDArray[np.float64]
@@ -61,16 +63,9 @@ FIELDS: tuple[str, ...] = (
     "p", "q", "r", "f_x", "f_y", "f_z", "mass",
 )  # fmt: skip
 """Input row of :meth:`StreamingVad.step` (contract names and units), then the vehicle's controls."""
-OUTPUTS: tuple[str, ...] = (
-    "alpha", "beta", "mach", "tas", "wind_n", "wind_e", "alpha_std", "beta_std", "mach_std", "tas_std",
-    "wind_n_std", "wind_e_std", "temperature", "pressure", "qbar", "quality",
-)  # fmt: skip
-"""Output row (contract Estimate names; quality bit flags as in ``vad_ekf``)."""
-N_OUT = len(OUTPUTS)
 I_TIME, I_LAT, I_LON, I_ALT, I_VN, I_VE, I_VD, I_ROLL, I_PITCH, I_YAW, I_P, I_Q, I_R, I_FX = range(14)
 I_MASS = 16
 N_FIELDS = len(FIELDS)
-N_TAS_COLS = 8  # states 0-7 enter the body TAS (Eq. 15-16); _jrow is 0 beyond
 
 
 @dataclass
@@ -242,89 +237,6 @@ def fill_inputs(
 
 
 @njit(cache=True)
-def air_data_out(
-    x: FloatArray, P: FloatArray, u: FloatArray, sigma_t: float, quality: int, out: FloatArray
-) -> None:
-    """The air data of Eq. 17 with their 1-sigma (as ``airdata.air_data_dataset``) into ``out``."""
-    n = x.shape[0]
-    tn = x[0] - u[K.U_WN] - x[st.DELTA_N]
-    te = x[1] - u[K.U_WE] - x[st.DELTA_E]
-    td = x[2]
-    uvw = out[0:3]  # scratch: out is overwritten below
-    for i in range(3):
-        uvw[i] = u[3 * i] * tn + u[3 * i + 1] * te + u[3 * i + 2] * td + x[5 + i]
-    uu, vv, ww = uvw[0], uvw[1], uvw[2]
-    V2 = uu * uu + vv * vv + ww * ww
-    V = math.sqrt(V2)
-    alpha = math.atan2(ww, uu)
-    beta = math.asin(min(1.0, max(-1.0, vv / V))) if V > 0 else 0.0
-    a_s = math.sqrt(GAMMA_AIR * R_AIR * u[K.U_T])
-    mach = V / a_s
-    uw2 = uu * uu + ww * ww
-    uw = math.sqrt(uw2)
-    # rows of air_data_jacobian, composed with d TAS_body / d x (Eq. 15-16)
-    jad = (
-        (uu / V, vv / V, ww / V),
-        (-ww / uw2, 0.0, uu / uw2),
-        (-vv * uu / (V2 * uw), uw / V2, -vv * ww / (V2 * uw)),
-    )
-    # g = J_ad[r] @ d TAS_body / d x: only the first N_TAS_COLS states enter (VEL, DELTA, TURB_BODY)
-    g = out[8:16]  # scratch (the output row is written after)
-    var0 = var1 = var2 = 0.0
-    for r in range(3):
-        j0, j1, j2 = jad[r]
-        for a in range(N_TAS_COLS):
-            g[a] = _jrow(j0, j1, j2, u, a)
-        acc = 0.0
-        for a in range(N_TAS_COLS):
-            row = 0.0
-            for b in range(N_TAS_COLS):
-                row += P[a, b] * g[b]
-            acc += g[a] * row
-        if r == 0:
-            var0 = acc
-        elif r == 1:
-            var1 = acc
-        else:
-            var2 = acc
-    _ = n
-    tas_std = math.sqrt(max(var0, 0.0))
-    alpha_std = math.sqrt(max(var1, 0.0))
-    beta_std = math.sqrt(max(var2, 0.0))
-    T = u[K.U_T]
-    rel_t = sigma_t / (2.0 * T) if T > 0 else 0.0
-    out[0], out[1], out[2], out[3] = alpha, beta, mach, V
-    out[4] = u[K.U_WN] + x[st.DELTA_N]
-    out[5] = u[K.U_WE] + x[st.DELTA_E]
-    out[6], out[7] = alpha_std, beta_std
-    out[8] = math.sqrt((tas_std / a_s) ** 2 + (mach * rel_t) ** 2)
-    out[9] = tas_std
-    out[10] = math.sqrt(max(P[st.DELTA_N, st.DELTA_N], 0.0))
-    out[11] = math.sqrt(max(P[st.DELTA_E, st.DELTA_E], 0.0))
-    out[12], out[13] = T, u[K.U_PS]
-    out[14] = 0.5 * GAMMA_AIR * u[K.U_PS] * mach**2
-    out[15] = quality
-
-
-@njit(cache=True)
-def _jrow(j0: float, j1: float, j2: float, u: FloatArray, a: int) -> float:
-    """Column a of ``(j0, j1, j2) @ d TAS_body / d x``."""
-    if a < 3:
-        return j0 * u[a] + j1 * u[3 + a] + j2 * u[6 + a]
-    if a == st.DELTA_N:
-        return -(j0 * u[0] + j1 * u[3] + j2 * u[6])
-    if a == st.DELTA_E:
-        return -(j0 * u[1] + j1 * u[4] + j2 * u[7])
-    if a == st.DU:
-        return j0
-    if a == st.DV:
-        return j1
-    if a == st.DW:
-        return j2
-    return 0.0
-
-
-@njit(cache=True)
 def screen_sample(
     sample: FloatArray,
     first: bool,
@@ -367,106 +279,33 @@ def screen_sample(
 
 @njit(cache=True)
 def stream_step(
-    sample: FloatArray,
-    first: bool,
-    dt0: float,
-    t_prev: FloatArray,
-    u_prev: FloatArray,
-    u: FloatArray,
-    atm: FloatArray,
-    use_column: bool,
-    col_alt: FloatArray,
-    col_vals: FloatArray,
-    turb_alt: FloatArray,
-    turb_vals: FloatArray,
-    turb_fixed: float,
-    turb_min: float,
-    area: float,
-    s_over_m: float,
-    coriolis: bool,
-    n_ctrl: int,
-    x: FloatArray,
-    P: FloatArray,
-    F: FloatArray,
-    s: FloatArray,
-    cache_f: FloatArray,
-    cache_H: FloatArray,
-    cfg: FloatArray,
-    flags: Any,
-    prog: Any,
-    others: FloatArray,
-    aw: Any,
-    w: Any,
-    sigma_t: float,
-    out: FloatArray,
-    screen_bits: int = 0,
+    sample: FloatArray, first: bool, dt0: float, const: Any, bufs: Any, filt: Any, out: FloatArray
 ) -> int:
-    """One streaming step: inputs, predict (after the first sample), update, air data.
+    """One streaming step in one compiled call: screening (:func:`screen_sample`), inputs
+    (:func:`fill_inputs`), the filter step (:func:`vairdata.estimation.step.step`), air data.
 
-    ``screen_bits``: quality bits of the measurement screening (:func:`screen_sample`),
-    added to the filter's.
+    ``const``: the stream's constants (column and turbulence tables, S, S/m ...); ``bufs``: its
+    per-sample arrays; ``filt``: ``x, P`` and the filter's settings, memory, ADB program and
+    scratch as plain tuples (named again here: a named tuple costs twice as much to pass in).
     """
+    use_column, col_alt, col_vals, turb_alt, turb_vals, turb_fixed, turb_min, area, s_over_m = const[:9]
+    coriolis, n_ctrl, sigma_t, window_s = const[9:]
+    t_prev, u_prev, u, atm, hold_value, hold_start, work = bufs
+    x, P, cfg_t, mem_t, prog_t, aw_t, wk_t = filt
+    cfg, mem, prog, aw, wk = Settings(*cfg_t), Memory(*mem_t), Program(*prog_t), AeroWork(*aw_t), Work(*wk_t)
+    bits = screen_sample(sample, first, t_prev[0], dt0, window_s, hold_value, hold_start, work)
     if not first:
         for i in range(u.shape[0]):
             u_prev[i] = u[i]
-    fill_inputs(
-        sample,
-        u,
-        atm,
-        use_column,
-        col_alt,
-        col_vals,
-        turb_alt,
-        turb_vals,
-        turb_fixed,
-        turb_min,
-        area,
-        s_over_m,
-        coriolis,
-        n_ctrl,
-    )
-    if first:
-        dt = dt0
-    else:
-        dt = sample[I_TIME] - t_prev[0]
-        K.predict(dt, u_prev, x, P, F, s, cache_f, cache_H, cfg, flags, prog, others, aw, w)
-    t_prev[0] = sample[I_TIME]
-    q = K.update(
-        dt,
-        u,
-        sample[I_VN : I_VN + 3],
-        sample[I_FX : I_FX + 3],
-        x,
-        P,
-        s,
-        cache_f,
-        cache_H,
-        cfg,
-        flags,
-        prog,
-        others,
-        aw,
-        w,
-    )
-    q |= screen_bits
-    air_data_out(x, P, u, sigma_t, q, out)
+    fill_inputs(work, u, atm, use_column, col_alt, col_vals, turb_alt, turb_vals, turb_fixed, turb_min,
+                area, s_over_m, coriolis, n_ctrl)  # fmt: skip
+    dt = dt0 if first else work[I_TIME] - t_prev[0]
+    t_prev[0] = work[I_TIME]
+    q = filter_step(first, dt, u_prev, u, work[I_VN : I_VN + 3], work[I_FX : I_FX + 3], x, P, cfg, mem,
+                    prog, aw, wk)  # fmt: skip
+    q |= bits
+    state_air_data(x, P, u, sigma_t, q, out, wk)
     return q
-
-
-def _wind_error(config: FilterConfig, model: Any) -> tuple[FloatArray, FloatArray]:
-    """The Gauss-Markov parameters as ``prepare_inputs`` chooses them."""
-    sig_e, sig_n = config.wind_sigma_east, config.wind_sigma_north
-    h_e, h_n = config.wind_scale_east_m, config.wind_scale_north_m
-    if model is not None:
-        sig_e = model.sigma_east if sig_e is None else sig_e
-        sig_n = model.sigma_north if sig_n is None else sig_n
-        h_e = model.scale_east_m if h_e is None else h_e
-        h_n = model.scale_north_m if h_n is None else h_n
-    d_s, d_h = config.default_wind_sigma, config.default_wind_scale_m
-    return (
-        np.array([d_s if sig_e is None else sig_e, d_s if sig_n is None else sig_n]),
-        np.array([d_h if h_e is None else h_e, d_h if h_n is None else h_n]),
-    )
 
 
 class StreamingVad:
@@ -507,8 +346,8 @@ class StreamingVad:
         time_origin: Any = None,
         column_altitudes: tuple[float, float, float] = (0.0, 30000.0, 25.0),
     ) -> None:
-        from vairdata.estimation.inputs import VehicleAero
-        from vairdata.estimation.vad_ekf import VadEkf
+        from vairdata.estimation.inputs import wind_error_parameters
+        from vairdata.estimation.run import CompiledModel
 
         self.config = config = config or FilterConfig()
         model = (
@@ -516,11 +355,8 @@ class StreamingVad:
             if wind_error_model is not None
             else getattr(atmosphere, "wind_error_model", None)
         )
-        self.wind_sigma, self.wind_scale_m = _wind_error(config, model)
-        self.model = K.CompiledModel(vehicle, config, self.wind_sigma, self.wind_scale_m)
-        self._ekf = VadEkf(
-            config, VehicleAero(vehicle, config.representation), self.wind_sigma, self.wind_scale_m
-        )
+        self.wind_sigma, self.wind_scale_m = wind_error_parameters(config, model)
+        self.model = CompiledModel(vehicle, config, self.wind_sigma, self.wind_scale_m)
         self.control_names = self.model.control_names
         self.fields: tuple[str, ...] = FIELDS + self.control_names
         self.outputs = OUTPUTS
@@ -562,15 +398,11 @@ class StreamingVad:
         nu = K.U_CTRL + len(self.control_names)
         self.x = np.zeros(n)
         self.P = np.eye(n)
-        self._F = np.eye(n)
-        self._s = np.zeros(K.N_SCAL)
-        self._cache_f = np.zeros(3)
-        self._cache_H = np.zeros((3, n))
+        self._mem, self._aw, self._w = self.model.scratch()
         self._u = np.zeros(nu)
         self._u_prev = np.zeros(nu)
         self._atm = np.zeros(4)
         self._t_prev = np.zeros(1)
-        self._aw, self._w = self.model.workspace()
         self.out = np.full(N_OUT, np.nan)
         self._k = 0
         self._sigma_t = float(config.sigma_temperature)
@@ -579,6 +411,11 @@ class StreamingVad:
         self._hold_start = np.zeros(3)
         self._work = np.full(len(self.fields), np.nan)
         self._frozen_window_s = float(config.frozen_window_s)
+        self._bufs = (
+            self._t_prev, self._u_prev, self._u, self._atm, self._hold_value, self._hold_start, self._work,
+        )  # fmt: skip
+        self._filt = (self.x, self.P, *(tuple(t) for t in (self.model.settings, self._mem, self.model.prog,
+                                                           self._aw, self._w)))  # fmt: skip
 
     def new_sample(self) -> FloatArray:
         """A preallocated input row (fields :attr:`fields`, NaN for unknown)."""
@@ -588,7 +425,7 @@ class StreamingVad:
         """Forget the flight: the next sample starts again from the prior (and, with a forecast
         field, samples a new column there)."""
         self._k = 0
-        self._s[:] = 0.0
+        K.reset_memory(self._mem)
         self._hold_value[:] = np.nan
         if self._forecast is not None:
             self._column = None
@@ -609,46 +446,12 @@ class StreamingVad:
                 self._atm[i] = vals[i]
         if first:
             self._start(sample)
-        m = self.model
-        bits = screen_sample(
-            sample, first, self._t_prev[0], self.dt, self._frozen_window_s,
-            self._hold_value, self._hold_start, self._work,
-        )
-        stream_step(
-            self._work,
-            first,
-            self.dt,
-            self._t_prev,
-            self._u_prev,
-            self._u,
-            self._atm,
-            self._column is not None,
-            self._col_alt,
-            self._col_vals,
-            self._turb_alt,
-            self._turb_vals,
-            self._turb_fixed,
-            self.config.turbulence_sigma_min,
-            self.area,
-            self.s_over_m,
-            self.config.coriolis,
-            len(self.control_names),
-            self.x,
-            self.P,
-            self._F,
-            self._s,
-            self._cache_f,
-            self._cache_H,
-            m.cfg,
-            m.flags,
-            m.prog,
-            m.program.other_values,
-            self._aw,
-            self._w,
-            self._sigma_t,
-            self.out,
-            bits,
-        )
+        const = (
+            self._column is not None, self._col_alt, self._col_vals, self._turb_alt, self._turb_vals,
+            self._turb_fixed, self.config.turbulence_sigma_min, self.area, self.s_over_m,
+            self.config.coriolis, len(self.control_names), self._sigma_t, self._frozen_window_s,
+        )  # fmt: skip
+        stream_step(sample, first, self.dt, const, self._bufs, self._filt, self.out)
         self._k += 1
         return self.out
 
@@ -683,7 +486,7 @@ class StreamingVad:
             self.config.coriolis,
             len(self.control_names),
         )
-        x0, P0 = self._ekf.prior(s[I_VN : I_VN + 3], float(self._u[K.U_TURB]))
+        x0, P0 = self.model.prior(s[I_VN : I_VN + 3], float(self._u[K.U_TURB]))
         self.x[:] = x0
         self.P[:, :] = P0
-        self._s[:] = 0.0
+        K.reset_memory(self._mem)

@@ -17,7 +17,7 @@ cross-covariances. For a TAS vector whose covariance is near-isotropic the cross
 are small; otherwise this is an approximation of the full-covariance NEES.
 
 The acceleration-model error is ``e = dV_true/dt - a_model`` where ``a_model`` is the
-filter's own velocity dynamics (Eq. 8, :mod:`vairdata.estimation.model`) evaluated at
+filter's own velocity dynamics (Eq. 8, :mod:`vairdata.estimation.process`) evaluated at
 the *true* air data: ``C_ned_from_body(measured Euler angles) qbar S / m c_body(ADB
 representation of the config, measured rates and deflections) + g_WGS84 - omega_c x V``
 with the forecast's pressure and temperature and the logged mass. It therefore gathers
@@ -120,8 +120,9 @@ KERNEL_OUTPUTS = (
 def kernel_ekf(flight: xr.Dataset, forecast: Any, vehicle: Any, config: Any) -> xr.Dataset:
     """The EKF estimate through the compiled forward pass (:mod:`vairdata.estimation.batch`).
 
-    Same filter as ``estimate(..., "ekf")`` (the estimation tests compare the two), but
-    only the air data, winds, their 1-sigma and the quality flags: no NIS.
+    The filter step of ``estimate(..., "ekf")`` (one compiled implementation) with the
+    configured turbulence curve (no fit), and only the air data, winds, their 1-sigma and
+    the quality flags: no NIS.
     """
     from vairdata.estimation.batch import prepare_run, run_long
 
@@ -148,8 +149,9 @@ def run_one(scenario: dict[str, Any], run_index: int, seed: int, options: dict[s
         ``vehicle`` (default the scenario's vehicle name), ``accel_error`` (default
         true), ``wind_error_model_from_scenario`` (default true: the filter is given the
         scenario's forecast-error statistics), ``ekf_backend`` (``python``, default: the
-        public ``estimate``; ``kernel``: the compiled forward pass, much faster, without
-        the NIS series).
+        public ``estimate``, with the turbulence fit and the NIS series; ``kernel``: the
+        compact forward pass of the same compiled filter, with the configured turbulence
+        curve and without the NIS series).
     """
     from vairdata.atmosphere.forecast_error import GaussMarkovWindError
     from vairdata.estimation.api import estimate

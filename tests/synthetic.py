@@ -1,4 +1,4 @@
-"""A small, self-contained synthetic drop test for the estimators' tests.
+"""A small, self-contained synthetic drop test for the estimators' tests (test helper).
 
 Independent of JSBSim and of the forecast readers: a point-mass vehicle with a toy
 linear aerodynamic model (known analytic derivatives), flown through a known wind
@@ -19,8 +19,8 @@ import xarray as xr
 from numpy.typing import NDArray
 
 from vairdata.atmosphere.gravity import normal_gravity
+from vairdata.atmosphere.turbulence import DrydenTurbulence
 from vairdata.constants import GAMMA_AIR, R_AIR
-from vairdata.estimation.model import dryden_discrete, dryden_stationary
 from vairdata.frames import C_body_from_wind, C_ned_from_body, air_data_from_tas_body
 
 FloatArray = NDArray[np.float64]
@@ -157,7 +157,7 @@ def simulate_drop(
     V = np.array([float(wn0), float(we0), 40.0])
     pos_h = alt0
     delta = wind_sigma * rng.standard_normal(2)  # (east, north)
-    P_turb = dryden_stationary(max(turb_sigma, 1e-6)) + 1e-12 * np.eye(5)
+    P_turb = DrydenTurbulence(max(turb_sigma, 1e-6)).stationary_covariance() + 1e-12 * np.eye(5)
     turb = np.linalg.cholesky(P_turb) @ rng.standard_normal(5)
     rec: dict[str, list[float]] = {k: [] for k in (
         "v_n", "v_e", "v_d", "roll", "pitch", "yaw", "p", "q", "r", "f_x", "f_y", "f_z", "alt",
@@ -205,7 +205,7 @@ def simulate_drop(
             pos_h += dh
             phi = math.exp(-abs(dh) / wind_scale_m)
             delta = phi * delta + wind_sigma * math.sqrt(1 - phi * phi) * rng.standard_normal(2)
-            Phi, Qd = dryden_discrete(h, max(Vb, 5.0), turb_sigma, 533.4)
+            Phi, Qd = DrydenTurbulence(turb_sigma, 533.4).discrete(h, max(Vb, 5.0))
             Lq = np.linalg.cholesky(Qd + 1e-14 * np.eye(5))
             turb = Phi @ turb + Lq @ rng.standard_normal(5)
     time = np.arange(n) * dt
@@ -233,3 +233,75 @@ def simulate_drop(
     tv["wind_d"] = (("time",), np.zeros(N), {"units": "m/s"})
     truth = xr.Dataset(tv, coords={"time": ("time", time, {"units": "s"})}, attrs=dict(attrs))
     return flight, truth
+
+
+def toy_aircraft_xml(aero: ToyAero | None = None) -> str:
+    """:class:`ToyAero` (unit scales) as a JSBSim aircraft: body-axis X, Y, Z force terms.
+
+    ``c_body = C_body_from_stab(alpha) (-C_D, C_Y, -C_L)``: ``X = -C_D cos a + C_L sin a``,
+    ``Y = C_Y``, ``Z = -C_D sin a - C_L cos a`` (JSBSim's body axes take the force as given).
+    """
+    a = aero or ToyAero()
+    prop = "<property>{}</property>".format
+    alpha, mach, de = prop("aero/alpha-rad"), prop("velocities/mach"), prop("fcs/elevator-pos-rad")
+    qs = prop("aero/qbar-psf") + prop("metrics/Sw-sqft")
+    cl = prop("aero/function/CL")
+    cd = (
+        f"<sum><value>{a.CD0!r}</value><product><value>{a.CDM!r}</value>"
+        f"<difference>{mach}<value>0.8</value></difference><difference>{mach}<value>0.8</value></difference>"
+        f"</product><product><value>{a.k!r}</value>{cl}{cl}</product></sum>"
+    )
+    return f"""<?xml version="1.0"?>
+<fdm_config name="{a.name}">
+  <metrics>
+    <wingarea unit="M2"> {a.reference_area_m2!r} </wingarea>
+    <wingspan unit="M"> 6.0 </wingspan>
+    <chord unit="M"> {a.chord_m!r} </chord>
+  </metrics>
+  <mass_balance><emptywt unit="KG"> {a.mass_kg!r} </emptywt></mass_balance>
+  <aerodynamics>
+    <function name="aero/function/CL">
+      <sum>
+        <value>{a.CL0!r}</value>
+        <product><value>{a.CLa!r}</value>{alpha}</product>
+        <product><value>{a.CLq!r}</value>{prop("velocities/q-rad_sec")}{prop("aero/ci2vel")}</product>
+        <product><value>{a.CLde!r}</value>{de}</product>
+      </sum>
+    </function>
+    <axis name="X">
+      <function name="aero/force/X">
+        <product>{qs}<sum>
+          <product><value>-1.0</value>{cd}<cos>{alpha}</cos></product>
+          <product>{cl}<sin>{alpha}</sin></product>
+        </sum></product>
+      </function>
+    </axis>
+    <axis name="Y">
+      <function name="aero/force/Y">
+        <product>{qs}<value>{a.CYb!r}</value>{prop("aero/beta-rad")}</product>
+      </function>
+    </axis>
+    <axis name="Z">
+      <function name="aero/force/Z">
+        <product>{qs}<sum>
+          <product><value>-1.0</value>{cd}<sin>{alpha}</sin></product>
+          <product><value>-1.0</value>{cl}<cos>{alpha}</cos></product>
+        </sum></product>
+      </function>
+    </axis>
+  </aerodynamics>
+</fdm_config>
+"""
+
+
+def toy_vehicle(aero: ToyAero | None = None) -> Any:
+    """:class:`ToyAero` as a vairdata Vehicle (through a temporary aircraft XML)."""
+    import tempfile
+    from pathlib import Path
+
+    from vairdata.aero import load_vehicle
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "toy.xml"
+        path.write_text(toy_aircraft_xml(aero))
+        return load_vehicle(str(path))

@@ -1,32 +1,35 @@
-"""The compiled filter kernel against the Python filter and FilterPy, at run time.
+"""The compiled filter against the numpy oracle (tests/oracle) and FilterPy, at run time.
 
-Every comparison runs the reference code of the estimation and aero modules *now*
-(``VadEkf`` / ``run_ekf``, ``Vehicle.force_coefficients``, FilterPy's
-``ExtendedKalmanFilter``): a change of the model that the kernel does not follow fails
-here. Tolerances: states to 1e-9 of max(|x|, sigma), covariances to 1e-9 of
-sqrt(P_ii P_jj) (relative to the scale of each entry).
+Every comparison runs the reference code *now* (the oracle's ``VadEkf`` / ``run_ekf``,
+``Vehicle.force_coefficients``, FilterPy's ``ExtendedKalmanFilter``): a change of the
+compiled step that the oracle does not follow fails here. Tolerances: states to 1e-9 of
+max(|x|, sigma), covariances to 1e-9 of sqrt(P_ii P_jj) (relative to the scale of each entry).
 """
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
+from oracle.filter import VadEkf
+from oracle.filter import run_ekf as run_oracle
+from oracle.model import VehicleAero, step_inputs
 from vairdata.aero import AeroState, load_vehicle
 from vairdata.aero.expr import Const, FuncRef, Leaf, Op, TableRef
 from vairdata.aero.tables import GridTable
 from vairdata.aero.vehicle import TableEntry, vehicle_from_parts
+from vairdata.errors import InputError
+from vairdata.estimation.aero_program import compile_vehicle, force_coefficients
 from vairdata.estimation.config import FilterConfig
-from vairdata.estimation.inputs import FlightInputs, VehicleAero, prepare_inputs
-from vairdata.estimation.vad_ekf import EkfRun, VadEkf, run_ekf
-
-kernel_ekf = pytest.importorskip("vairdata.estimation.kernel.ekf")
-from vairdata.estimation.kernel.aero_program import compile_vehicle, force_coefficients  # noqa: E402
-from vairdata.estimation.kernel.baseline import FilterPyBaseline, baseline_config, run_filterpy  # noqa: E402
+from vairdata.estimation.inputs import FlightInputs, prepare_inputs
+from vairdata.estimation.run import CompiledModel, EkfRun, input_matrix, prior, run_filter
 
 TOL = 1e-9
+BASELINE = Path(__file__).resolve().parents[2] / "benchmarks" / "filterpy_baseline.py"
 
 
 @pytest.fixture(scope="module")
@@ -65,18 +68,20 @@ def _errors(x: np.ndarray, P: np.ndarray, x_ref: np.ndarray, P_ref: np.ndarray) 
 
 
 def _both(
-    flight: Any, forecast: Any, vehicle: Any, cfg: FilterConfig, n: int | None = None, edit: Any = None
-) -> tuple[EkfRun, EkfRun]:
+    flight: Any, forecast: Any, vehicle: Any, cfg: FilterConfig, n: int | None = None, edit: Any = None,
+    keep: bool = False,
+) -> tuple[EkfRun, EkfRun]:  # fmt: skip
+    """(compiled, oracle) forward passes over the first n samples, measurements edited by ``edit``."""
     inp = _inputs(flight, forecast, vehicle, cfg)
     sl = slice(0, n)
     v_meas, f_meas = inp.v_meas[sl].copy(), inp.f_meas[sl].copy()
     if edit is not None:
         edit(v_meas, f_meas)
-    steps = inp.step_inputs()[sl]
     ekf = VadEkf(cfg, VehicleAero(vehicle, cfg.representation), inp.wind_sigma, inp.wind_scale_m)
-    ref = run_ekf(ekf, inp.time[sl], steps, v_meas, f_meas, inp.turb_sigma[sl])
-    ekf2 = VadEkf(cfg, VehicleAero(vehicle, cfg.representation), inp.wind_sigma, inp.wind_scale_m)
-    fast = kernel_ekf.run_ekf_fast(ekf2, inp.time[sl], steps, v_meas, f_meas, inp.turb_sigma[sl])
+    ref = run_oracle(ekf, inp.time[sl], step_inputs(inp)[sl], v_meas, f_meas, inp.turb_sigma[sl], keep)
+    model = CompiledModel(vehicle, cfg, inp.wind_sigma, inp.wind_scale_m)
+    U = input_matrix(inp, model.control_names)[sl]
+    fast = run_filter(model, inp.time[sl], U, v_meas, f_meas, keep)
     return fast, ref
 
 
@@ -241,7 +246,7 @@ def test_aero_program_operators_and_frames(frame: str, rng: np.random.Generator)
             np.testing.assert_allclose(out, ref, rtol=1e-11, atol=1e-11 * np.abs(ref).max())
 
 
-def test_kernel_matches_python_filter_on_dtft1(flight: Any, forecast: Any, vehicle: Any) -> None:
+def test_compiled_filter_matches_oracle_on_dtft1(flight: Any, forecast: Any, vehicle: Any) -> None:
     """Default configuration (19 states, consider aero errors, table ADB), the whole flight."""
     fast, ref = _both(flight, forecast, vehicle, FilterConfig())
     _assert_same(fast, ref)
@@ -252,114 +257,90 @@ def test_kernel_matches_python_filter_on_dtft1(flight: Any, forecast: Any, vehic
     "changes",
     [
         {"aero_error": False, "representation": "surrogate"},
-        {"aero_error_form": "scale", "representation": "surrogate"},
+        {"representation": "surrogate"},
         {"aero_error_mode": "estimate", "coriolis": False},
-        {"aero_error_mode": "estimate,consider,estimate", "aero_error_form": "bias"},
         {"aero_error_mode": "consider", "aero_error_induced_drag": False},
         {"turbulence_severity": "light", "gate_probability": 0.0},
-        {"force_jacobian": "estimate", "jacobian_lowpass_s": 0.0},
-        {"force_jacobian": "mean-flow", "jacobian_lowpass_s": 0.0},
-        {"force_jacobian": "estimate", "jacobian_lowpass_s": 0.2},
+        {"jacobian_lowpass_s": 0.0},
         {"jacobian_lowpass_s": 0.05, "aero_error_mode": "estimate"},
-        {"force_jacobian": "mean-flow", "aero_error_form": "bias", "aero_error_mode": "estimate"},
         {"aero_error_mode": "partial,consider,partial", "aero_partial_weight": (0.3, 0.2, 0.3)},
         {"aero_error_mode": "estimate,consider,estimate", "wind_error_inflation": 1.4, "aero_scale_rw": 1e-3},
     ],
 )
-def test_kernel_matches_python_filter_variants(
+def test_compiled_filter_matches_oracle_variants(
     flight: Any, forecast: Any, vehicle: Any, changes: dict[str, Any]
 ) -> None:
     fast, ref = _both(flight, forecast, vehicle, FilterConfig(**changes), n=1200)
     _assert_same(fast, ref)
 
 
-def test_kernel_matches_gates_divergence_and_missing_data(flight: Any, forecast: Any, vehicle: Any) -> None:
+def test_gates_divergence_and_missing_data_match_oracle(flight: Any, forecast: Any, vehicle: Any) -> None:
     def edit(v: np.ndarray, f: np.ndarray) -> None:
         f[300:430] += 5.0  # a long force outlier: gated, then the divergence recovery
         v[500] += 30.0  # one velocity outlier
         v[600:610] = np.nan  # missing groups
         f[700:705] = np.nan
+        f[750:800, 1] = np.nan  # one accelerometer axis missing: the other two are used
+        f[820:840, 0] = np.nan
+        f[820:840, 2] = np.nan  # two missing: the one left
 
     fast, ref = _both(flight, forecast, vehicle, FilterConfig(), n=900, edit=edit)
     assert np.any(ref.quality & 2) and np.any(ref.quality & 16) and np.any(ref.quality & 8)
     assert np.any(ref.quality & 1)
+    assert np.all(np.isfinite(ref.nis[750:800, 1])) and np.all(np.isfinite(ref.nis[820:840, 1]))
     _assert_same(fast, ref)
 
 
-def test_kernel_stores_what_the_smoother_needs(flight: Any, forecast: Any, vehicle: Any) -> None:
-    cfg = FilterConfig(aero_error=False)
-    inp = _inputs(flight, forecast, vehicle, cfg)
-    n = 600
-    steps = inp.step_inputs()[:n]
-    args = (inp.time[:n], steps, inp.v_meas[:n], inp.f_meas[:n], inp.turb_sigma[:n])
-    ref = run_ekf(VadEkf(cfg, VehicleAero(vehicle, "table"), inp.wind_sigma, inp.wind_scale_m), *args)
-    fast = kernel_ekf.run_ekf_fast(
-        VadEkf(cfg, VehicleAero(vehicle, "table"), inp.wind_sigma, inp.wind_scale_m), *args
-    )
+def test_compiled_filter_stores_what_the_smoother_needs(flight: Any, forecast: Any, vehicle: Any) -> None:
+    fast, ref = _both(flight, forecast, vehicle, FilterConfig(aero_error=False), n=600, keep=True)
     assert _errors(fast.x_pred, fast.P_pred, ref.x_pred, ref.P_pred) < (TOL, TOL)
     np.testing.assert_allclose(fast.F, ref.F, rtol=1e-9, atol=1e-12)
 
 
-def test_input_matrix_matches_step_inputs(flight: Any, forecast: Any, vehicle: Any) -> None:
-    inp = _inputs(flight, forecast, vehicle, FilterConfig())
-    names = tuple(vehicle.control_names)
-    U = kernel_ekf.input_matrix(inp, names)
-    U2 = kernel_ekf.input_matrix_from_steps(inp.step_inputs(), inp.turb_sigma, names)
-    np.testing.assert_array_equal(U, U2)
-
-
+@pytest.mark.skipif(
+    importlib.util.find_spec("filterpy") is None or not BASELINE.is_file(), reason="filterpy (test extra)"
+)
 def test_filterpy_baseline_is_our_model(flight: Any, forecast: Any, vehicle: Any) -> None:
-    """FilterPy's ExtendedKalmanFilter with our f, h, F, H, Q, R = the Python filter = the kernel."""
-    cfg = baseline_config()
+    """FilterPy's ExtendedKalmanFilter with our f, h, F, H, Q, R = the oracle = the compiled filter."""
+    spec = importlib.util.spec_from_file_location("filterpy_baseline", BASELINE)
+    assert spec is not None and spec.loader is not None
+    fpb = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fpb)
+    cfg = fpb.baseline_config()
     inp = _inputs(flight, forecast, vehicle, cfg)
     n = 800
-    steps = inp.step_inputs()[:n]
     aero = VehicleAero(vehicle, cfg.representation)
-    args = (inp.time[:n], steps, inp.v_meas[:n], inp.f_meas[:n], inp.turb_sigma[:n])
-    ekf = VadEkf(cfg, aero, inp.wind_sigma, inp.wind_scale_m)
-    ref = run_ekf(ekf, *args)
-    x0, P0 = ekf.prior(inp.v_meas[0], float(inp.turb_sigma[0]))
-    xs, Ps = run_filterpy(FilterPyBaseline(cfg, aero, inp.wind_sigma, inp.wind_scale_m), x0, P0, *args)
+    args = (inp.time[:n], step_inputs(inp)[:n], inp.v_meas[:n], inp.f_meas[:n], inp.turb_sigma[:n])
+    ref = run_oracle(VadEkf(cfg, aero, inp.wind_sigma, inp.wind_scale_m), *args)
+    x0, P0 = prior(cfg, inp.wind_sigma, inp.v_meas[0], float(inp.turb_sigma[0]))
+    xs, Ps = fpb.run_filterpy(
+        fpb.FilterPyBaseline(cfg, aero, inp.wind_sigma, inp.wind_scale_m), x0, P0, *args
+    )
     assert _errors(xs, Ps, ref.x, ref.P) < (TOL, TOL)
-    fast = kernel_ekf.run_ekf_fast(VadEkf(cfg, aero, inp.wind_sigma, inp.wind_scale_m), *args)
+    fast, _ = _both(flight, forecast, vehicle, cfg, n=n)
     assert _errors(fast.x, fast.P, xs, Ps) < (TOL, TOL)
+    with pytest.raises(ValueError):
+        fpb.FilterPyBaseline(FilterConfig(), None, np.ones(2), np.ones(2))
 
 
-def test_unsupported_configurations_are_refused(vehicle: Any) -> None:
+def test_unsupported_inputs_are_refused(vehicle: Any) -> None:
     with pytest.raises(NotImplementedError):
         compile_vehicle(vehicle, "spline")
-    with pytest.raises(NotImplementedError):
-        kernel_ekf.config_vectors(FilterConfig(force_iterations=2), np.ones(2), np.ones(2))
-    with pytest.raises(ValueError):
-        FilterPyBaseline(FilterConfig(), None, np.ones(2), np.ones(2))
-
-
-def test_run_ekf_auto_uses_the_kernel_or_falls_back(flight: Any, forecast: Any, vehicle: Any) -> None:
-    from vairdata.estimation._synthetic import SyntheticForecast, ToyAero, simulate_drop
-
-    # a toy aero model (not a Vehicle): the Python filter, same result as run_ekf
-    drop, _ = simulate_drop(ToyAero(), np.random.default_rng(7), duration=3.0)
-    cfg = FilterConfig(coriolis=False, turbulence_sigma=1.0)
-    inp = prepare_inputs(drop, SyntheticForecast(), ToyAero(), cfg)
-    args = (inp.time, inp.step_inputs(), inp.v_meas, inp.f_meas, inp.turb_sigma)
-    ref = run_ekf(VadEkf(cfg, ToyAero(), inp.wind_sigma, inp.wind_scale_m), *args)
-    auto = kernel_ekf.run_ekf_auto(VadEkf(cfg, ToyAero(), inp.wind_sigma, inp.wind_scale_m), *args)
-    np.testing.assert_array_equal(auto.x, ref.x)
-    # spline ADB: falls back too; a Vehicle with tables: the kernel (agrees to rounding)
-    for rep in ("spline", "table"):
-        cfg = FilterConfig(representation=rep)
-        inp = _inputs(flight, forecast, vehicle, cfg)
-        n = 150
-        args = (inp.time[:n], inp.step_inputs()[:n], inp.v_meas[:n], inp.f_meas[:n], inp.turb_sigma[:n])
-        aero = VehicleAero(vehicle, rep)
-        ref = run_ekf(VadEkf(cfg, aero, inp.wind_sigma, inp.wind_scale_m), *args)
-        auto = kernel_ekf.run_ekf_auto(VadEkf(cfg, aero, inp.wind_sigma, inp.wind_scale_m), *args)
-        assert _max_errors(auto, ref) < (TOL, TOL)
+    with pytest.raises(InputError, match="representation"):
+        FilterConfig(representation="spline")
+    with pytest.raises(InputError, match="Vehicle"):
+        CompiledModel(object(), FilterConfig(), np.ones(2), np.ones(2))
+    # the retired settings: their one remaining value is accepted, any other is bad input
+    assert FilterConfig.from_mapping({"force_jacobian": "mean-flow", "backend": "kernel"}) == FilterConfig()
+    for key, value in (("force_iterations", 2), ("aero_error_form", "bias"), ("force_jacobian", "estimate"),
+                       ("backend", "python")):  # fmt: skip
+        with pytest.raises(InputError, match="retired"):
+            FilterConfig.from_mapping({key: value})
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("representation", ["table", "surrogate"])
-def test_kernel_matches_python_filter_on_dtft2(vehicle: Any, representation: str) -> None:
+def test_compiled_filter_matches_oracle_on_dtft2(vehicle: Any, representation: str) -> None:
     """The longer mission (pull-up, alpha sweep, turns, slow-down), whole flight."""
     from vairdata.atmosphere.forecast_field import GridForecastField
     from vairdata.simulation.simulate import simulate
@@ -370,13 +351,39 @@ def test_kernel_matches_python_filter_on_dtft2(vehicle: Any, representation: str
     _assert_same(fast, ref)
 
 
-def test_kernel_follows_the_adapter_representation(flight: Any, forecast: Any, vehicle: Any) -> None:
-    """A VehicleAero whose representation differs from the configuration's: the adapter's wins."""
-    cfg = FilterConfig()  # representation "table"
+@pytest.mark.parametrize("aero_error", [False, True])
+def test_compiled_force_jacobian_matches_central_differences(
+    flight: Any, forecast: Any, vehicle: Any, aero_error: bool, rng: np.random.Generator
+) -> None:
+    """d f / d x of the compiled specific-force model (Eq. 12-19 with the aero-error and
+    induced-drag terms) against central differences of the compiled force itself, on the
+    X15's smooth surrogates, at random states along the flight."""
+    from vairdata.estimation import state as st
+    from vairdata.estimation.measurements.specific_force import specific_force
+
+    cfg = FilterConfig(representation="surrogate", aero_error=aero_error)
     inp = _inputs(flight, forecast, vehicle, cfg)
-    n = 200
-    args = (inp.time[:n], inp.step_inputs()[:n], inp.v_meas[:n], inp.f_meas[:n], inp.turb_sigma[:n])
-    aero = VehicleAero(vehicle, "surrogate")
-    ref = run_ekf(VadEkf(cfg, aero, inp.wind_sigma, inp.wind_scale_m), *args)
-    fast = kernel_ekf.run_ekf_fast(VadEkf(cfg, aero, inp.wind_sigma, inp.wind_scale_m), *args)
-    assert _max_errors(fast, ref) < (TOL, TOL)
+    model = CompiledModel(vehicle, cfg, inp.wind_sigma, inp.wind_scale_m)
+    U = input_matrix(inp, model.control_names)
+    _, aw, _ = model.scratch()
+    n = model.n
+    f, H, fp, fm = np.zeros(3), np.zeros((3, n)), np.zeros(3), np.zeros(3)
+    for k in rng.choice(np.arange(500, U.shape[0]), 8, replace=False):
+        x = np.zeros(n)
+        x[st.VEL] = inp.v_meas[k] + rng.normal(0.0, 1.0, 3)
+        x[st.WIND_ERR] = rng.normal(0.0, 2.0, 2)
+        x[st.TURB] = rng.normal(0.0, 1.0, 5)
+        if aero_error:
+            x[st.AERO] = rng.normal(0.0, 0.08, 3)
+        specific_force(x, U[k], model.settings.n_aero, cfg.tas_min, model.prog, aw, f, H)
+        num = np.empty((3, n))
+        for j in range(n):
+            h = 1e-5 * max(1.0, abs(x[j]))
+            xp, xm = x.copy(), x.copy()
+            xp[j] += h
+            xm[j] -= h
+            specific_force(xp, U[k], model.settings.n_aero, cfg.tas_min, model.prog, aw, fp, H.copy(), False)
+            specific_force(xm, U[k], model.settings.n_aero, cfg.tas_min, model.prog, aw, fm, H.copy(), False)
+            num[:, j] = (fp - fm) / (2 * h)
+        specific_force(x, U[k], model.settings.n_aero, cfg.tas_min, model.prog, aw, f, H)
+        np.testing.assert_allclose(H, num, rtol=1e-5, atol=1e-6 * np.max(np.abs(num)))

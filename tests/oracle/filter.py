@@ -1,4 +1,9 @@
-"""The advanced-VAD extended Kalman filter (paper Sec. IV.A), streaming and batch.
+"""Test oracle: the advanced-VAD EKF (paper Sec. IV.A) in numpy, step by step.
+
+An independent reference for the compiled filter (:mod:`vairdata.estimation.step`),
+written from the equations with plain matrices: the tests compare the two to 1e-9 and
+check this model's Jacobians by complex-step differentiation (tests/oracle/model.py).
+It is not part of the package. Until 22 Dec 2026 it was the package's Python backend.
 
 One step per sample of the log (the log's rate; the paper's is 100 Hz):
 
@@ -44,9 +49,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from vairdata.estimation import state as st
-from vairdata.estimation.config import FilterConfig
-from vairdata.estimation.model import (
+from oracle.model import (
     AeroModel,
     StepInput,
     acceleration_from_force,
@@ -58,6 +61,8 @@ from vairdata.estimation.model import (
     tas_body,
     with_lowpassed_terms,
 )
+from vairdata.estimation import state as st
+from vairdata.estimation.config import FilterConfig
 
 FloatArray = NDArray[np.float64]
 
@@ -100,8 +105,9 @@ class VadEkf:
     """
 
     def __init__(
-        self, config: FilterConfig, aero: AeroModel, wind_sigma: FloatArray, wind_scale_m: FloatArray
-    ) -> None:
+        self, config: FilterConfig, aero: AeroModel, wind_sigma: FloatArray, wind_scale_m: FloatArray,
+        mean_flow: bool = True,
+    ) -> None:  # fmt: skip
         self.config = config
         self.aero = aero
         self.layout = st.StateLayout(config.aero_error)
@@ -124,8 +130,8 @@ class VadEkf:
         self.innovation = np.full(6, np.nan)
         self.quality = 0
         self._I = np.eye(self.n)
-        self._bias_form = bool(self.n_aero) and config.aero_error_form == "bias"
-        self._mean_flow = config.force_jacobian == "mean-flow"
+        self._bias_form = False
+        self._mean_flow = mean_flow  # False: the textbook Jacobian at the estimate
         #: Low-pass of the force-proportional Jacobian terms (``jacobian_lowpass_s``).
         self._terms_low: FloatArray | None = None
         #: Rows of the aero-error states not fully estimated: consider (Schmidt) states and
@@ -301,15 +307,21 @@ class VadEkf:
             return bits
         # Reference |C_stab| of the prior, held through the iterations (bias form).
         c_ref = None
-        if self._bias_form and cfg.force_iterations > 1:
+        if False:
             c_ref = np.abs(stability_coefficients(x_prior, u, self.aero, cfg.tas_min))
         P_prior = self.P
         xi = x_prior
         y = y0
-        for it in range(max(1, cfg.force_iterations)):
+        for it in range(1):
             if it > 0:
                 f_i, H_i, _, _ = force_linearisation(
-                    xi, u, self.aero, self.n_aero, cfg.tas_min, self._mean_flow, c_ref=c_ref,
+                    xi,
+                    u,
+                    self.aero,
+                    self.n_aero,
+                    cfg.tas_min,
+                    self._mean_flow,
+                    c_ref=c_ref,
                     induced_drag=cfg.aero_error_induced_drag,
                 )
                 Hf = H_i.copy()

@@ -1,4 +1,8 @@
-"""The advanced-VAD process and measurement models with analytic Jacobians (Sec. IV).
+"""Test oracle: the advanced-VAD process and measurement models with analytic Jacobians (Sec. IV).
+
+Independent numpy reference of :mod:`vairdata.estimation.process` and
+:mod:`vairdata.estimation.measurements` (not part of the package); its Jacobians are
+checked against complex-step derivatives in tests/unit/test_estimation_model.py.
 
 Process (Eq. 8), in continuous time::
 
@@ -36,7 +40,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -338,7 +342,8 @@ def specific_force(
         dc_V = dc_V + M @ (drag_dir * (factor * (ind[4] + ind[3] / u.a_sound)))
     dq = 2.0 * u.rho_half * V  # d qbar / d TAS
     df_duvw = u.s_over_m * (
-        np.outer(c_eff * dq + qbar * dc_V, J_ad[0]) + qbar * np.outer(dc_alpha, J_ad[1])
+        np.outer(c_eff * dq + qbar * dc_V, J_ad[0])
+        + qbar * np.outer(dc_alpha, J_ad[1])
         + qbar * np.outer(dc_beta, J_ad[2])
     )
     Hf = df_duvw @ tas_body_jacobian(u.C_bn, n)
@@ -476,3 +481,56 @@ def acceleration_from_force(
     a -= np.cross(u.omega_c, x[st.VEL])
     A[:, st.VEL] -= skew(u.omega_c)
     return a, A
+
+
+class VehicleAero:
+    """Adapter: a :class:`vairdata.aero` vehicle as the oracle's per-sample aero model."""
+
+    def __init__(self, vehicle: Any, representation: str = "table") -> None:
+        self.vehicle = vehicle
+        self.representation = representation
+        self.reference_area_m2 = float(vehicle.reference_area_m2)
+
+    def coefficients(self, *args: Any) -> tuple[Any, ...]:
+        """Force coefficient and its derivatives at one sample (shapes (3,)); arguments as
+        :meth:`AeroModel.coefficients`."""
+        return self.coefficients_and_induced(*args)[:5]
+
+    def coefficients_and_induced(
+        self, alpha: float, beta: float, mach: float, tas: float, altitude: float, p: float, q: float,
+        r: float, controls: Mapping[str, float],
+    ) -> tuple[Any, ...]:  # fmt: skip
+        """:meth:`coefficients`, and ``(C_Di, its 4 derivatives)`` of the induced drag or None."""
+        from vairdata.aero import AeroState
+
+        def one(v: float) -> FloatArray:
+            return np.array([v], dtype=float)
+
+        state = AeroState(
+            alpha=one(alpha), beta=one(beta), mach=one(mach), tas=one(tas), altitude=one(altitude),
+            p=one(p), q=one(q), r=one(r), controls={k: one(v) for k, v in controls.items()},
+        )  # fmt: skip
+        co = self.vehicle.force_coefficients(state, self.representation)
+        induced = (
+            None
+            if co.c_induced is None or co.d_induced is None
+            else np.concatenate([np.asarray(co.c_induced, float)[:1], np.asarray(co.d_induced, float)[0]])
+        )
+        parts = (co.c_body, co.d_alpha, co.d_beta, co.d_mach, co.d_tas)
+        return (*(np.asarray(a, dtype=float)[0] for a in parts), induced)
+
+
+def step_inputs(inp: Any) -> list[StepInput]:
+    """The oracle's per-sample inputs of a :class:`~vairdata.estimation.inputs.FlightInputs`."""
+    out = []
+    for k in range(inp.time.shape[0]):
+        vd = float(inp.v_meas[k, 2])
+        out.append(StepInput(
+            C_bn=inp.C_bn[k], wind_n=float(inp.wind_n[k]), wind_e=float(inp.wind_e[k]),
+            temperature=float(inp.temperature[k]), pressure=float(inp.pressure[k]), g=float(inp.g[k]),
+            altitude=float(inp.alt[k]), p=float(inp.rates[k, 0]), q=float(inp.rates[k, 1]),
+            r=float(inp.rates[k, 2]), controls={name: float(v[k]) for name, v in inp.controls.items()},
+            s_over_m=float(inp.s_over_m[k]), omega_c=inp.omega_c[k],
+            v_down_meas=vd if math.isfinite(vd) else 0.0,
+        ))  # fmt: skip
+    return out

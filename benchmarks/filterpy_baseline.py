@@ -1,10 +1,11 @@
 """FilterPy baseline: ``filterpy.kalman.ExtendedKalmanFilter`` driven with exactly our model.
 
 The transition ``f``, its Jacobian ``F``, the process noise ``Q``, the measurement
-functions ``h`` and their Jacobians ``H`` and the noises ``R`` are those of
-:mod:`vairdata.estimation.model` (the same public functions the Python
-:class:`~vairdata.estimation.vad_ekf.VadEkf` calls), evaluated at each step in Python; FilterPy
-does the covariance algebra:
+functions ``h`` and their Jacobians ``H`` and the noises ``R`` are those of the numpy test
+oracle ``tests/oracle/model.py`` (the functions its ``VadEkf`` calls; the compiled filter
+equals that oracle to 1e-9), evaluated at each step in Python; FilterPy does the covariance
+algebra. ``vairdata bench`` loads this file from the source tree (filterpy is a test
+extra, not a dependency of the package):
 
 - ``predict()``: ``P = F P F^T + Q``; ``predict_x`` is overridden to apply our nonlinear
   ``f`` (Euler step of Eq. 8 with the force linearisation of the last update moved to
@@ -18,12 +19,13 @@ What FilterPy cannot express, and so is switched off in the baseline configurati
 (:func:`baseline_config`): Schmidt consider states (their zeroed gain rows: the baseline
 runs without the aero-error states, ``aero_error=False``: the paper's 10 states plus the 6
 INS-error states), the NIS gate (``gate_probability=0``) and the low-pass of the Jacobian's
-force-proportional terms (``jacobian_lowpass_s=0``). The iterated force update
-(``force_iterations > 1``) is not driven either.
+force-proportional terms (``jacobian_lowpass_s=0``).
 """
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -31,14 +33,20 @@ from numpy.typing import NDArray
 
 from vairdata.estimation import state as st
 from vairdata.estimation.config import FilterConfig
-from vairdata.estimation.model import (
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from oracle.model import (
+    VehicleAero,
     acceleration_from_force,
     dryden_discrete,
     force_linearisation,
     gauss_markov_transition,
     ned_acceleration,
+    step_inputs,
     tas_body,
 )
+
+__all__ = ["FilterPyBaseline", "VehicleAero", "baseline_config", "run_filterpy", "step_inputs"]
 
 FloatArray = NDArray[np.float64]
 
@@ -46,7 +54,7 @@ FloatArray = NDArray[np.float64]
 def baseline_config(config: FilterConfig | None = None) -> FilterConfig:
     """The configuration FilterPy can run exactly: no consider states, no gate, one force pass."""
     config = config or FilterConfig(representation="surrogate")
-    return config.replace(aero_error=False, gate_probability=0.0, force_iterations=1, jacobian_lowpass_s=0.0)
+    return config.replace(aero_error=False, gate_probability=0.0, jacobian_lowpass_s=0.0)
 
 
 class FilterPyBaseline:
@@ -67,7 +75,7 @@ class FilterPyBaseline:
     ) -> None:
         from filterpy.kalman import ExtendedKalmanFilter
 
-        unsupported = config.aero_error or config.gate_probability > 0 or config.force_iterations > 1
+        unsupported = config.aero_error or config.gate_probability > 0
         if unsupported or config.jacobian_lowpass_s > 0:
             raise ValueError(
                 "the FilterPy baseline needs baseline_config(): "
@@ -75,7 +83,7 @@ class FilterPyBaseline:
             )
         self.config = config
         self.aero = aero
-        self._mean_flow = config.force_jacobian == "mean-flow"
+        self._mean_flow = True  # the filter's Jacobian at the mean flow
         self.wind_sigma = np.asarray(wind_sigma, dtype=float)
         # The RMS the filter carries, as in ``VadEkf``.
         self._wind_sigma_filter = np.array(config.carried_wind_sigma(self.wind_sigma))

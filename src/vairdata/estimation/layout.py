@@ -1,0 +1,207 @@
+"""Named structures of the compiled filter: its inputs, settings, memory and scratch.
+
+:mod:`vairdata.estimation.state` is the only index map of the state vector; this module
+names everything else the compiled step (:mod:`vairdata.estimation.step`) reads or
+writes, so that a new input, setting or scratch array is added in one place:
+
+- :data:`U_COLUMNS`: one row of the per-sample input matrix (Eq. 18);
+- :class:`Settings`: a :class:`~vairdata.estimation.config.FilterConfig` compiled into
+  numbers (a numba named tuple);
+- :class:`Memory`: what the filter carries from one sample to the next besides ``x`` and
+  ``P`` (gate timers, NIS, innovations, the low-passed Jacobian terms, the force
+  linearisation reused by the next prediction);
+- :class:`Work`: preallocated scratch, so that a step allocates nothing;
+- the quality bit flags of the estimate.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vairdata.estimation import state as st
+
+FloatArray = NDArray[np.float64]
+
+# --------------------------------------------------------------------------------------
+# Quality bit flags of the estimate (``quality``; docs/contract.md)
+# --------------------------------------------------------------------------------------
+Q_GATE_V = 1
+"""INS velocity rejected by the NIS gate."""
+Q_GATE_F = 2
+"""Specific force rejected by the NIS gate."""
+Q_LOW_TAS = 4
+"""True airspeed below ``tas_min``."""
+Q_MISSING = 8
+"""A measurement (or one accelerometer axis) missing."""
+Q_DIVERGED = 16
+"""Divergence recovery: the covariance was re-inflated after persistent rejection."""
+Q_GAP = 32
+"""First sample after a data gap."""
+Q_FROZEN = 64
+"""An accelerometer axis frozen (withheld)."""
+
+# --------------------------------------------------------------------------------------
+# Per-sample input row (Eq. 18)
+# --------------------------------------------------------------------------------------
+U_COLUMNS: tuple[str, ...] = (
+    *(f"C_bn_{i}{j}" for i in range(3) for j in range(3)),
+    "wind_n", "wind_e", "temperature", "pressure", "g", "altitude", "p", "q", "r", "s_over_m",
+    "omega_n", "omega_e", "omega_d", "v_down_meas", "a_sound", "rho_half", "turb_sigma",
+)  # fmt: skip
+"""Columns of the input matrix: ``C_body_from_ned`` row by row, the forecast, gravity,
+altitude, body rates, S/m, the Coriolis/transport rate, the measured V_down (Gauss-Markov
+rate), speed of sound, rho/2 and the Dryden intensity; then the vehicle's controls."""
+U_WN, U_WE, U_T, U_PS, U_G, U_ALT, U_P, U_Q, U_R, U_SM = range(9, 19)
+U_OM, U_VD, U_A, U_RHO, U_TURB = 19, 22, 23, 24, 25
+U_CTRL = 26
+
+
+# --------------------------------------------------------------------------------------
+# Settings
+# --------------------------------------------------------------------------------------
+class Settings(NamedTuple):
+    """A :class:`~vairdata.estimation.config.FilterConfig` as the compiled step reads it."""
+
+    sigma_v: float  # INS velocity noise, m/s
+    sigma_f: float  # accelerometer noise, m/s^2
+    f_model_rel: float  # relative force-model error
+    accel_psd: float  # Q' of the NED acceleration, m^2/s^3
+    ins_rw: float  # INS velocity random walk, m/s/sqrt(s)
+    bias_rw: float  # accelerometer bias random walk, m/s^2/sqrt(s)
+    aero_rw: float  # aero-error random walk, 1/sqrt(s)
+    tas_min: float  # m/s
+    gates: FloatArray  # (4,): NIS gate of a group of 0..3 components
+    recovery_s: float  # s of rejection before divergence recovery
+    turb_length: float  # Dryden L, m
+    wind_sigma_e: float  # carried wind-error RMS, m/s
+    wind_sigma_n: float
+    wind_scale_e: float  # Gauss-Markov altitude scale, m
+    wind_scale_n: float
+    lowpass_s: float  # Jacobian low-pass time constant, s (0: off)
+    n_aero: int  # 0 or 3 aero-error states
+    gain_weight: FloatArray  # (3,): share of the gain of k_x, k_y, k_z (1 estimate, 0 consider)
+    weighted: int  # bit i: k_i takes a share < 1 of its gain
+
+
+def chi2_quantile(p_false: float, dof: int) -> float:
+    """Chi-square quantile with ``dof`` degrees of freedom exceeded with probability ``p_false``
+    (``inf`` for 0: no gate)."""
+    if p_false <= 0.0:
+        return math.inf
+    from scipy.stats import chi2
+
+    return float(chi2.isf(p_false, dof))
+
+
+def settings_from_config(config: Any, wind_sigma: Any, wind_scale_m: Any) -> Settings:
+    """The compiled settings of a configuration and the forecast's wind-error model."""
+    n_aero = 3 if config.aero_error else 0
+    weights = np.asarray(config.aero_update_weights if n_aero else (1.0, 1.0, 1.0), dtype=float)
+    sig_e, sig_n = config.carried_wind_sigma(wind_sigma)
+    gates = np.array([math.inf] + [chi2_quantile(config.gate_probability, m) for m in (1, 2, 3)])
+    return Settings(
+        sigma_v=float(config.sigma_v_meas),
+        sigma_f=float(config.sigma_f_meas),
+        f_model_rel=float(config.f_model_rel),
+        accel_psd=float(config.accel_noise_psd),
+        ins_rw=float(config.ins_velocity_rw),
+        bias_rw=float(config.accel_bias_rw),
+        aero_rw=float(config.aero_scale_rw),
+        tas_min=float(config.tas_min),
+        gates=gates,
+        recovery_s=float(config.gate_recovery_s),
+        turb_length=float(config.turbulence_length_m),
+        wind_sigma_e=sig_e,
+        wind_sigma_n=sig_n,
+        wind_scale_e=float(wind_scale_m[0]),
+        wind_scale_n=float(wind_scale_m[1]),
+        lowpass_s=float(config.jacobian_lowpass_s),
+        n_aero=n_aero,
+        gain_weight=weights,
+        weighted=sum(1 << i for i in range(3) if n_aero and weights[i] < 1.0),
+    )
+
+
+# --------------------------------------------------------------------------------------
+# Memory of the filter between samples
+# --------------------------------------------------------------------------------------
+class Memory(NamedTuple):
+    """What the filter carries between samples besides ``x`` and ``P``."""
+
+    rejected: FloatArray  # (2,) s of consecutive rejection: velocity, force
+    nis: FloatArray  # (2,) NIS of this sample: velocity, force
+    innovation: FloatArray  # (6,) v_n v_e v_d f_x f_y f_z
+    lowpass: FloatArray  # (12,) low-passed force/qbar (3) and aero-error columns/qbar (3x3)
+    status: NDArray[np.int64]  # (3,) cache valid, low-pass set, quality of this sample
+    cache_f: FloatArray  # (3,) force at the posterior, reused by the next prediction
+    cache_H: FloatArray  # (3, n) its Jacobian
+    F: FloatArray  # (n, n) transition of the last prediction
+
+
+M_CACHE, M_LP_SET, M_QUALITY = 0, 1, 2
+
+
+def new_memory(n: int) -> Memory:
+    """Zeroed memory for ``n`` states (the filter then starts from its prior)."""
+    return Memory(
+        rejected=np.zeros(2), nis=np.full(2, np.nan), innovation=np.full(6, np.nan), lowpass=np.zeros(12),
+        status=np.zeros(3, dtype=np.int64), cache_f=np.zeros(3), cache_H=np.zeros((3, n)), F=np.eye(n),
+    )  # fmt: skip
+
+
+def reset_memory(mem: Memory) -> None:
+    """Forget the flight (keep the arrays)."""
+    mem.rejected[:] = 0.0
+    mem.nis[:] = np.nan
+    mem.innovation[:] = np.nan
+    mem.lowpass[:] = 0.0
+    mem.status[:] = 0
+    mem.F[:, :] = np.eye(mem.F.shape[0])
+
+
+# --------------------------------------------------------------------------------------
+# Scratch
+# --------------------------------------------------------------------------------------
+class Work(NamedTuple):
+    """Preallocated scratch of one filter (``n`` states; measurement groups of up to 3)."""
+
+    f: FloatArray  # (3,) predicted specific force
+    H: FloatArray  # (3, n) its Jacobian
+    acc: FloatArray  # (3,) NED acceleration
+    FP: FloatArray  # (n, n) F P
+    Phi_t: FloatArray  # (5, 5) Dryden transition
+    Q_t: FloatArray  # (5, 5) Dryden noise
+    uvw: FloatArray  # (3,) body TAS
+    x_old: FloatArray  # (n,) state before the prediction
+    Hm: FloatArray  # (3, n) measurement Jacobian of a group
+    R: FloatArray  # (3, 3) its noise
+    y: FloatArray  # (3,) its innovation
+    HP: FloatArray  # (3, n) H P
+    S: FloatArray  # (3, 3) innovation covariance
+    S_inv: FloatArray  # (3, 3)
+    K: FloatArray  # (n, 3) gain
+    KS: FloatArray  # (n, 3) K S
+    x_prior: FloatArray  # (n,) state before the force update
+    x_mean: FloatArray  # (n,) the mean flow (gust states zeroed)
+    f_mean: FloatArray  # (3,) force at the mean flow
+    terms: FloatArray  # (12,) this sample's force-proportional Jacobian terms
+    rows: NDArray[np.int64]  # (3,) the usable components of a group
+    tas_vec: FloatArray  # (3,) body TAS (air-data output)
+    tas_cov: FloatArray  # (3, 3) its covariance
+    tas_jac: FloatArray  # (3, st.DW + 1) d TAS_body / d x (leading block)
+    air_row: FloatArray  # (9,) airdata.AIR_COLUMNS
+
+
+def new_work(n: int) -> Work:
+    """Scratch for ``n`` states."""
+    z = np.zeros
+    return Work(
+        f=z(3), H=z((3, n)), acc=z(3), FP=z((n, n)), Phi_t=z((5, 5)), Q_t=z((5, 5)), uvw=z(3), x_old=z(n),
+        Hm=z((3, n)), R=z((3, 3)), y=z(3), HP=z((3, n)), S=z((3, 3)), S_inv=z((3, 3)), K=z((n, 3)),
+        KS=z((n, 3)), x_prior=z(n), x_mean=z(n), f_mean=z(3), terms=z(12), rows=np.zeros(3, dtype=np.int64),
+        tas_vec=z(3), tas_cov=z((3, 3)), tas_jac=z((3, st.DW + 1)), air_row=z(9),
+    )  # fmt: skip

@@ -1,0 +1,144 @@
+"""The advanced-VAD EKF step (paper Sec. IV.A), compiled: the one implementation.
+
+One step per sample of the log (the log's rate; the paper's is 100 Hz):
+
+1. predict from the previous sample (:func:`vairdata.estimation.process.predict`);
+2. update with the INS velocity, then with the body specific force (Eq. 19), each a
+   measurement unit (:mod:`vairdata.estimation.measurements`) applied by the shared
+   update (:func:`vairdata.estimation.update.apply_group`): R is block diagonal, so the
+   two groups equal the joint update for a linear model, and the force model is
+   relinearised after the velocity update.
+
+Every path calls it: ``estimate`` (EKF, the smoother's forward pass, the turbulence fit's
+passes) through :func:`run_log`, the Monte Carlo runs and long logs through
+:func:`run_compact`, and :class:`~vairdata.estimation.streaming.StreamingVad` one sample
+at a time through :func:`step`.
+
+``quality`` bit flags (0: all measurements used, filter healthy), from
+:mod:`vairdata.estimation.layout`: 1/2 velocity/force rejected by the NIS gate; 4 TAS below
+``tas_min``; 8 a measurement or one of its axes missing (NaN): the group is used on its
+finite axes, its NIS with as many degrees of freedom; 16 divergence recovery; 32 after a
+data gap and 64 a frozen accelerometer axis withheld (set by the screening,
+:mod:`vairdata.estimation.health`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from numba import njit
+
+from vairdata.estimation.airdata import state_air_data
+from vairdata.estimation.layout import M_CACHE, M_QUALITY, Q_LOW_TAS, Q_MISSING
+from vairdata.estimation.measurements import specific_force, velocity
+from vairdata.estimation.process import predict
+from vairdata.estimation.update import apply_group
+
+
+@njit(cache=True)
+def update(dt: float, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any, mem: Any, prog: Any,
+           aw: Any, wk: Any) -> int:  # fmt: skip
+    """Update with the INS velocity and the specific force at one sample; returns quality bits."""
+    n = x.shape[0]
+    bits = 0
+    for i in range(2):
+        mem.nis[i] = math.nan
+    for i in range(6):
+        mem.innovation[i] = math.nan
+    mem.status[M_CACHE] = 0  # the cached linearisation belongs to this sample's force update
+    m = velocity.measure(x, v_meas, cfg, mem, wk)
+    if m < 3:
+        bits |= Q_MISSING
+    if m > 0:
+        bits |= apply_group(0, m, dt, x, P, cfg, mem, wk)[1]
+    m = specific_force.measure(x, u, f_meas, dt, cfg, mem, prog, aw, wk)
+    if m < 3:
+        bits |= Q_MISSING
+    if m > 0:
+        applied, b = apply_group(1, m, dt, x, P, cfg, mem, wk)
+        bits |= b
+        if applied:  # first-order force at the posterior, reused by the next prediction
+            for i in range(3):
+                acc = 0.0
+                for j in range(n):
+                    acc += mem.cache_H[i, j] * (x[j] - wk.x_prior[j])
+                mem.cache_f[i] += acc
+    specific_force.tas_body(x, u, wk.uvw)
+    if math.sqrt(wk.uvw[0] ** 2 + wk.uvw[1] ** 2 + wk.uvw[2] ** 2) < cfg.tas_min:
+        bits |= Q_LOW_TAS
+    mem.status[M_QUALITY] = bits
+    return bits
+
+
+@njit(cache=True)
+def step(first: bool, dt: float, u_prev: Any, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any,
+         mem: Any, prog: Any, aw: Any, wk: Any) -> int:  # fmt: skip
+    """One sample: predict over ``dt`` from ``u_prev`` (unless ``first``), then update."""
+    if first:
+        mem.F[:, :] = 0.0
+        for i in range(x.shape[0]):
+            mem.F[i, i] = 1.0
+    else:
+        predict(dt, u_prev, x, P, cfg, mem, prog, aw, wk)
+    return update(dt, u, v_meas, f_meas, x, P, cfg, mem, prog, aw, wk)
+
+
+@njit(cache=True)
+def run_log(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nominal: float, cfg: Any,
+            mem: Any, prog: Any, aw: Any, wk: Any, keep: bool, x_out: Any, P_out: Any, x_pred: Any,
+            P_pred: Any, F_out: Any, nis: Any, innov: Any, quality: Any) -> None:  # fmt: skip
+    """The forward pass over a log (x, P: the prior on entry, the last posterior on exit).
+
+    ``keep``: also store the predictions and transitions (the smoother's).
+    """
+    for k in range(time.shape[0]):
+        dt = dt_nominal if k == 0 else time[k] - time[k - 1]
+        if k > 0:
+            predict(dt, U[k - 1], x, P, cfg, mem, prog, aw, wk)
+        else:
+            mem.F[:, :] = 0.0
+            for i in range(x.shape[0]):
+                mem.F[i, i] = 1.0
+        if keep:
+            x_pred[k] = x
+            P_pred[k] = P
+            F_out[k] = mem.F
+        quality[k] = update(dt, U[k], v_meas[k], f_meas[k], x, P, cfg, mem, prog, aw, wk)
+        x_out[k] = x
+        P_out[k] = P
+        nis[k, 0], nis[k, 1] = mem.nis[0], mem.nis[1]
+        for i in range(6):
+            innov[k, i] = mem.innovation[i]
+
+
+@njit(cache=True)
+def run_compact(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nominal: float, cfg: Any,
+                mem: Any, prog: Any, aw: Any, wk: Any, sigma_t: float, carry: Any, u_prev: Any, x_out: Any,
+                Pd_out: Any, air_out: Any) -> None:  # fmt: skip
+    """The forward pass storing x, diag(P) and the air-data row (:data:`~vairdata.estimation.
+    airdata.OUTPUTS`) per sample: the Monte Carlo runs and long logs, chunk by chunk.
+
+    ``carry`` (2,): (started, time of the last sample) and ``u_prev``: its inputs; a chunk after
+    the first starts with the prediction from the previous chunk's last sample, so chunked
+    and whole runs are the same filter.
+    """
+    N, n = time.shape[0], x.shape[0]
+    for k in range(N):
+        if k > 0:
+            q = step(False, time[k] - time[k - 1], U[k - 1], U[k], v_meas[k], f_meas[k], x, P, cfg, mem,
+                     prog, aw, wk)  # fmt: skip
+        elif carry[0] != 0.0:
+            q = step(False, time[0] - carry[1], u_prev, U[0], v_meas[0], f_meas[0], x, P, cfg, mem, prog,
+                     aw, wk)  # fmt: skip
+        else:
+            q = step(True, dt_nominal, u_prev, U[0], v_meas[0], f_meas[0], x, P, cfg, mem, prog, aw, wk)
+        for i in range(n):
+            x_out[k, i] = x[i]
+            Pd_out[k, i] = P[i, i]
+        state_air_data(x, P, U[k], sigma_t, q, air_out[k], wk)
+    if N > 0:
+        carry[0] = 1.0
+        carry[1] = time[N - 1]
+        for i in range(u_prev.shape[0]):
+            u_prev[i] = U[N - 1, i]

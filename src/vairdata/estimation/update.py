@@ -1,0 +1,143 @@
+"""The measurement-agnostic update of the filter (Eq. 20-22), compiled.
+
+Any measurement unit (:mod:`vairdata.estimation.measurements`) leaves ``m <= 3`` rows of
+``y``, ``H`` and ``R`` in the scratch; :func:`apply_group` then
+
+1. gates the group by its normalised innovation squared, ``NIS = y^T S^-1 y`` with
+   ``S = H P H^T + R``, against the chi-square quantile with ``m`` degrees of freedom
+   (``FilterConfig.gate_probability``);
+2. after ``gate_recovery_s`` of consecutive rejections declares divergence: re-inflates
+   the covariance of the velocity and wind-error states by their prior variances and
+   accepts (quality bit 16);
+3. applies the gain ``K = P H^T S^-1`` with the rows of the consider (0) and partial-update
+   (0 < w < 1) aero-error states scaled by their share (a partial-update Schmidt-Kalman
+   filter, Brink 2017), and the Joseph-form covariance of that gain, evaluated as
+   ``P - K (H P) - (K (H P))^T + K S K^T`` (the same matrix for any gain, in O(n^2 m)).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from numba import njit
+
+from vairdata.estimation import state as st
+from vairdata.estimation.layout import Q_DIVERGED, Q_GATE_F, Q_GATE_V
+
+
+@njit(cache=True)
+def _inverse(S: Any, m: int, out: Any) -> None:
+    """Inverse of the leading ``m x m`` block of S (m <= 3) by the adjugate."""
+    if m == 1:
+        out[0, 0] = 1.0 / S[0, 0]
+        return
+    if m == 2:
+        det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
+        out[0, 0], out[0, 1] = S[1, 1] / det, -S[0, 1] / det
+        out[1, 0], out[1, 1] = -S[1, 0] / det, S[0, 0] / det
+        return
+    a, b, c = S[0, 0], S[0, 1], S[0, 2]
+    d, e, f = S[1, 0], S[1, 1], S[1, 2]
+    g, h, i = S[2, 0], S[2, 1], S[2, 2]
+    A, B, C = e * i - f * h, -(d * i - f * g), d * h - e * g
+    inv = 1.0 / (a * A + b * B + c * C)
+    out[0, 0], out[0, 1], out[0, 2] = A * inv, -(b * i - c * h) * inv, (b * f - c * e) * inv
+    out[1, 0], out[1, 1], out[1, 2] = B * inv, (a * i - c * g) * inv, -(a * f - c * d) * inv
+    out[2, 0], out[2, 1], out[2, 2] = C * inv, -(a * h - b * g) * inv, (a * e - b * d) * inv
+
+
+@njit(cache=True)
+def _innovation_covariance(m: int, P: Any, wk: Any) -> None:
+    """``HP = H P`` (m, n), ``S = HP H^T + R`` and its inverse (m, m)."""
+    n = P.shape[0]
+    H, HP, S = wk.Hm, wk.HP, wk.S
+    for r in range(m):
+        for j in range(n):
+            HP[r, j] = 0.0
+        for k in range(n):
+            h = H[r, k]
+            if h != 0.0:
+                for j in range(n):
+                    HP[r, j] += h * P[k, j]
+    for r in range(m):
+        for c in range(m):
+            acc = 0.0
+            for k in range(n):
+                acc += HP[r, k] * H[c, k]
+            S[r, c] = acc + wk.R[r, c]
+    _inverse(S, m, wk.S_inv)
+
+
+@njit(cache=True)
+def _reopen(P: Any, cfg: Any) -> None:
+    """Divergence recovery: the prior variances of the wind-error and velocity states added."""
+    P[st.DELTA_E, st.DELTA_E] += cfg.wind_sigma_e**2
+    P[st.DELTA_N, st.DELTA_N] += cfg.wind_sigma_n**2
+    for i in range(3):
+        P[st.V_N + i, st.V_N + i] += cfg.sigma_v**2
+
+
+@njit(cache=True)
+def _joseph(m: int, x: Any, P: Any, cfg: Any, wk: Any) -> None:
+    """Gain (weighted rows), Joseph-form covariance and mean from the scratch's group."""
+    n = x.shape[0]
+    _innovation_covariance(m, P, wk)
+    HP, S, Si, K, KS, y = wk.HP, wk.S, wk.S_inv, wk.K, wk.KS, wk.y
+    for i in range(n):
+        for c in range(m):
+            acc = 0.0
+            for r in range(m):
+                acc += HP[r, i] * Si[r, c]
+            K[i, c] = acc
+    if cfg.weighted:
+        for a in range(3):
+            if (cfg.weighted >> a) & 1:
+                for c in range(m):
+                    K[st.K_X + a, c] *= cfg.gain_weight[a]
+    for i in range(n):
+        for c in range(m):
+            acc = 0.0
+            for r in range(m):
+                acc += K[i, r] * S[r, c]
+            KS[i, c] = acc
+    for i in range(n):
+        for j in range(i, n):  # upper triangle of the symmetric result, mirrored
+            khp = 0.0
+            khp_t = 0.0
+            ksk = 0.0
+            for r in range(m):
+                khp += K[i, r] * HP[r, j]
+                khp_t += K[j, r] * HP[r, i]
+                ksk += KS[i, r] * K[j, r]
+            P[i, j] = P[i, j] - khp - khp_t + ksk
+    for i in range(n):
+        for j in range(i + 1, n):
+            P[j, i] = P[i, j]
+    for i in range(n):
+        acc = 0.0
+        for r in range(m):
+            acc += K[i, r] * y[r]
+        x[i] += acc
+
+
+@njit(cache=True)
+def apply_group(g: int, m: int, dt: float, x: Any, P: Any, cfg: Any, mem: Any, wk: Any) -> tuple[bool, int]:
+    """Gate and apply group ``g`` (0 velocity, 1 force) of ``m`` rows: ``(applied, quality bits)``."""
+    _innovation_covariance(m, P, wk)
+    nis = 0.0
+    for r in range(m):
+        for c in range(m):
+            nis += wk.y[r] * wk.S_inv[r, c] * wk.y[c]
+    mem.nis[g] = nis
+    bits = 0
+    if nis <= cfg.gates[m]:
+        mem.rejected[g] = 0.0
+    else:
+        mem.rejected[g] += dt
+        if mem.rejected[g] < cfg.recovery_s:
+            return False, Q_GATE_V if g == 0 else Q_GATE_F
+        _reopen(P, cfg)
+        mem.rejected[g] = 0.0
+        bits = Q_DIVERGED
+    _joseph(m, x, P, cfg, wk)
+    return True, bits
