@@ -30,6 +30,7 @@ import os
 import tempfile
 import warnings
 from collections.abc import Sequence
+from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -254,6 +255,12 @@ def _normalise_time(ds: xr.Dataset, path: PathType | None) -> xr.Dataset:
     raise InputError("no valid time in the forecast", path, "valid_time")
 
 
+def _holds(ds: xr.Dataset) -> str:
+    """What a dataset holds, for error messages: its variables with their dimensions."""
+    parts = [f"{name}({', '.join(map(str, ds[name].dims))})" for name in ds.data_vars]
+    return ", ".join(parts) if parts else "no variables"
+
+
 def canonical_grid(ds: xr.Dataset, path: PathType | None = None) -> xr.Dataset:
     """Map any provider's dataset to the canonical grid (names, units, dims; see module doc).
 
@@ -277,14 +284,14 @@ def canonical_grid(ds: xr.Dataset, path: PathType | None = None) -> xr.Dataset:
     for canonical in ("u", "v", "t"):
         if canonical not in found:
             raise InputError(
-                f"variable missing (looked for {', '.join(VARIABLE_ALIASES[canonical][:4])})", path, canonical
+                f"variable missing (looked for {', '.join(VARIABLE_ALIASES[canonical][:4])}); "
+                f"the file holds {_holds(ds)}",
+                path,
+                canonical,
             )
-    if "z" not in found and "gh" not in found:
-        raise InputError(
-            "geopotential missing (looked for z, gh, geopotential, geopotential_height)", path, "z"
-        )
-    geo = "z" if "z" in found else "gh"
-    out = xr.Dataset({c: _to_si(c, ds[found[c]], path) for c in ("u", "v", "t", geo)})
+    geo = "z" if "z" in found else ("gh" if "gh" in found else None)
+    used = ("u", "v", "t") + ((geo,) if geo else ())
+    out = xr.Dataset({c: _to_si(c, ds[found[c]], path) for c in used})
     out = out.rename({"gh": "z"}) if geo == "gh" else out
     # coordinates
     renames = {}
@@ -333,6 +340,24 @@ def canonical_grid(ds: xr.Dataset, path: PathType | None = None) -> xr.Dataset:
             raise InputError("dimension missing", path, d)
     out = out.drop_vars([c for c in out.coords if c not in dims])
     out = out.transpose(*dims)
+    if geo is None:
+        # no geopotential: level heights integrated hypsometrically from the temperature,
+        # from the standard atmosphere's height of the lowest level (as for soundings)
+        msg = (
+            f"{path}: no geopotential (z, gh); level heights integrated hypsometrically from the "
+            "temperature, from the US 1976 height of the lowest level"
+        )
+        log.warning(msg)
+        warnings.warn(msg, UserWarning, stacklevel=3)
+        levels_hpa = np.asarray(out["pressure_level"].values, dtype=float)
+        if np.unique(levels_hpa).size != levels_hpa.size:
+            raise InputError("repeated pressure levels", path, "pressure_level")
+        t_values = np.asarray(out["t"].values, dtype=float)
+        if not np.all(np.isfinite(t_values)) or np.any(t_values <= 0):
+            raise InputError("temperature must be finite and positive to integrate heights", path, "t")
+        out["z"] = (dims, hydrostatic_geopotential(t_values, levels_hpa, axis=1))
+        found["z"] = "hypsometric"
+        geo = "z"
     out["valid_time"] = out["valid_time"].astype("datetime64[ns]")
     for name in ("u", "v", "t", "z"):
         out[name].attrs = dict(_VAR_ATTRS[name])
@@ -347,7 +372,8 @@ import eccodes
 
 wanted = {int(p) for p in sys.argv[2].split(",")}
 keys = ("edition", "paramId", "typeOfLevel", "totalLength")
-grid_keys = ("level", "dataDate", "dataTime", "endStep", "gridType", "Ni", "Nj", "jPointsAreConsecutive")
+level_keys = ("level", "dataDate", "dataTime", "endStep", "gridType")
+grid_keys = ("Ni", "Nj", "jPointsAreConsecutive")
 k = 0
 with open(sys.argv[1], "rb") as handle:
     while True:
@@ -363,14 +389,26 @@ with open(sys.argv[1], "rb") as handle:
             for key in keys:
                 eccodes.codes_get(h, key)
             level_type, param = eccodes.codes_get(h, "typeOfLevel"), eccodes.codes_get(h, "paramId")
-            if level_type == "isobaricInhPa" and param in wanted:
-                for key in grid_keys:
+            if level_type in ("isobaricInhPa", "isobaricInPa") and param in wanted:
+                grid_type = eccodes.codes_get(h, "gridType")
+                for key in level_keys:
                     eccodes.codes_get(h, key)
-                n = int(eccodes.codes_get(h, "Ni")) * int(eccodes.codes_get(h, "Nj"))
-                for key in ("latitudes", "longitudes", "values"):
-                    size = eccodes.codes_get_double_array(h, key).size
-                    if size != n:
-                        raise ValueError(f"{size} {key} for a {n}-point grid")
+                values = eccodes.codes_get_double_array(h, "values")
+                if grid_type in ("regular_ll", "regular_gg", "reduced_gg"):
+                    n = int(eccodes.codes_get(h, "numberOfDataPoints"))
+                    if grid_type != "reduced_gg":
+                        for key in grid_keys:
+                            eccodes.codes_get(h, key)
+                        if int(eccodes.codes_get(h, "Ni")) * int(eccodes.codes_get(h, "Nj")) != n:
+                            raise ValueError(f"{n} points for a Ni x Nj grid")
+                    else:
+                        if int(sum(eccodes.codes_get_array(h, "pl"))) != n:
+                            raise ValueError(f"{n} points for the rows' pl")
+                    for key, size in (("values", values.size), ("latitudes", None), ("longitudes", None)):
+                        if size is None:
+                            size = eccodes.codes_get_double_array(h, key).size
+                        if size != n:
+                            raise ValueError(f"{size} {key} for a {n}-point grid")
         except Exception as exc:
             print(f"{k}\\t{type(exc).__name__}: {exc}".splitlines()[0])
             sys.exit(3)
@@ -408,47 +446,6 @@ def _grib_check_messages(path: PathType) -> None:
         raise InputError(f"corrupted GRIB message {number} ({detail})", path)
     how = f"signal {-child.returncode}" if child.returncode < 0 else f"status {child.returncode}"
     raise InputError(f"corrupted GRIB: the ecCodes decoder crashed on it ({how})", path)
-
-
-def _grib_geometry(path: PathType) -> tuple[int, np.ndarray | None, np.ndarray | None]:
-    """Edition and, for a regular lat-lon grid, the latitudes/longitudes in scan order.
-
-    cfgrib takes longitudes from ecCodes' ``distinctLongitudes``, which ecCodes >= 2.27
-    returns sorted: wrong for a grid across the 0 meridian in 0..360 (first 350, last 10).
-    The coordinates are rebuilt here from the first isobaric message.
-    """
-    import eccodes
-
-    edition = 0
-    with open(path, "rb") as handle:
-        while True:
-            h = eccodes.codes_grib_new_from_file(handle)
-            if h is None:
-                break
-            try:
-                edition = edition or int(eccodes.codes_get(h, "edition"))
-                if eccodes.codes_get(h, "typeOfLevel") != "isobaricInhPa":
-                    continue
-                if eccodes.codes_get(h, "gridType") != "regular_ll":
-                    raise InputError(
-                        f"grid type {eccodes.codes_get(h, 'gridType')!r} not supported (regular_ll only)",
-                        path,
-                        "gridType",
-                    )
-                ni = int(eccodes.codes_get(h, "Ni"))
-                lats = np.asarray(eccodes.codes_get_double_array(h, "latitudes"))
-                lons = np.asarray(eccodes.codes_get_double_array(h, "longitudes"))
-                if eccodes.codes_get(h, "jPointsAreConsecutive"):
-                    raise InputError(
-                        "column-major scanning (jPointsAreConsecutive=1) not supported",
-                        path,
-                        "jPointsAreConsecutive",
-                    )
-                # GRIB stores micro-degrees (GRIB1: milli-degrees): round off ecCodes' float noise
-                return edition, np.round(lats[::ni], 6), np.round(lons[:ni], 6)
-            finally:
-                eccodes.codes_release(h)
-    return edition, None, None
 
 
 Region = tuple[float, float, float, float]
@@ -495,83 +492,450 @@ def _crop(ds: xr.Dataset, region: Region | None, path: PathType) -> xr.Dataset:
     return ds.isel(sel) if sel else ds
 
 
-def _read_grib(path: PathType, region: Region | None = None) -> tuple[xr.Dataset, str]:
-    import cfgrib
+# ---------------------------------------------------------------------------------------
+# GRIB through ecCodes, message by message (crop on read, ensembles, Gaussian grids)
+# ---------------------------------------------------------------------------------------
+#: Level types read as pressure levels, with the factor to hPa.
+_PRESSURE_LEVEL_TYPES = {"isobaricInhPa": 1.0, "isobaricInPa": 0.01}
+#: Grid types read (regular_ll / regular_gg: rows x columns; reduced_gg: rows of their own length).
+_GRID_TYPES = ("regular_ll", "regular_gg", "reduced_gg")
+#: What to ask for instead of a grid type or level type that is not read.
+_ASK_GRID = "ask MARS for grid=0.25/0.25 (CDS: 'grid': [0.25, 0.25]) to get a regular lat-lon grid"
+_ASK_LEVELS = (
+    "ask MARS for levtype=pl with levelist=1000/925/.../1 (CDS: the 'reanalysis-era5-pressure-levels' "
+    "dataset) to get pressure levels"
+)
+_HEADER_KEYS = ("paramId", "shortName", "typeOfLevel", "level", "gridType", "dataType")
+Member = int | str | None
+
+
+def _grib_headers(path: PathType) -> list[dict[str, Any]]:
+    """One dict of header keys per message (no values decoded), with its file offset."""
+    import eccodes
+
+    headers: list[dict[str, Any]] = []
+    with open(path, "rb") as handle:
+        while True:
+            h = eccodes.codes_grib_new_from_file(handle, headers_only=True)
+            if h is None:
+                break
+            try:
+                d: dict[str, Any] = {}
+                for key in _HEADER_KEYS:
+                    d[key] = eccodes.codes_get(h, key) if eccodes.codes_is_defined(h, key) else None
+                defined = eccodes.codes_is_defined(h, "number")
+                d["number"] = int(eccodes.codes_get(h, "number")) if defined else 0
+                d["offset"] = int(eccodes.codes_get(h, "offset"))
+                d["edition"] = int(eccodes.codes_get(h, "edition"))
+                for key in ("validityDate", "validityTime", "dataDate", "dataTime"):
+                    d[key] = int(eccodes.codes_get(h, key))
+                headers.append(d)
+            finally:
+                eccodes.codes_release(h)
+    return headers
+
+
+def grib_inventory(headers: Sequence[dict[str, Any]]) -> str:
+    """What a GRIB file holds, in one line: variables per level type (and level count)."""
+    by_type: dict[str, dict[str, set[Any]]] = {}
+    for d in headers:
+        by_type.setdefault(str(d["typeOfLevel"]), {}).setdefault(str(d["shortName"]), set()).add(d["level"])
+    parts = []
+    for level_type, names in sorted(by_type.items()):
+        levels = set().union(*names.values())
+        parts.append(f"{', '.join(sorted(names))} on {level_type} ({len(levels)} levels)")
+    grids = sorted({str(d["gridType"]) for d in headers})
+    return "; ".join(parts) + f"; grid {', '.join(grids)}"
+
+
+def _grib_valid_time(d: dict[str, Any]) -> np.datetime64:
+    date, time = int(d["validityDate"]), int(d["validityTime"])
+    day = f"{date // 10000:04d}-{date // 100 % 100:02d}-{date % 100:02d}"
+    return np.datetime64(f"{day}T{time // 100:02d}:{time % 100:02d}", "ns")
+
+
+def _grib_select(
+    headers: list[dict[str, Any]], path: PathType, member: Member
+) -> tuple[list[dict[str, Any]], list[int], str]:
+    """The u, v, t, z/gh pressure-level messages to read, the members used and how they combine.
+
+    Returns ``(messages, members, how)``, ``how`` one of ``"one"``, ``"mean"``, ``"spread"``.
+    """
+    holds = grib_inventory(headers)
+    wanted = [d for d in headers if GRIB_PARAM_IDS.get(int(d["paramId"] or 0)) is not None]
+    on_pl = [d for d in wanted if d["typeOfLevel"] in _PRESSURE_LEVEL_TYPES]
+    if not on_pl:
+        ml_types = ("hybrid", "generalVertical", "hybridPressure")
+        model_levels = [d for d in wanted if d["typeOfLevel"] in ml_types]
+        if model_levels:
+            raise InputError(
+                f"u, v, t are on model levels (typeOfLevel={model_levels[0]['typeOfLevel']}, levtype=ml), "
+                f"not pressure levels; {_ASK_LEVELS}; the file holds {holds}",
+                path,
+                "typeOfLevel",
+            )
+        raise InputError(
+            f"none of u, v, t, z, gh on pressure levels (isobaricInhPa); the file holds {holds}", path, "u"
+        )
+    grids = sorted({str(d["gridType"]) for d in on_pl})
+    for grid_type in grids:
+        if grid_type == "sh":
+            raise InputError(
+                f"spectral fields (gridType=sh, spherical harmonics) are not read; {_ASK_GRID}; "
+                f"the file holds {holds}",
+                path,
+                "gridType",
+            )
+        if grid_type not in _GRID_TYPES:
+            raise InputError(
+                f"grid type {grid_type!r} is not read (regular_ll, regular_gg, reduced_gg); {_ASK_GRID}; "
+                f"the file holds {holds}",
+                path,
+                "gridType",
+            )
+    if len(grids) > 1:
+        raise InputError(f"u, v, t, z on several grid types ({', '.join(grids)})", path, "gridType")
+    # ensembles: control (cf) and perturbed (pf) members; ensemble-mean (em) / spread (es)
+    # products are used only when the file has no members
+    kinds = {str(d["dataType"]) for d in on_pl}
+    if kinds & {"cf", "pf"}:
+        on_pl = [d for d in on_pl if d["dataType"] in ("cf", "pf")]
+    elif "em" in kinds:
+        on_pl = [d for d in on_pl if d["dataType"] == "em"]
+    else:
+        on_pl = [d for d in on_pl if d["dataType"] not in ("es", "ep")]
+    if not on_pl:
+        raise InputError(f"only ensemble statistics (dataType es/ep), no field; the file holds {holds}", path)
+    members = sorted({int(d["number"]) for d in on_pl})
+    how = "one"
+    if member is None or member == "mean":
+        how = "mean" if len(members) > 1 else "one"
+        if member is None and len(members) > 1:
+            msg = (
+                f"{path}: {len(members)} ensemble members ({members[0]}..{members[-1]}); using their mean "
+                "(choose with --member N|mean|spread)"
+            )
+            log.warning(msg)
+            warnings.warn(msg, UserWarning, stacklevel=4)
+    elif member == "spread":
+        if len(members) < 2:
+            raise InputError(
+                f"--member spread needs an ensemble, the file holds {len(members)} member ({members[0]})",
+                path,
+                "number",
+            )
+        how = "spread"
+    else:
+        try:
+            n = int(member)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"member must be a number, 'mean' or 'spread', got {member!r}", path, "number"
+            ) from None
+        if n not in members:
+            raise InputError(
+                f"no ensemble member {n}; the file holds members {', '.join(map(str, members))}",
+                path,
+                "number",
+            )
+        on_pl = [d for d in on_pl if int(d["number"]) == n]
+        members = [n]
+    return on_pl, members, how
+
+
+def _row_window(lons: np.ndarray, lon_min: float, width: float, step: float) -> np.ndarray:
+    """Indices of a row's longitudes within ``[lon_min - step, lon_min + width + step]`` on the circle."""
+    return np.flatnonzero(np.mod(lons - (lon_min - step), 360.0) <= width + 2.0 * step)
+
+
+class _GribGeometry:
+    """Where each decoded message's values go: a crop of a regular or reduced grid.
+
+    ``take(values)`` returns the cropped ``(latitude, longitude)`` array; for a reduced
+    Gaussian grid each row is interpolated (linear, periodic) at the union of the rows'
+    longitudes inside the crop, which keeps every grid value and makes the bilinear
+    interpolation of :class:`GridForecastField` the row-wise linear one of the reduced grid.
+    """
+
+    def __init__(self, h: Any, path: PathType, region: Region | None) -> None:
+        import eccodes
+
+        self.grid_type = str(eccodes.codes_get(h, "gridType"))
+        self.npoints = int(eccodes.codes_get(h, "numberOfDataPoints"))
+        lats = np.asarray(eccodes.codes_get_double_array(h, "latitudes"))
+        lons = np.asarray(eccodes.codes_get_double_array(h, "longitudes"))
+        if self.grid_type == "reduced_gg":
+            self._init_reduced(h, lats, lons, region, path)
+            return
+        ni, nj = int(eccodes.codes_get(h, "Ni")), int(eccodes.codes_get(h, "Nj"))
+        if ni * nj != self.npoints:
+            raise InputError(f"{self.npoints} points for a {nj} x {ni} grid", path, "numberOfDataPoints")
+        if eccodes.codes_get(h, "jPointsAreConsecutive"):
+            raise InputError(
+                "column-major scanning (jPointsAreConsecutive=1) not supported", path, "jPointsAreConsecutive"
+            )
+        # GRIB stores micro-degrees (GRIB1: milli-degrees): round off ecCodes' float noise
+        row_lat = np.round(lats[::ni], 6)
+        col_lon = np.round(lons[:ni], 6)
+        self.ni, self.nj = ni, nj
+        self.rows = np.arange(nj)
+        self.cols = np.arange(ni)
+        if region is not None:
+            lat_min, lat_max, lon_min, lon_max = (float(x) for x in region)
+            if nj > 1:
+                step = float(np.max(np.abs(np.diff(row_lat)))) * 1.0001
+                self.rows = np.flatnonzero((row_lat >= lat_min - step) & (row_lat <= lat_max + step))
+            if ni > 1:
+                step = float(np.median(np.abs(np.diff(np.sort(np.mod(col_lon, 360.0)))))) * 1.0001
+                width = (lon_max - lon_min) % 360.0 if lon_max - lon_min < 360.0 else 360.0
+                self.cols = _row_window(col_lon, lon_min, width, step)
+            if self.rows.size == 0 or self.cols.size == 0:
+                raise InputError(
+                    f"the region lat {lat_min:g}..{lat_max:g}, lon {lon_min:g}..{lon_max:g} is outside the "
+                    f"file's grid (lat {row_lat.min():g}..{row_lat.max():g}, lon {col_lon.min():g}.."
+                    f"{col_lon.max():g})",
+                    path,
+                    "latitude" if self.rows.size == 0 else "longitude",
+                )
+        self.latitude = row_lat[self.rows]
+        self.longitude = col_lon[self.cols]
+        self._rows_slice = slice(int(self.rows[0]), int(self.rows[-1]) + 1)
+        self._rows_contiguous = bool(np.all(np.diff(self.rows) == 1))
+
+    def _init_reduced(
+        self, h: Any, lats: np.ndarray, lons: np.ndarray, region: Region | None, path: PathType
+    ) -> None:
+        import eccodes
+
+        pl = np.asarray(eccodes.codes_get_array(h, "pl"), dtype=np.int64)
+        pl = pl[pl > 0]
+        if int(pl.sum()) != self.npoints:
+            raise InputError(f"{self.npoints} points for rows of {int(pl.sum())}", path, "pl")
+        starts = np.concatenate([[0], np.cumsum(pl)[:-1]])
+        row_lat = np.round(lats[starts], 6)
+        rows = np.arange(pl.size)
+        lon_min, width = 0.0, 360.0
+        if region is not None:
+            lat_min, lat_max, lon_min, lon_max = (float(x) for x in region)
+            step = float(np.max(np.abs(np.diff(row_lat)))) * 1.0001 if pl.size > 1 else 0.0
+            rows = np.flatnonzero((row_lat >= lat_min - step) & (row_lat <= lat_max + step))
+            width = (lon_max - lon_min) % 360.0 if lon_max - lon_min < 360.0 else 360.0
+            if rows.size == 0:
+                raise InputError(
+                    f"the region lat {lat_min:g}..{lat_max:g} is outside the file's rows "
+                    f"{row_lat.min():g}..{row_lat.max():g}",
+                    path,
+                    "latitude",
+                )
+        self._row_index = []
+        union: list[np.ndarray] = []
+        global_lon = width >= 360.0
+        for j in rows:
+            row_lons = np.mod(lons[starts[j] : starts[j] + pl[j]], 360.0)
+            self._row_index.append((int(starts[j]), int(pl[j]), row_lons))
+            step = 360.0 / pl[j] * 1.0001
+            keep = np.arange(row_lons.size) if global_lon else _row_window(row_lons, lon_min, width, step)
+            union.append(row_lons[keep])
+        nodes = np.unique(np.round(np.concatenate(union), 9))
+        if global_lon and nodes.size > 4 * int(pl.max()):
+            # a whole reduced grid: the union of every row's longitudes is too large; use the
+            # finest row's spacing (rows are then interpolated, not kept exactly)
+            nodes = np.arange(int(pl.max())) * (360.0 / int(pl.max()))
+            log.info("%s: reduced Gaussian grid put on %d longitudes per row", path, nodes.size)
+        if not global_lon:  # a contiguous axis from the crop's western edge
+            west = lon_min - 360.0 / float(pl.min()) * 1.0001
+            nodes = np.unique(np.round(west + np.mod(nodes - west, 360.0), 9))
+        self.latitude = row_lat[rows]
+        self.longitude = nodes
+        self.ni, self.nj = int(pl.max()), int(pl.size)
+
+    def take(self, values: np.ndarray) -> np.ndarray:
+        if self.grid_type == "reduced_gg":
+            out = np.empty((len(self._row_index), self.longitude.size))
+            for r, (start, count, row_lons) in enumerate(self._row_index):
+                out[r] = np.interp(np.mod(self.longitude, 360.0), row_lons, values[start : start + count],
+                                   period=360.0)
+            return out
+        grid = values.reshape(self.nj, self.ni)
+        rows = grid[self._rows_slice] if self._rows_contiguous else grid[self.rows]
+        return np.ascontiguousarray(rows[:, self.cols] if self.cols.size < self.ni else rows)
+
+
+def _time_window_index(times: np.ndarray, window: tuple[np.datetime64, np.datetime64] | None) -> slice:
+    """The valid times bracketing ``window`` (the last at or before its start to the first at or
+    after its end; at least two when the file has two)."""
+    if window is None or times.size <= 1:
+        return slice(0, times.size)
+    t0, t1 = (np.asarray(x).astype("datetime64[ns]") for x in window)
+    i0 = int(np.searchsorted(times, t0, side="right")) - 1
+    i1 = int(np.searchsorted(times, t1, side="left"))
+    i0 = min(max(i0, 0), times.size - 1)
+    i1 = min(max(i1, i0), times.size - 1)
+    if i1 == i0:
+        i1, i0 = (i0 + 1, i0) if i0 + 1 < times.size else (i0, i0 - 1)
+    return slice(i0, i1 + 1)
+
+
+_GRIB_UNITS = {"u": "m s**-1", "v": "m s**-1", "t": "K", "z": "m**2 s**-2", "gh": "gpm"}
+
+
+def _read_grib(
+    path: PathType,
+    region: Region | None = None,
+    time_window: tuple[np.datetime64, np.datetime64] | None = None,
+    member: Member = None,
+) -> tuple[xr.Dataset, str, xr.Dataset | None]:
+    """Read the isobaric u, v, t, z/gh messages of a GRIB file, cropped as they are decoded.
+
+    One message is decoded at a time and only its cropped part is kept, so the peak
+    memory is the cropped grid plus one message, whatever the file's size. Returns the
+    grid (provider names, for :func:`canonical_grid`), the format and, with
+    ``member="spread"``, the ensemble standard deviation of ``u`` and ``v``.
+    """
+    import eccodes
 
     _grib_check_messages(path)
     try:
-        edition, lats, lons = _grib_geometry(path)
+        headers = _grib_headers(path)
     except InputError:
         raise
     except Exception as exc:
         raise InputError(f"corrupted or unreadable GRIB ({_one_line(exc)})", path) from None
-    if lats is None or lons is None:
-        raise InputError("no isobaric (isobaricInhPa) GRIB messages", path, "typeOfLevel")
-
-    def open_params(param_ids: list[int]) -> xr.Dataset:
-        return xr.open_dataset(
+    if not headers:
+        raise InputError("no GRIB messages", path)
+    holds = grib_inventory(headers)
+    selected, members, how = _grib_select(headers, path, member)
+    for d in selected:
+        d["var"] = GRIB_PARAM_IDS[int(d["paramId"])]
+        d["hpa"] = float(d["level"]) * _PRESSURE_LEVEL_TYPES[str(d["typeOfLevel"])]
+        d["valid_time"] = _grib_valid_time(d)
+        d["run"] = int(d["dataDate"]) * 10000 + int(d["dataTime"])
+    present = {d["var"] for d in selected}
+    for name in ("u", "v", "t"):
+        if name not in present:
+            raise InputError(f"{name} missing on pressure levels; the file holds {holds}", path, name)
+    geo = "z" if "z" in present else ("gh" if "gh" in present else None)
+    used = ["u", "v", "t"] + ([geo] if geo else [])
+    # the latest run of each valid time
+    latest: dict[Any, int] = {}
+    for d in selected:
+        latest[d["valid_time"]] = max(latest.get(d["valid_time"], d["run"]), d["run"])
+    n_all = len(selected)
+    selected = [d for d in selected if d["run"] == latest[d["valid_time"]] and d["var"] in used]
+    if len(selected) < n_all:
+        log.info("%s: older runs of the same valid times (or unused variables) skipped", path)
+    times = np.array(sorted(latest), dtype="datetime64[ns]")
+    times = times[_time_window_index(times, time_window)]
+    level_sets = [{d["hpa"] for d in selected if d["var"] == name} for name in used]
+    levels = np.array(sorted(set.intersection(*level_sets), reverse=True), dtype=float)
+    if levels.size < max(len(s) for s in level_sets):
+        log.info("%s: variables on different levels; the %d common levels are used", path, levels.size)
+    if levels.size < 2:
+        raise InputError(
+            f"fewer than 2 pressure levels common to {', '.join(used)}; the file holds {holds}",
             path,
-            engine="cfgrib",
-            backend_kwargs={
-                "indexpath": "",  # no .idx beside the user's file
-                "filter_by_keys": {"typeOfLevel": "isobaricInhPa", "paramId": param_ids},
-                "errors": "raise",
-            },
-            values_dtype=np.dtype("float64"),
+            "pressure_level",
         )
-
+    t_index = {t: i for i, t in enumerate(times)}
+    k_index = {p: k for k, p in enumerate(levels)}
+    selected = [d for d in selected if d["valid_time"] in t_index and d["hpa"] in k_index]
+    selected.sort(key=lambda d: d["offset"])
+    n_members = len(members)
+    geometry: _GribGeometry | None = None
+    sums: dict[str, np.ndarray] = {}
+    squares: dict[str, np.ndarray] = {}
+    counts = {name: np.zeros((times.size, levels.size), dtype=np.int64) for name in used}
+    seen: set[tuple[Any, ...]] = set()
     try:
-        # only u, v, t, z/gh are read (ECMWF files also carry r, q, w, vo, d...)
-        try:
-            datasets = [open_params(sorted(GRIB_PARAM_IDS))]
-        except cfgrib.dataset.DatasetBuildError:  # variables on different levels or steps
-            datasets = []
-            for pid in sorted(GRIB_PARAM_IDS):
-                try:
-                    datasets.append(open_params([pid]))
-                except cfgrib.dataset.DatasetBuildError:
-                    raise
-                except Exception:  # parameter absent
+        with open(path, "rb") as handle:
+            for d in selected:
+                key = (d["var"], d["valid_time"], d["hpa"], d["number"])
+                if key in seen:  # the same field twice (e.g. gh and z both absent: none)
                     continue
-        loaded = []
-        for d in datasets:
-            if d.data_vars:
-                if d.sizes.get("latitude") == lats.size and d.sizes.get("longitude") == lons.size:
-                    d = d.assign_coords(latitude=lats, longitude=lons)
-                loaded.append(_crop(d, region, path).load())
-            d.close()
+                seen.add(key)
+                handle.seek(d["offset"])
+                h = eccodes.codes_grib_new_from_file(handle)
+                try:
+                    if geometry is None:
+                        geometry = _GribGeometry(h, path, region)
+                        shape = (times.size, levels.size, geometry.latitude.size, geometry.longitude.size)
+                        sums = {name: np.zeros(shape) for name in used}
+                        if how == "spread":
+                            squares = {name: np.zeros(shape) for name in ("u", "v")}
+                    elif (
+                        str(eccodes.codes_get(h, "gridType")) != geometry.grid_type
+                        or int(eccodes.codes_get(h, "numberOfDataPoints")) != geometry.npoints
+                    ):
+                        raise InputError(
+                            f"{d['shortName']} at {d['hpa']:g} hPa is on another grid than the first field",
+                            path,
+                            "gridType",
+                        )
+                    values = np.asarray(eccodes.codes_get_values(h), dtype=float)
+                    if eccodes.codes_get(h, "bitmapPresent"):
+                        values[values == eccodes.codes_get_double(h, "missingValue")] = np.nan
+                finally:
+                    eccodes.codes_release(h)
+                part = geometry.take(values)
+                it, ik = t_index[d["valid_time"]], k_index[d["hpa"]]
+                sums[d["var"]][it, ik] += part
+                if d["var"] in squares:
+                    squares[d["var"]][it, ik] += part * part
+                counts[d["var"]][it, ik] += 1
     except InputError:
         raise
     except Exception as exc:
         raise InputError(f"corrupted or unreadable GRIB ({_one_line(exc)})", path) from None
-    if not loaded:
-        raise InputError("none of u, v, t, z, gh on isobaric levels", path, "u")
-    if len(loaded) == 1:
-        merged = loaded[0]
-    else:
-        merged = _merge_partial(loaded, path)
-    return merged, f"grib{edition}"
+    assert geometry is not None
+    for name in used:
+        bad = np.argwhere(counts[name] != n_members)
+        if bad.size:
+            it, ik = bad[0]
+            raise InputError(
+                f"{name} at {levels[ik]:g} hPa, {str(times[it])[:16]}Z: {counts[name][it, ik]} of "
+                f"{n_members} member(s) in the file",
+                path,
+                name,
+            )
+    dims = ("valid_time", "pressure_level", "latitude", "longitude")
+    coords = {
+        "valid_time": times,
+        "pressure_level": ("pressure_level", levels, {"units": "hPa"}),
+        "latitude": ("latitude", geometry.latitude, {"units": "degrees_north"}),
+        "longitude": ("longitude", geometry.longitude, {"units": "degrees_east"}),
+    }
+    data = {}
+    for name in used:
+        pid = _GRIB_SHORT_NAMES[name][0]
+        data[name] = (dims, sums[name] / n_members, {"units": _GRIB_UNITS[name], "GRIB_paramId": pid})
+    ds = xr.Dataset(data, coords=coords)
+    ds.attrs["grib_members"] = n_members
+    ds.attrs["grib_grid_type"] = geometry.grid_type
+    spread = None
+    if how == "spread":
+        var = {n: (squares[n] - sums[n] ** 2 / n_members) / (n_members - 1) for n in ("u", "v")}
+        spread = xr.Dataset(
+            {f"{n}_spread": (dims, np.sqrt(np.maximum(var[n], 0.0)), {"units": "m s**-1"}) for n in var},
+            coords=coords,
+        )
+    edition = int(selected[0]["edition"]) if selected else int(headers[0]["edition"])
+    return ds, f"grib{edition}", spread
 
 
-def _merge_partial(datasets: Sequence[xr.Dataset], path: PathType) -> xr.Dataset:
-    """Merge cfgrib's separate hypercubes variable by variable on their common coordinates."""
-    parts: dict[str, xr.DataArray] = {}
-    for d in datasets:
-        d = _normalise_time(d, path) if "valid_time" not in d.dims else d
-        for name in d.data_vars:
-            if name not in parts:
-                parts[str(name)] = d[name]
-    try:
-        arrays = xr.align(*parts.values(), join="inner")
-    except Exception as exc:
-        raise InputError(f"GRIB variables on incompatible grids ({_one_line(exc)})", path) from None
-    return xr.Dataset({a.name: a for a in arrays})
-
-
-def _read_netcdf(path: PathType, region: Region | None = None) -> tuple[xr.Dataset, str]:
+def _read_netcdf(
+    path: PathType,
+    region: Region | None = None,
+    time_window: tuple[np.datetime64, np.datetime64] | None = None,
+) -> tuple[xr.Dataset, str]:
     try:
         with xr.open_dataset(path, decode_timedelta=False) as d:
-            ds = _crop(d, region, path).load()
+            d = _crop(d, region, path)
+            tname = _find_coord(d, "valid_time")
+            if time_window is not None and tname is not None and tname in d.dims and d[tname].ndim == 1:
+                times = np.asarray(d[tname].values).astype("datetime64[ns]")
+                if times.size > 1 and np.all(np.diff(times) > np.timedelta64(0, "ns")):
+                    d = d.isel({tname: _time_window_index(times, time_window)})
+            ds = d.load()
     except InputError:
         raise
     except Exception as exc:
@@ -580,30 +944,142 @@ def _read_netcdf(path: PathType, region: Region | None = None) -> tuple[xr.Datas
     return ds, layout
 
 
-def read_forecast_grid(path: PathType, *, region: Region | None = None) -> xr.Dataset:
+#: Margin around a flight's extent when the forecast is cropped to it, deg.
+CROP_MARGIN_DEG = 0.5
+
+
+@dataclass(frozen=True)
+class FlightExtent:
+    """Where and when a flight is: what a forecast must cover for it.
+
+    ``lat_min..lat_max``, ``lon_min..lon_max`` (deg; ``lon_min`` may exceed ``lon_max``
+    across the antimeridian: the extent runs east from ``lon_min``), ``alt_min..alt_max``
+    (m, geometric) and ``time_start..time_end`` (UTC ``datetime64[ns]``).
+    """
+
+    lat_min: float
+    lat_max: float
+    lon_min: float
+    lon_max: float
+    alt_min: float
+    alt_max: float
+    time_start: np.datetime64
+    time_end: np.datetime64
+
+    def region(self, margin_deg: float = CROP_MARGIN_DEG) -> Region:
+        """``(lat_min, lat_max, lon_min, lon_max)`` widened by ``margin_deg`` (latitudes clipped at +/-90)."""
+        width = (self.lon_max - self.lon_min) % 360.0
+        polar = self.lat_max + margin_deg >= 90.0 or self.lat_min - margin_deg <= -90.0
+        if width + 2 * margin_deg >= 360.0 or polar:
+            lon_min, lon_max = 0.0, 360.0  # near a pole or all round: every longitude
+        else:
+            lon_min = self.lon_min - margin_deg
+            lon_max = lon_min + width + 2 * margin_deg
+        return (
+            max(self.lat_min - margin_deg, -90.0),
+            min(self.lat_max + margin_deg, 90.0),
+            lon_min,
+            lon_max,
+        )
+
+    @property
+    def time_window(self) -> tuple[np.datetime64, np.datetime64]:
+        return (self.time_start, self.time_end)
+
+
+def flight_extent(flight: Any) -> FlightExtent:
+    """The extent of a flight log (``lat``, ``lon``, ``alt`` and ``time`` with ``time_origin``),
+    or of a ``(time_utc, lat, lon, alt)`` tuple of arrays."""
+    if isinstance(flight, tuple):
+        t, lat, lon, alt = (np.asarray(x) for x in flight)
+        times = np.asarray(t).astype("datetime64[ns]")
+    else:
+        lat = np.asarray(flight["lat"].values, dtype=float)
+        lon = np.asarray(flight["lon"].values, dtype=float)
+        alt = np.asarray(flight["alt"].values, dtype=float)
+        tv = np.asarray(flight["time"].values)
+        if tv.dtype.kind == "M":
+            times = tv.astype("datetime64[ns]")
+        else:
+            origin_text = flight.attrs.get("time_origin", "1970-01-01T00:00:00Z")
+            origin = _utc_seconds(origin_text).astype("datetime64[ns]")
+            times = origin + np.round(tv.astype(float) * 1e9).astype("timedelta64[ns]")
+    ok = np.isfinite(lat) & np.isfinite(lon)
+    if not np.any(ok):
+        raise InputError("no finite position in the flight", field="lat")
+    lat, lon = lat[ok], np.mod(lon[ok], 360.0)
+    s = np.sort(lon)
+    gaps = np.diff(np.append(s, s[0] + 360.0))
+    i = int(np.argmax(gaps))  # the extent starts after the largest gap on the circle
+    lon_min = float(s[(i + 1) % s.size])
+    lon_max = float(s[i])
+    if lon_min > 180.0:
+        lon_min -= 360.0
+    lon_max = lon_min + (lon_max - lon_min) % 360.0
+    alt_ok = alt[np.isfinite(alt)]
+    return FlightExtent(
+        float(lat.min()),
+        float(lat.max()),
+        lon_min,
+        lon_max,
+        float(alt_ok.min()) if alt_ok.size else 0.0,
+        float(alt_ok.max()) if alt_ok.size else 0.0,
+        times.min(),
+        times.max(),
+    )
+
+
+def read_forecast_grid(
+    path: PathType,
+    *,
+    region: Region | None = None,
+    time_window: tuple[Any, Any] | None = None,
+    member: Member = None,
+) -> xr.Dataset:
     """Read a GRIB, NetCDF or sounding file into the canonical grid.
 
     ``region = (lat_min, lat_max, lon_min, lon_max)`` (deg) reads only the grid cells
-    covering it (plus one cell of margin), before the data are loaded: use it with large
-    (e.g. global) files. ``attrs`` of the result: ``source``, ``format`` (``grib2``,
-    ``grib1``, ``era5-cds``, ``era5-legacy``, ``sounding``), ``variables`` (which file
-    variables were used).
+    covering it (plus one cell of margin), and ``time_window = (start, end)`` only the
+    valid times bracketing it, before the data are loaded: GRIB is decoded one message
+    at a time and cropped at once, NetCDF is cropped lazily; use them with large (e.g.
+    global) files. ``member`` (GRIB ensembles): ``None`` (the members' mean, with a
+    warning when there are several), a member number, ``"mean"``, or ``"spread"`` (the
+    mean, plus ``u_spread`` / ``v_spread``, the members' standard deviation).
+    ``attrs`` of the result: ``source``, ``format`` (``grib2``, ``grib1``, ``era5-cds``,
+    ``era5-legacy``, ``sounding``), ``variables`` (which file variables were used).
     """
+    window: tuple[np.datetime64, np.datetime64] | None = None
+    if time_window is not None:
+        start, end = (_utc_seconds(x).astype("datetime64[ns]") for x in time_window)
+        window = (start, end)
     fmt = detect_format(path)
+    spread = None
     if fmt == "grib":
-        raw, kind = _read_grib(path, region)
+        raw, kind, spread = _read_grib(path, region, window, member)
     elif fmt == "netcdf":
-        raw, kind = _read_netcdf(path, region)
+        raw, kind = _read_netcdf(path, region, window)
     else:
         from vairdata.io.sounding import read_sounding
 
         grid = read_sounding(path)
         grid.attrs["format"] = "sounding"
         return grid
+    if fmt != "grib" and member not in (None, "mean"):
+        raise InputError("--member is for ensemble GRIB files", path, "member")
     if not raw.data_vars:
         raise InputError("contains no variables", path)
+    members = raw.attrs.get("grib_members")
     grid = canonical_grid(raw, path)
     grid.attrs["format"] = kind
+    if members is not None:
+        grid.attrs["members"] = int(members)
+        grid.attrs["grid_type"] = str(raw.attrs.get("grib_grid_type"))
+    if spread is not None:
+        sp = spread.assign_coords(
+            pressure_level=grid["pressure_level"].values, valid_time=grid["valid_time"].values
+        )
+        for name in ("u_spread", "v_spread"):
+            grid[name] = sp[name].transpose(*grid["u"].dims)
     return grid
 
 
@@ -614,6 +1090,9 @@ def open_forecast(
     vertical_margin_m: float = DEFAULT_VERTICAL_MARGIN_M,
     wind_error_model: Any = None,
     region: Region | None = None,
+    time_window: tuple[Any, Any] | None = None,
+    member: Member = None,
+    crop_to: Any = None,
 ) -> ForecastField:
     """Open a forecast to sample along a trajectory (the virtual sensor of Eq. 18).
 
@@ -631,11 +1110,23 @@ def open_forecast(
         Extrapolation allowed below the lowest / above the highest level, m.
     wind_error_model
         A :class:`~vairdata.atmosphere.forecast_error.GaussMarkovWindError` for this
-        forecast, if known; ``None`` leaves the filter's default.
+        forecast, if known; ``None`` leaves the filter's default (or, with
+        ``member="spread"``, the ensemble's spread along the flight).
     region
         ``(lat_min, lat_max, lon_min, lon_max)``, deg: read only the grid cells covering
         it (one cell of margin). Use it with large files (a global 0.25 deg GRIB takes
         ~430 MB per valid time in memory); e.g. the trajectory's extent.
+    time_window
+        ``(start, end)`` UTC: read only the valid times bracketing it.
+    member
+        GRIB ensembles: a member number, ``"mean"`` or ``"spread"`` (see
+        :func:`read_forecast_grid`). With ``"spread"`` and ``crop_to`` the wind-error
+        model's RMS (east, north) is the members' standard deviation, RMS along the
+        flight, with the filter's default altitude scale.
+    crop_to
+        A flight log (``lat``, ``lon``, ``alt``, ``time``) or ``(time_utc, lat, lon, alt)``:
+        sets ``region`` (its extent plus ``CROP_MARGIN_DEG``) and ``time_window``. The
+        interpolated values are those of the whole file.
 
     Raises
     ------
@@ -644,19 +1135,23 @@ def open_forecast(
     """
     if path is None or (isinstance(path, str) and path.lower() == "none" and not os.path.exists(path)):
         return StandardAtmosphereField()
+    extent = flight_extent(crop_to) if crop_to is not None else None
+    if extent is not None:
+        region = extent.region() if region is None else region
+        time_window = extent.time_window if time_window is None else time_window
     if isinstance(path, xr.Dataset):
         grid = canonical_grid(path, path.attrs.get("source"))
         source = path.attrs.get("source")
         kind = "grid"
     else:
-        grid = read_forecast_grid(path, region=region)
+        grid = read_forecast_grid(path, region=region, time_window=time_window, member=member)
         source = str(path)
         kind = grid.attrs["format"]
     metadata = {k: v for k, v in grid.attrs.items() if k not in ("source", "format")}
     if kind == "sounding":
         time_tolerance_s = np.inf if time_tolerance_s is None else time_tolerance_s
         metadata.update(valid_times=["any"], time_step_s=None, time_tolerance_s=None)
-    return GridForecastField.from_grid(
+    field = GridForecastField.from_grid(
         grid,
         source=source,
         kind=kind,
@@ -664,6 +1159,49 @@ def open_forecast(
         vertical_margin_m=vertical_margin_m,
         metadata=metadata,
         wind_error_model=wind_error_model,
+    )
+    if "u_spread" in grid:
+        spread_field = GridForecastField.from_grid(
+            grid.assign(u=grid["u_spread"], v=grid["v_spread"]),
+            source=source,
+            kind=kind,
+            time_tolerance_s=time_tolerance_s,
+            vertical_margin_m=vertical_margin_m,
+        )
+        field.metadata["spread_field"] = "u_spread, v_spread"
+        field.spread = spread_field  # type: ignore[attr-defined]
+        if wind_error_model is None and crop_to is not None:
+            field._wind_error_model = spread_wind_error_model(spread_field, crop_to)
+            field.metadata["wind_error_model"] = {
+                "sigma_east_m_s": field._wind_error_model.sigma_east,
+                "sigma_north_m_s": field._wind_error_model.sigma_north,
+                "from": "ensemble spread along the flight",
+            }
+    return field
+
+
+def spread_wind_error_model(spread_field: ForecastField, flight: Any) -> Any:
+    """Wind-error model whose RMS is the ensemble spread along ``flight`` (RMS of the
+    members' standard deviation of u and v), with the filter's default altitude scale."""
+    from vairdata.atmosphere.forecast_error import GaussMarkovWindError
+    from vairdata.estimation.config import FilterConfig
+
+    if isinstance(flight, tuple):
+        t, lat, lon, alt = flight
+        times = np.asarray(t).astype("datetime64[ns]")
+    else:
+        ext = flight_extent(flight)
+        tv = np.asarray(flight["time"].values)
+        times = (
+            tv.astype("datetime64[ns]")
+            if tv.dtype.kind == "M"
+            else ext.time_start + np.round((tv - tv.min()) * 1e9).astype("timedelta64[ns]")
+        )
+        lat, lon, alt = (np.asarray(flight[k].values, dtype=float) for k in ("lat", "lon", "alt"))
+    s = spread_field.sample(times, lat, lon, alt)
+    scale = FilterConfig().default_wind_scale_m
+    return GaussMarkovWindError(
+        float(np.sqrt(np.mean(s.wind_e**2))), float(np.sqrt(np.mean(s.wind_n**2))), scale, scale
     )
 
 
