@@ -23,6 +23,9 @@ log = logging.getLogger(__name__)
               help="Output NetCDF (contract 'Estimate').")
 @click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Filter settings (TOML; see docs/estimation.md).")
+@click.option("--member", default=None,
+              help="Ensemble GRIB: member number, 'mean' (default) or 'spread' (the mean, and the members' "
+              "spread along the flight as the wind-error RMS).")
 @click.option("--t0", default=None, help="UTC origin of the time column of a CSV/Parquet log (ISO 8601).")
 @click.option("--force", is_flag=True, help="Replace an existing output file.")
 def estimate(
@@ -34,6 +37,7 @@ def estimate(
     config_path: Path | None,
     t0: str | None,
     force: bool,
+    member: str | None = None,
 ) -> None:
     """Estimate alpha, beta, Mach, TAS (with 1-sigma) and the other air data of FLIGHT.
 
@@ -54,7 +58,10 @@ def estimate(
     config = FilterConfig.from_toml(config_path) if config_path is not None else FilterConfig()
     log_ds = read_flight_log(flight, t0=t0)
     log_ds.attrs.setdefault("source_path", str(flight))
-    field = open_forecast(None if forecast_path in (None, "none", "") else forecast_path)
+    # only the flight's region and time window are read (a global file stays in bounds)
+    member_arg = int(member) if member is not None and member.lstrip("-").isdigit() else member
+    field = open_forecast(None if forecast_path in (None, "none", "") else forecast_path, crop_to=log_ds,
+                          member=member_arg)
     veh = load_vehicle(vehicle)
     ds = run_estimate(log_ds, field, veh, method=method, config=config)
     ds.attrs["source_flight"] = str(flight)

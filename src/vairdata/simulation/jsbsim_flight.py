@@ -626,6 +626,11 @@ def fly(scenario: Any, weather: TrueWeather, launch_time: datetime) -> RawFlight
         for s in driven
     }
     wind_nodes = [pm.get_node(f"atmosphere/wind-{d}-fps", False) for d in ("north", "east", "down")]
+    # A forecast file's truth: JSBSim's temperature and pressure are set each step (one step
+    # ahead, like the wind) so that at the vehicle they are the file's (TrueWeather.atmosphere_at)
+    follows_file = weather.follows_file
+    delta_t_node = pm.get_node("atmosphere/delta-T", False)
+    p_sl_node = pm.get_node("atmosphere/P-sl-psf", False)
 
     guidance = Guidance(scenario["guidance"], dt, controls=tuple(driven), elevator_per_alpha=slope)
     max_steps = round(scenario["stop.max_time_s"] * rate)
@@ -701,6 +706,10 @@ def fly(scenario: Any, weather: TrueWeather, launch_time: datetime) -> RawFlight
         wind_next = (w_n + d_n + w_turb[0], w_e + d_e + w_turb[1], w_turb[2])
         for node, value in zip(wind_nodes, wind_next, strict=True):
             node.set_double_value(value / FT_TO_M)
+        if follows_file:
+            delta_t, p_sl = weather.atmosphere_at(hours, lat_next, lon_next, alt_next)
+            delta_t_node.set_double_value(delta_t / RANKINE_TO_K)
+            p_sl_node.set_double_value(p_sl / PSF_TO_PA)
         fc_wind[k + 1] = (w_n, w_e)
         err_wind[k + 1] = (d_n, d_e)
         turb_ned[k + 1] = w_turb

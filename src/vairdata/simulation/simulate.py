@@ -153,7 +153,10 @@ def simulate(scenario: Scenario | str, seed: int | None = None) -> SimulationRes
     tas_body = np.einsum("kij,kj->ki", C, v_ned - w_ned)
     tas, alpha, beta, mach = air_data_from_tas_body(tas_body, d["temperature"])
     turb_body = -np.einsum("kij,kj->ki", C, d["turbulence_ned"])
-    t_forecast = weather.sampler.temperature(d["alt"])
+    if weather.follows_file:  # the file's 4-D field along the trajectory
+        t_forecast = weather.sampler.along(d["t"], d["lat"], d["lon"], d["alt"]).temperature  # type: ignore[attr-defined]
+    else:
+        t_forecast = weather.sampler.temperature(d["alt"])
     truth_vals = dict(d)
     truth_vals.update(
         {

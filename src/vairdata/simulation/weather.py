@@ -253,6 +253,9 @@ class TrueWeather:
     turbulence_unit: FloatArray
     turbulence: dict[str, Any]
     source_file: Path | None = None
+    follows_file: bool = False
+    """The truth follows a user's forecast file (:class:`FieldSampler`): JSBSim's temperature
+    and pressure are set at every step (:meth:`atmosphere_at`)."""
 
     def __post_init__(self) -> None:
         self._profiles = (
@@ -261,6 +264,7 @@ class TrueWeather:
             self.turbulence_sigma(PROFILE_ALT_M).tolist(),
         )
         self._turbulence = self.turbulence_unit.tolist()
+        self._t_err = self.temperature_error.tolist()
 
     @staticmethod
     def _on_profile(values: list[float], alt_m: float) -> float:
@@ -273,6 +277,15 @@ class TrueWeather:
         """Gauss-Markov error (east, north) at a geometric altitude, m/s (linear on the profile)."""
         east, north, _sigma = self._profiles
         return self._on_profile(east, alt_m), self._on_profile(north, alt_m)
+
+    def atmosphere_at(self, hours: float, lat: float, lon: float, alt_m: float) -> tuple[float, float]:
+        """JSBSim's ``(delta-T [K], sea-level pressure [Pa])`` that make its temperature and
+        pressure at ``alt_m`` the truth's: the file's, interpolated, plus the temperature error
+        (bias and profile) on the temperature. Only with :attr:`follows_file`."""
+        _e, _n, t_file, p_file = self.sampler.state(hours, lat, lon, alt_m)  # type: ignore[attr-defined]
+        t_true = t_file + self.temperature_bias_k + self._on_profile(self._t_err, alt_m)
+        delta_t = t_true - float(standard_atmosphere(alt_m).temperature)
+        return delta_t, p_file / jsbsim_pressure_ratio(alt_m, delta_t)
 
     def turbulence_sigma_at(self, alt_m: float) -> float:
         """:meth:`turbulence_sigma` at one altitude (linear on the profile grid)."""
@@ -327,7 +340,7 @@ def build_weather(scenario: Any, launch_time: datetime, rng: np.random.Generator
 
     field = _turbulence_field(scenario, rng)
     if scenario["weather.forecast_file"]:
-        return _weather_around_file(scenario, launch_time, err_e, err_n, field)
+        return _weather_around_file(scenario, launch_time, err_e, err_n, field, temp_err)
 
     offset = fc["temperature_offset_k"]
     bias = te["bias_k"]
@@ -408,53 +421,166 @@ def forecast_file_path(scenario: Any) -> Path:
     return path
 
 
+#: US 1976 temperature table as JSBSim 1.3.3 holds it (FGStandardAtmosphere): geopotential
+#: altitude (m) and temperature (K) of the layer bases.
+_JSBSIM_LAYER_H = (0.0, 11000.0, 20000.0, 32000.0, 47000.0, 51000.0, 71000.0, 84852.0)
+_JSBSIM_LAYER_T = (288.15, 216.65, 216.65, 228.65, 270.65, 270.65, 214.65, 186.946)
+#: JSBSim's gas constant for dry air (1716.557 ft lbf / slug / R), J/kg/K.
+_JSBSIM_R_AIR = 1716.557 * 0.3048**2 * 1.8
+
+
+def jsbsim_pressure_ratio(alt_m: float, delta_t_k: float) -> float:
+    """``p(h) / p_SL`` of JSBSim's standard atmosphere shifted by ``delta_t_k`` (K).
+
+    JSBSim 1.3.3 (``FGStandardAtmosphere::CalculatePressureBreakpoints`` / ``GetPressure``)
+    integrates the hydrostatic equation layer by layer with the biased temperature
+    ``T_b + delta_T`` and the table's lapse rates, in geopotential altitude
+    ``H = R h / (R + h)``, ``R`` = 6356766 m: per layer ``p = p_b (T_mb / (T_mb + L dH))^(g0 / (R_air L))``,
+    or ``p_b exp(-g0 dH / (R_air T_mb))`` where ``L = 0``.
+    """
+    h_geo = EARTH_RADIUS_US1976_M * alt_m / (EARTH_RADIUS_US1976_M + alt_m)
+    ratio = 1.0
+    n = len(_JSBSIM_LAYER_H)
+    for b in range(n - 1):
+        base, top = _JSBSIM_LAYER_H[b], _JSBSIM_LAYER_H[b + 1]
+        lapse = (_JSBSIM_LAYER_T[b + 1] - _JSBSIM_LAYER_T[b]) / (top - base)
+        t_mb = _JSBSIM_LAYER_T[b] + delta_t_k
+        last = b == n - 2 or h_geo < top
+        dh = (h_geo - base) if last else (top - base)
+        if lapse != 0.0:
+            ratio *= (t_mb / (t_mb + lapse * dh)) ** (G0 / (_JSBSIM_R_AIR * lapse))
+        else:
+            ratio *= math.exp(-G0 * dh / (_JSBSIM_R_AIR * t_mb))
+        if last:
+            break
+    return ratio
+
+
+class FieldSampler:
+    """The truth weather of a user's forecast file: its 4-D field at the vehicle.
+
+    Samples the file with :class:`~vairdata.atmosphere.forecast_field.GridForecastField`
+    (the interpolation ``estimate`` uses, vertical margin included): wind, temperature
+    and pressure at (time, latitude, longitude, geometric height). A point outside the
+    file (area, height, time) is an InputError naming the file: it does not cover the
+    flight.
+    """
+
+    def __init__(self, field: Any, origin: datetime, path: Path) -> None:
+        self.field = field
+        self.path = path
+        self._t0 = np.datetime64(origin.replace(tzinfo=None), "ns")
+        self._key: tuple[float, ...] | None = None
+        self._value: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+    def _covered(self, exc: InputError) -> InputError:
+        return InputError(
+            f"does not cover the flight: {exc.reason}", self.path, "weather.forecast_file"
+        )
+
+    def state(self, hours: float, lat: float, lon: float, alt_m: float) -> tuple[float, float, float, float]:
+        """(east wind, north wind, temperature, pressure) at one point, SI."""
+        key = (hours, lat, lon, alt_m)
+        if key != self._key:
+            t = self._t0 + np.timedelta64(round(hours * 3.6e12), "ns")
+            try:
+                s = self.field.sample(np.array([t]), np.array([lat]), np.array([lon]), np.array([alt_m]))
+            except InputError as exc:
+                raise self._covered(exc) from None
+            self._key = key
+            self._value = (
+                float(s.wind_e[0]), float(s.wind_n[0]), float(s.temperature[0]), float(s.pressure[0])
+            )
+        return self._value
+
+    def wind(self, hours: float, lat: float, lon: float, alt_m: float) -> tuple[float, float]:
+        """The file's (east, north) wind at one point."""
+        east, north, _t, _p = self.state(hours, lat, lon, alt_m)
+        return east, north
+
+    def along(self, t_s: FloatArray, lat: FloatArray, lon: FloatArray, alt: FloatArray) -> Any:
+        """The file's :class:`~vairdata.atmosphere.forecast_field.ForecastSample` along a trajectory
+        (``t_s`` seconds after the launch)."""
+        times = self._t0 + np.round(np.asarray(t_s, dtype=float) * 1e9).astype("timedelta64[ns]")
+        try:
+            return self.field.sample(times, lat, lon, alt)
+        except InputError as exc:
+            raise self._covered(exc) from None
+
+
+def _check_coverage(field: Any, scenario: Any, launch_time: datetime, path: Path) -> None:
+    """Refuse a file that does not cover the mission: at the launch point, the release and
+    stop altitudes, from the launch time to ``stop.max_time_s`` later."""
+    lat, lon = scenario["launch.lat_deg"], scenario["launch.lon_deg"]
+    t0 = np.datetime64(launch_time.replace(tzinfo=None), "ns")
+    t1 = t0 + np.timedelta64(round(scenario["stop.max_time_s"] * 1e9), "ns")
+    alts = np.array([scenario["stop.min_alt_m"], scenario["launch.alt_m"]], dtype=float)
+    times = np.array([t0, t0, t1, t1])
+    try:
+        field.sample(times, np.full(4, lat), np.full(4, lon), np.tile(alts, 2))
+    except InputError as exc:
+        raise InputError(
+            f"does not cover the mission (launch {lat:g}, {lon:g}, {alts[0]:g}..{alts[1]:g} m, "
+            f"{str(t0)[:19]}Z + {scenario['stop.max_time_s']:g} s): {exc.reason}",
+            path,
+            "weather.forecast_file",
+        ) from None
+
+
 def _weather_around_file(
-    scenario: Any, launch_time: datetime, err_e: FloatArray, err_n: FloatArray, field: FloatArray
+    scenario: Any,
+    launch_time: datetime,
+    err_e: FloatArray,
+    err_n: FloatArray,
+    field: FloatArray,
+    temp_err: FloatArray | None = None,
 ) -> TrueWeather:
     """True weather drawn around a user's forecast file.
 
-    The wind is the file's, interpolated, plus the Gauss-Markov error and turbulence as
-    for the analytic forecast. JSBSim's atmosphere can only be the standard one shifted
-    by one constant: ``delta-T`` is the file's mean departure from the standard
-    temperature between the stop and release altitudes plus ``temperature_error.bias_k``,
-    and JSBSim's sea-level pressure is set so that its pressure at the release altitude
-    is the file's. The true-minus-forecast temperature is then that constant against
-    the file's profile (``temperature_error.sigma_k`` plays no part).
+    The truth is the file's 4-D field along the trajectory (:class:`FieldSampler`, the
+    interpolation ``estimate`` uses): the wind is the file's plus the Gauss-Markov
+    error and turbulence; JSBSim's temperature and pressure at the vehicle are set each
+    step to the file's (``atmosphere/delta-T`` and ``atmosphere/P-sl-psf``, see
+    :func:`jsbsim_pressure_ratio`), plus ``temperature_error.bias_k`` and the drawn
+    ``temperature_error`` profile on the temperature. The file is read cropped to the
+    launch point's reach (``stop.max_time_s`` at 1 km/s) and the mission's time window,
+    and must cover the mission (:func:`_check_coverage`).
     """
-    from vairdata.io.forecast import read_forecast_grid
+    from vairdata.io.forecast import open_forecast
 
     path = forecast_file_path(scenario)
-    grid = read_forecast_grid(path)
-    sampler = GridSampler(grid, launch_time)
-    lo, hi = scenario["stop.min_alt_m"], scenario["launch.alt_m"]
-    h = np.linspace(lo, hi, 200)
-    t_std = standard_atmosphere(h).temperature
-    delta_t = float(np.mean(sampler.temperature(h) - t_std)) + scenario["weather.temperature_error.bias_k"]
-    z_launch = EARTH_RADIUS_US1976_M * hi / (EARTH_RADIUS_US1976_M + hi)
-    levels = np.asarray(grid["pressure_level"].values, dtype=float)
-    order = np.argsort(levels)[::-1]
-    ln_p_levels = np.log(levels[order] * 100.0)
-    ln_p_file = float(np.interp(z_launch, sampler.z_levels, ln_p_levels))
-
-    def shifted(z_geop: FloatArray) -> FloatArray:
-        return (
-            standard_atmosphere(np.clip(geometric_from_geopotential(z_geop), -4000.0, 80000.0)).temperature
-            + delta_t
-        )
-
-    zz, _tt, ln_p = hydrostatic_column(shifted, 101325.0)
-    p_sl = 101325.0 * math.exp(ln_p_file - float(np.interp(z_launch, zz, ln_p)))
-    zeros = np.zeros_like(PROFILE_ALT_M)
+    lat0, lon0 = scenario["launch.lat_deg"], scenario["launch.lon_deg"]
+    reach_deg = 1000.0 * scenario["stop.max_time_s"] / 111_000.0 + 0.5
+    coslat = max(math.cos(math.radians(lat0)), 1e-3)
+    region = (lat0 - reach_deg, lat0 + reach_deg, lon0 - reach_deg / coslat, lon0 + reach_deg / coslat)
+    if 2 * reach_deg / coslat >= 360.0 or abs(lat0) + reach_deg >= 90.0:
+        region = (max(lat0 - reach_deg, -90.0), min(lat0 + reach_deg, 90.0), 0.0, 360.0)
+    t0 = np.datetime64(launch_time.replace(tzinfo=None), "ns")
+    window = (t0, t0 + np.timedelta64(round(scenario["stop.max_time_s"] * 1e9), "ns"))
+    forecast = open_forecast(path, region=region, time_window=window)
+    _check_coverage(forecast, scenario, launch_time, path)
+    sampler = FieldSampler(forecast, launch_time, path)
+    grid = forecast.to_grid()  # type: ignore[attr-defined]
+    grid.attrs["source"] = str(path)
+    bias = scenario["weather.temperature_error.bias_k"]
+    t_err = np.zeros_like(PROFILE_ALT_M) if temp_err is None else temp_err
+    alt0 = scenario["launch.alt_m"]
+    _e, _n, t_file, p_file = sampler.state(0.0, lat0, lon0, alt0)
+    t_true = t_file + bias + float(np.interp(alt0, PROFILE_ALT_M, t_err))
+    delta_t = t_true - float(standard_atmosphere(alt0).temperature)
+    p_sl = p_file / jsbsim_pressure_ratio(alt0, delta_t)
     return TrueWeather(
         grid=grid,
-        sampler=sampler,
+        sampler=sampler,  # type: ignore[arg-type]
         wind_error_east=err_e,
         wind_error_north=err_n,
-        temperature_error=zeros,
-        temperature_bias_k=scenario["weather.temperature_error.bias_k"],
+        temperature_error=t_err,
+        temperature_bias_k=bias,
         delta_t_k=delta_t,
         sea_level_pressure_pa=p_sl,
         turbulence_unit=field,
         turbulence=dict(scenario["weather.turbulence"]),
         source_file=path,
+        follows_file=True,
     )
+
