@@ -203,3 +203,114 @@ def sample(file: str, lat: str, lon: str, alt: str, time_text: str | None, as_js
             f"{r['wind_e']:>9.2f}{r['wind_speed']:>8.2f}{r['wind_from_deg']:>6.0f}{r['temperature']:>9.2f}"
             f"{r['pressure']:>11.1f}"
         )
+
+
+def forecast_request(flight: Any, margin_deg: float | None = None) -> dict[str, Any]:
+    """What to download for a flight: area, pressure levels and valid times.
+
+    The area is the flight's extent plus ``CROP_MARGIN_DEG`` (what ``estimate`` reads),
+    rounded outwards to the 0.25 deg grid; the levels are the ERA5 levels from the one
+    below the flight's lowest point to the one above its highest (US 1976 pressures, plus
+    one more level on each side for a warmer or colder day); the times are the whole
+    hours bracketing the flight (ERA5 is hourly).
+    """
+    import math
+
+    from vairdata.atmosphere.standard import standard_atmosphere
+    from vairdata.io.forecast import CROP_MARGIN_DEG, ERA5_LEVELS_HPA, flight_extent
+
+    ext = flight_extent(flight)
+    lat_s, lat_n, lon_w, lon_e = ext.region(CROP_MARGIN_DEG if margin_deg is None else margin_deg)
+    step = 0.25
+    area = {
+        "north": min(90.0, math.ceil(lat_n / step) * step),
+        "south": max(-90.0, math.floor(lat_s / step) * step),
+        "west": math.floor(lon_w / step) * step,
+        "east": math.ceil(lon_e / step) * step,
+    }
+    if area["east"] - area["west"] >= 360.0:
+        area["west"], area["east"] = 0.0, 360.0 - step
+    p_low = float(standard_atmosphere(ext.alt_min).pressure) / 100.0
+    p_high = float(standard_atmosphere(ext.alt_max).pressure) / 100.0
+    levels = sorted(ERA5_LEVELS_HPA, reverse=True)  # 1000 .. 1
+    below = [i for i, p in enumerate(levels) if p >= p_low]
+    above = [i for i, p in enumerate(levels) if p <= p_high]
+    i0 = max((below[-1] if below else 0) - 1, 0)
+    i1 = min((above[0] if above else len(levels) - 1) + 1, len(levels) - 1)
+    hour = np.timedelta64(1, "h")
+    t0 = ext.time_start.astype("datetime64[h]")
+    t1 = ext.time_end.astype("datetime64[h]")
+    if t1 < ext.time_end:
+        t1 = t1 + hour
+    times = [str(t) for t in np.arange(t0, t1 + hour, hour)]
+    return {"area": area, "levels_hpa": [float(x) for x in levels[i0 : i1 + 1]], "times": times}
+
+
+def _format_request(req: dict[str, Any]) -> str:
+    a = req["area"]
+    levels = [f"{p:g}" for p in req["levels_hpa"]]
+    dates = sorted({t[:10] for t in req["times"]})
+    hours = sorted({t[11:13] + ":00" for t in req["times"]})
+    area = f"[{a['north']:g}, {a['west']:g}, {a['south']:g}, {a['east']:g}]"
+    cds = "\n".join([
+        "# ERA5 from the Climate Data Store (pip install cdsapi; an account and ~/.cdsapirc)",
+        "import cdsapi",
+        "",
+        "cdsapi.Client().retrieve(",
+        '    "reanalysis-era5-pressure-levels",',
+        "    {",
+        '        "product_type": ["reanalysis"],',
+        '        "variable": ["geopotential", "temperature", "u_component_of_wind", "v_component_of_wind"],',
+        f'        "pressure_level": {levels!r},'.replace("'", '"'),
+        f'        "date": {dates!r},'.replace("'", '"'),
+        f'        "time": {hours!r},'.replace("'", '"'),
+        f'        "area": {area},  # north, west, south, east',
+        '        "grid": [0.25, 0.25],',
+        '        "data_format": "grib",',
+        "    },",
+        '    "era5.grib",',
+        ")",
+    ])
+    mars = "\n".join([
+        "# The same from MARS (ECMWF's archive; for an IFS forecast use class=od, stream=oper,",
+        "# type=fc, the run's date/time and step=...; always levtype=pl and a regular grid)",
+        "retrieve,",
+        "    class    = ea,",
+        "    expver   = 1,",
+        "    stream   = oper,",
+        "    type     = an,",
+        "    levtype  = pl,",
+        f"    levelist = {'/'.join(levels)},",
+        "    param    = 129/130/131/132,",
+        f"    date     = {'/'.join(d.replace('-', '') for d in dates)},",
+        f"    time     = {'/'.join(h.replace(':', '') for h in hours)},",
+        f"    area     = {a['north']:g}/{a['west']:g}/{a['south']:g}/{a['east']:g},",
+        "    grid     = 0.25/0.25,",
+        "    target   = \"era5.grib\"",
+    ])
+    return cds + "\n\n" + mars
+
+
+@forecast.command("request")
+@click.argument("flight", type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print the area, levels and times as JSON.")
+@click.option("--t0", default=None, help="UTC origin of the time column of a CSV/Parquet log (ISO 8601).")
+def request(flight: str, as_json: bool, t0: str | None) -> None:
+    """Print what to download for FLIGHT: a CDS API request (ERA5) and a MARS request.
+
+    The area (the flight's extent plus 0.5 deg, on the 0.25 deg grid), the pressure
+    levels and the hours are exactly what `vairdata estimate` reads. Nothing is
+    downloaded.
+
+    \b
+    Examples:
+      vairdata forecast request run1/flight.nc
+      vairdata forecast request run1/flight.nc --json
+    """
+    from vairdata.io.flight_log import read_flight_log
+
+    req = forecast_request(read_flight_log(flight, t0=t0))
+    if as_json:
+        click.echo(json.dumps(req, indent=2))
+    else:
+        click.echo(_format_request(req))
