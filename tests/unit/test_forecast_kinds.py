@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from vairdata.atmosphere.forecast_field import geopotential_to_height
 from vairdata.errors import InputError
 from vairdata.io.forecast import (
     flight_extent,
@@ -263,3 +264,31 @@ def test_crop_to_a_flight_keeps_the_interpolated_values(tmp_path: Path, fmt: str
         np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=1e-12, atol=1e-12)
     ext = flight_extent((t, la, lo, alt))
     assert ext.lon_min == pytest.approx(-1.5) and ext.lon_max == pytest.approx(1.7)
+
+
+@pytest.mark.parametrize("which", ["uwyo_text", "uwyo_csv", "igra2"])
+def test_soundings_in_three_formats(files: dict[str, Path], which: str) -> None:
+    """Station latitude, longitude and time from the file; incomplete levels dropped with a
+    warning (one in the middle, a blank wind at the top); values as listed."""
+    with pytest.warns(UserWarning, match=r"2 level\(s\) with a missing value dropped"):
+        g = read_forecast_grid(files[which])
+    assert g.attrs["site_latitude"] == pytest.approx(fx.STATION["lat"])
+    assert g.attrs["site_longitude"] == pytest.approx(fx.STATION["lon"])
+    assert g.attrs["observation_time"].replace(" ", "T").startswith(fx.STATION["time"])
+    rows = [r for r in fx.SOUNDING_ROWS if None not in r]
+    p = np.array([r[0] for r in rows])
+    gh = np.array([r[1] for r in rows])
+    t = np.array([r[2] for r in rows]) + 273.15
+    d = np.deg2rad([r[3] for r in rows])
+    speed = np.array([r[4] for r in rows]) * 1852.0 / 3600.0
+    np.testing.assert_allclose(g["pressure_level"].values, p, rtol=1e-6)
+    np.testing.assert_allclose(g["t"].values.ravel(), t, rtol=1e-6)
+    np.testing.assert_allclose(g["z"].values.ravel(), gh * 9.80665, rtol=1e-6)
+    tol = {"uwyo_text": 1e-9, "uwyo_csv": 0.006, "igra2": 0.06}[which]  # rounded to 0.01, 0.1 m/s
+    np.testing.assert_allclose(g["u"].values.ravel(), -speed * np.sin(d), atol=tol)
+    np.testing.assert_allclose(g["v"].values.ravel(), -speed * np.cos(d), atol=tol)
+    # the site's latitude converts heights: at 1.36 N, not 45 N
+    field = open_forecast(files[which])
+    z = float(geopotential_to_height(gh[5] * 9.80665, fx.STATION["lat"]))
+    s = field.sample(np.array(["2007-02-24T12:00"], dtype="datetime64[ns]"), 0.0, 0.0, np.array([z]))
+    np.testing.assert_allclose(s.pressure, p[5] * 100.0, rtol=1e-9)

@@ -34,6 +34,7 @@ import re
 import warnings
 from os import PathLike
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -53,7 +54,13 @@ SOUNDING_COLUMNS: dict[str, tuple[tuple[str, float, float], ...]] = {
         ("altitude", 1.0, 0.0),
         ("height_m", 1.0, 0.0),
     ),
-    "gh": (("geopotential_height", 1.0, 0.0), ("gh", 1.0, 0.0), ("gph", 1.0, 0.0), ("hght", 1.0, 0.0)),
+    "gh": (
+        ("geopotential_height", 1.0, 0.0),
+        ("gh", 1.0, 0.0),
+        ("gph", 1.0, 0.0),
+        ("hght", 1.0, 0.0),
+        ("geopotential height_m", 1.0, 0.0),  # UWyo CSV
+    ),
     "pressure": (
         ("pressure", 1.0, 0.0),
         ("p", 1.0, 0.0),
@@ -78,39 +85,99 @@ SOUNDING_COLUMNS: dict[str, tuple[tuple[str, float, float], ...]] = {
         ("ws", 1.0, 0.0),
         ("wind_speed_kt", KT_TO_MS, 0.0),
         ("sknt", KT_TO_MS, 0.0),
+        ("wind speed_m/s", 1.0, 0.0),  # UWyo CSV
     ),
     "direction": (
         ("wind_direction", 1.0, 0.0),
         ("direction", 1.0, 0.0),
         ("wd", 1.0, 0.0),
         ("drct", 1.0, 0.0),
+        ("wind direction_degree", 1.0, 0.0),  # UWyo CSV
     ),
 }
 
 
 def _column(table: pd.DataFrame, canonical: str, path: Path) -> np.ndarray | None:
+    """The column as SI floats (NaN where blank); text that is not a number is an error."""
     lower = {str(c).strip().lower(): c for c in table.columns}
     for name, factor, offset in SOUNDING_COLUMNS[canonical]:
         if name in lower:
-            values = pd.to_numeric(table[lower[name]], errors="coerce").to_numpy(dtype=float)
-            if not np.all(np.isfinite(values)):
-                row = int(np.flatnonzero(~np.isfinite(values))[0])
-                raise InputError(
-                    f"non-numeric or missing value in data row {row + 1}", path, str(lower[name])
-                )
+            raw = table[lower[name]]
+            values = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float)
+            blank = raw.isna().to_numpy() | raw.astype(str).str.strip().isin(["", "nan", "NaN"]).to_numpy()
+            bad = ~np.isfinite(values) & ~blank
+            if np.any(bad):
+                row = int(np.flatnonzero(bad)[0])
+                raise InputError(f"non-numeric value in data row {row + 1}", path, str(lower[name]))
             return values * factor + offset
     return None
 
 
-def _metadata(path: Path) -> dict[str, float]:
-    meta: dict[str, float] = {}
+def _metadata(path: Path) -> dict[str, Any]:
+    """Site and time from ``# latitude: ..`` comments or a UWyo listing's station lines."""
+    meta: dict[str, Any] = {}
     with open(path, encoding="utf-8", errors="replace") as handle:
         for line in handle:
             m = re.match(r"\s*#\s*(latitude|longitude|lat|lon)\s*[:=]\s*([-+0-9.eE]+)", line)
             if m:
                 key = {"lat": "latitude", "lon": "longitude"}.get(m.group(1), m.group(1))
                 meta[key] = float(m.group(2))
+                continue
+            m = re.match(r"\s*Station (latitude|longitude):\s*([-+0-9.]+)", line)
+            if m:
+                meta[m.group(1)] = float(m.group(2))
+                continue
+            m = re.match(r"\s*Observation time:\s*(\d{2})(\d{2})(\d{2})/(\d{2})(\d{2})", line)
+            if m:
+                yy, mo, dd, hh, mi = (int(x) for x in m.groups())
+                year = 1900 + yy if yy >= 70 else 2000 + yy
+                meta["time"] = f"{year:04d}-{mo:02d}-{dd:02d}T{hh:02d}:{mi:02d}"
     return meta
+
+
+def _read_igra2(path: Path) -> tuple[pd.DataFrame, dict[str, Any]] | None:
+    """The first sounding of an IGRA2 data file (a ``#`` header record, fixed-width levels), or None.
+
+    Columns (IGRA2 format description): PRESS 10-15 (Pa), GPH 17-21 (gpm), TEMP 23-27
+    (0.1 degC), WDIR 41-45 (deg), WSPD 47-51 (0.1 m/s); -9999 (missing) and -8888
+    (removed by quality control) are blanks. The header gives the station's latitude
+    and longitude (1e-4 deg) and the nominal time.
+    """
+    with open(path, encoding="utf-8", errors="replace") as handle:
+        lines = handle.read().splitlines()
+    if not lines or not re.match(r"^#[A-Z0-9]{11} \d{4} \d{2} \d{2} \d{2}", lines[0]):
+        return None
+    head = lines[0]
+    meta: dict[str, Any] = {
+        "latitude": int(head[55:62]) / 1e4,
+        "longitude": int(head[63:71]) / 1e4,
+        "time": f"{head[13:17]}-{head[18:20]}-{head[21:23]}T{head[24:26].replace('99', '00')}:00",
+        "station": head[1:12],
+    }
+    rows = []
+    for line in lines[1:]:
+        if line.startswith("#"):
+            msg = f"{path}: IGRA2 file with several soundings; the first ({meta['time']}) is read"
+            log.warning(msg)
+            warnings.warn(msg, UserWarning, stacklevel=3)
+            break
+
+        def num(a: int, b: int, scale: float, line: str = line) -> float:
+            text = line[a:b].strip()
+            if not text or text in ("-9999", "-8888"):
+                return float("nan")
+            return float(text) * scale
+
+        rows.append(
+            {
+                "pressure": num(9, 15, 1.0),
+                "gh": num(16, 21, 1.0),
+                "temperature_c": num(22, 27, 0.1),
+                "wind_direction": num(40, 45, 1.0),
+                "wind_speed": num(46, 51, 0.1),
+            }
+        )
+    return pd.DataFrame(rows), meta
 
 
 def _read_uwyo(path: Path) -> pd.DataFrame | None:
@@ -134,11 +201,7 @@ def _read_uwyo(path: Path) -> pd.DataFrame | None:
                 data.append(row)
             widths = [7] * len(names)
             table = pd.read_fwf(io.StringIO("\n".join(data)), widths=widths, names=names, header=None)
-            needed = [c for c in ("PRES", "HGHT", "TEMP", "DRCT", "SKNT") if c in table.columns]
-            kept = table.dropna(subset=needed)
-            if kept.shape[0] < table.shape[0]:
-                log.info("%s: %d levels without %s dropped", path, table.shape[0] - kept.shape[0], needed)
-            return kept.reset_index(drop=True)
+            return table  # levels missing a value are dropped (with a warning) by read_sounding
     return None
 
 
@@ -151,8 +214,13 @@ def read_sounding(path: str | PathLike[str]) -> xr.Dataset:
         Not a table, a column missing, non-numeric values, non-monotonic levels.
     """
     p = Path(path)
+    meta: dict[str, Any] = {}
     try:
         table = _read_uwyo(p)
+        if table is None:
+            igra = _read_igra2(p)
+            if igra is not None:
+                table, meta = igra
         if table is None:
             table = pd.read_csv(p, sep=None, engine="python", comment="#", skipinitialspace=True)
     except InputError:
@@ -167,7 +235,15 @@ def read_sounding(path: str | PathLike[str]) -> xr.Dataset:
             "(expected a header and at least 2 levels)",
             p,
         )
-    meta = _metadata(p)
+    meta = {**_metadata(p), **meta}
+    lower = {str(c).strip().lower(): c for c in table.columns}
+    for key in ("latitude", "longitude"):  # UWyo CSV: the station in every row
+        if key not in meta and key in lower:
+            column = pd.to_numeric(table[lower[key]], errors="coerce").dropna()
+            if column.size:
+                meta[key] = float(column.iloc[0])
+    if "time" not in meta and "time" in lower and table[lower["time"]].notna().any():
+        meta["time"] = str(table[lower["time"]].dropna().iloc[0])
     lat = meta.get("latitude", 45.0)
     lon = meta.get("longitude", 0.0)
     t = _column(table, "t", p)
@@ -180,6 +256,22 @@ def read_sounding(path: str | PathLike[str]) -> xr.Dataset:
             raise InputError("wind columns missing (u, v or wind_speed, wind_direction)", p, "wind")
         rad = np.deg2rad(direction)
         u, v = -speed * np.sin(rad), -speed * np.cos(rad)  # direction is where the wind comes from
+    # levels missing a value (below ground, above the balloon's wind-finding, a blank top
+    # wind) are dropped, with a warning
+    columns = (_column(table, name, p) for name in ("height", "gh", "pressure"))
+    vertical = [a for a in columns if a is not None]
+    ok = np.isfinite(t) & np.isfinite(u) & np.isfinite(v)
+    for a in vertical:
+        ok &= np.isfinite(a)
+    if not np.all(ok):
+        dropped = ", ".join(str(int(i) + 1) for i in np.flatnonzero(~ok)[:8])
+        msg = f"{p}: {int((~ok).sum())} level(s) with a missing value dropped (data rows {dropped})"
+        log.warning(msg)
+        warnings.warn(msg, UserWarning, stacklevel=2)
+        if ok.sum() < 2:
+            raise InputError("fewer than 2 complete levels (temperature, wind and height or pressure)", p)
+    table = table.loc[ok].reset_index(drop=True)
+    t, u, v = t[ok], u[ok], v[ok]
     height = _column(table, "height", p)
     gh = _column(table, "gh", p)
     pressure = _column(table, "pressure", p)
@@ -245,6 +337,9 @@ def read_sounding(path: str | PathLike[str]) -> xr.Dataset:
         },
     )
     grid.attrs = {
+        **({"observation_time": str(meta["time"])} if "time" in meta else {}),
+        "site_latitude": float(lat),
+        "site_longitude": float(lon),
         "source": str(p),
         "variables": ", ".join(str(c) for c in table.columns),
         "description": "sounding: uniform in latitude, longitude and time",
