@@ -284,7 +284,7 @@ class TrueWeather:
         (bias and profile) on the temperature. Only with :attr:`follows_file`."""
         _e, _n, t_file, p_file = self.sampler.state(hours, lat, lon, alt_m)  # type: ignore[attr-defined]
         t_true = t_file + self.temperature_bias_k + self._on_profile(self._t_err, alt_m)
-        delta_t = t_true - float(standard_atmosphere(alt_m).temperature)
+        delta_t = t_true - jsbsim_standard_temperature(alt_m)
         return delta_t, p_file / jsbsim_pressure_ratio(alt_m, delta_t)
 
     def turbulence_sigma_at(self, alt_m: float) -> float:
@@ -456,6 +456,16 @@ def jsbsim_pressure_ratio(alt_m: float, delta_t_k: float) -> float:
     return ratio
 
 
+def jsbsim_standard_temperature(alt_m: float) -> float:
+    """JSBSim's unshifted standard temperature (K) at geometric height ``alt_m`` (its table,
+    linear in geopotential altitude; held beyond the last layer)."""
+    h_geo = EARTH_RADIUS_US1976_M * alt_m / (EARTH_RADIUS_US1976_M + alt_m)
+    i = min(max(bisect.bisect_right(_JSBSIM_LAYER_H, h_geo) - 1, 0), len(_JSBSIM_LAYER_H) - 2)
+    h0, h1 = _JSBSIM_LAYER_H[i], _JSBSIM_LAYER_H[i + 1]
+    t0, t1 = _JSBSIM_LAYER_T[i], _JSBSIM_LAYER_T[i + 1]
+    return t0 + (t1 - t0) * min(h_geo - h0, h1 - h0) / (h1 - h0)
+
+
 class FieldSampler:
     """The truth weather of a user's forecast file: its 4-D field at the vehicle.
 
@@ -567,7 +577,7 @@ def _weather_around_file(
     alt0 = scenario["launch.alt_m"]
     _e, _n, t_file, p_file = sampler.state(0.0, lat0, lon0, alt0)
     t_true = t_file + bias + float(np.interp(alt0, PROFILE_ALT_M, t_err))
-    delta_t = t_true - float(standard_atmosphere(alt0).temperature)
+    delta_t = t_true - jsbsim_standard_temperature(alt0)
     p_sl = p_file / jsbsim_pressure_ratio(alt0, delta_t)
     return TrueWeather(
         grid=grid,
