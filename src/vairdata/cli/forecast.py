@@ -48,14 +48,27 @@ def _times(text: str) -> np.ndarray:
     return np.array(out, dtype="datetime64[ns]")
 
 
-def _open(file: str) -> Any:
+def _member(text: str | None) -> int | str | None:
+    if text is None:
+        return None
+    if text.lstrip("-").isdigit():
+        return int(text)
+    if text in ("mean", "spread"):
+        return text
+    raise InputError(f"--member must be a number, 'mean' or 'spread', got {text!r}", field="member")
+
+
+def _open(file: str, member: str | None = None) -> Any:
     import warnings
 
     from vairdata.io.forecast import open_forecast
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # logged as well; printed once by logging
-        return open_forecast(None if file.lower() == "none" else file)
+        return open_forecast(None if file.lower() == "none" else file, member=_member(member))
+
+
+_MEMBER_HELP = "Ensemble GRIB: a member number, 'mean' (default) or 'spread' (the mean; see docs/forecast.md)."
 
 
 @click.group(name="forecast")
@@ -80,6 +93,8 @@ def _format_info(info: dict[str, Any]) -> str:
         f"format:     {info['format']}",
         f"variables:  {info.get('variables', '')}",
     ]
+    if info.get("members") is not None:
+        lines.append(f"members:    {info['members']} (grid {info.get('grid_type', '')})")
     if info["format"] == "sounding":
         lines.append(f"site:       lat {lat['first']:g}, lon {lon['first']:g} (uniform in space and time)")
     else:
@@ -110,7 +125,8 @@ def _format_info(info: dict[str, Any]) -> str:
 @forecast.command("info")
 @click.argument("file")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of text.")
-def info(file: str, as_json: bool) -> None:
+@click.option("--member", default=None, help=_MEMBER_HELP)
+def info(file: str, as_json: bool, member: str | None) -> None:
     """What FILE holds: format, variables, region, valid times and levels.
 
     \b
@@ -118,7 +134,7 @@ def info(file: str, as_json: bool) -> None:
       vairdata forecast info run1/forecast.grib2
       vairdata forecast info era5.nc --json
     """
-    field = _open(file)
+    field = _open(file, member)
     data = field.info()
     if as_json:
         click.echo(json.dumps(data, indent=2, default=str))
@@ -138,7 +154,10 @@ def info(file: str, as_json: bool) -> None:
     help="UTC time, ISO 8601 (or a list); default: the forecast's first valid time.",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
-def sample(file: str, lat: str, lon: str, alt: str, time_text: str | None, as_json: bool) -> None:
+@click.option("--member", default=None, help=_MEMBER_HELP)
+def sample(
+    file: str, lat: str, lon: str, alt: str, time_text: str | None, as_json: bool, member: str | None
+) -> None:
     """Wind, temperature and pressure from FILE at the given points.
 
     Lists are broadcast against each other (one value or the same length).
@@ -149,7 +168,7 @@ def sample(file: str, lat: str, lon: str, alt: str, time_text: str | None, as_js
           --time 2007-02-24T10:00:00Z
       vairdata forecast sample era5.nc --lat 40 --lon 9.7 --alt 5000,10000,15000 --json
     """
-    field = _open(file)
+    field = _open(file, member)
     lat_v, lon_v, alt_v = _floats(lat, "lat"), _floats(lon, "lon"), _floats(alt, "alt")
     if time_text is None:
         info_data = field.info()

@@ -543,7 +543,8 @@ def grib_inventory(headers: Sequence[dict[str, Any]]) -> str:
     parts = []
     for level_type, names in sorted(by_type.items()):
         levels = set().union(*names.values())
-        parts.append(f"{', '.join(sorted(names))} on {level_type} ({len(levels)} levels)")
+        count = f"{len(levels)} level" + ("s" if len(levels) != 1 else "")
+        parts.append(f"{', '.join(sorted(names))} on {level_type} ({count})")
     grids = sorted({str(d["gridType"]) for d in headers})
     return "; ".join(parts) + f"; grid {', '.join(grids)}"
 
