@@ -68,7 +68,7 @@ def _open(file: str, member: str | None = None) -> Any:
         return open_forecast(None if file.lower() == "none" else file, member=_member(member))
 
 
-_MEMBER_HELP = "Ensemble GRIB: a member number, 'mean' (default) or 'spread' (the mean; see docs/forecast.md)."
+_MEMBER_HELP = "Ensemble GRIB: a member number, 'mean' (default) or 'spread' (docs/forecast.md)."
 
 
 @click.group(name="forecast")
