@@ -15,8 +15,10 @@ paramIds, ERA5 NetCDF names, CF standard names).
 Formats (detected from the file's first bytes, not its name):
 
 * GRIB2 / GRIB1 as ECMWF publishes them (``u``, ``v``, ``t``, ``z`` or ``gh`` on
-  ``isobaricInhPa``; one or more steps and runs; regular lat-lon), through cfgrib /
-  ecCodes. No ``.idx`` index file is left beside the user's file.
+  ``isobaricInhPa``; one or more steps and runs; regular lat-lon, regular and reduced
+  Gaussian grids; ensembles, see ``member``), read with ecCodes one message at a time and
+  cropped as decoded (``region``, ``time_window``). Spectral fields and model levels are
+  refused with what to ask MARS / the CDS for instead.
 * NetCDF as ERA5 comes from the CDS: current layout (``valid_time``, ``pressure_level``)
   or the older one (``time``, ``level``), packed or not.
 * A sounding table (:mod:`vairdata.io.sounding`).
