@@ -292,3 +292,10 @@ def test_soundings_in_three_formats(files: dict[str, Path], which: str) -> None:
     z = float(geopotential_to_height(gh[5] * 9.80665, fx.STATION["lat"]))
     s = field.sample(np.array(["2007-02-24T12:00"], dtype="datetime64[ns]"), 0.0, 0.0, np.array([z]))
     np.testing.assert_allclose(s.pressure, p[5] * 100.0, rtol=1e-9)
+
+
+def test_sounding_missing_column_lists_the_columns(tmp_path: Path) -> None:
+    path = tmp_path / "nowind.csv"
+    path.write_text("height,temperature,rh\n0,288,50\n1000,281,40\n2000,275,30\n")
+    with pytest.raises(InputError, match=r"wind columns missing .*the table has columns height, temperature, rh"):
+        read_forecast_grid(path)

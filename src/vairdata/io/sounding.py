@@ -113,6 +113,11 @@ def _column(table: pd.DataFrame, canonical: str, path: Path) -> np.ndarray | Non
     return None
 
 
+def _has(table: pd.DataFrame) -> str:
+    """The table's columns, for error messages."""
+    return "columns " + ", ".join(str(c) for c in table.columns)
+
+
 def _metadata(path: Path) -> dict[str, Any]:
     """Site and time from ``# latitude: ..`` comments or a UWyo listing's station lines."""
     meta: dict[str, Any] = {}
@@ -248,12 +253,20 @@ def read_sounding(path: str | PathLike[str]) -> xr.Dataset:
     lon = meta.get("longitude", 0.0)
     t = _column(table, "t", p)
     if t is None:
-        raise InputError("temperature column missing (temperature [K] or temperature_c)", p, "temperature")
+        raise InputError(
+            f"temperature column missing (temperature [K] or temperature_c); the table has {_has(table)}",
+            p,
+            "temperature",
+        )
     u, v = _column(table, "u", p), _column(table, "v", p)
     if u is None or v is None:
         speed, direction = _column(table, "speed", p), _column(table, "direction", p)
         if speed is None or direction is None:
-            raise InputError("wind columns missing (u, v or wind_speed, wind_direction)", p, "wind")
+            raise InputError(
+                f"wind columns missing (u, v or wind_speed, wind_direction); the table has {_has(table)}",
+                p,
+                "wind",
+            )
         rad = np.deg2rad(direction)
         u, v = -speed * np.sin(rad), -speed * np.cos(rad)  # direction is where the wind comes from
     # levels missing a value (below ground, above the balloon's wind-finding, a blank top
@@ -284,7 +297,11 @@ def read_sounding(path: str | PathLike[str]) -> xr.Dataset:
     if np.any(t <= 0):
         raise InputError("temperature must be positive", p, "temperature")
     if phi is None and pressure is None:
-        raise InputError("no vertical coordinate (height, geopotential_height or pressure)", p, "height")
+        raise InputError(
+            f"no vertical coordinate (height, geopotential_height or pressure); the table has {_has(table)}",
+            p,
+            "height",
+        )
     if phi is not None:
         order = np.argsort(phi)
         if np.any(np.diff(phi[order]) <= 0):
