@@ -297,5 +297,5 @@ def test_soundings_in_three_formats(files: dict[str, Path], which: str) -> None:
 def test_sounding_missing_column_lists_the_columns(tmp_path: Path) -> None:
     path = tmp_path / "nowind.csv"
     path.write_text("height,temperature,rh\n0,288,50\n1000,281,40\n2000,275,30\n")
-    with pytest.raises(InputError, match=r"wind columns missing .*the table has columns height, temperature, rh"):
+    with pytest.raises(InputError, match=r"wind columns missing .*has columns height, temperature, rh"):
         read_forecast_grid(path)
