@@ -176,7 +176,7 @@ def test_reduced_gaussian_interpolates_row_by_row(files: dict[str, Path]) -> Non
     ],
 )
 def test_spectral_and_model_levels_refused_with_what_to_ask(
-    files: dict[str, Path], which: str, words: tuple[str, ...]
+    files: dict[str, Path], which: str, words: tuple[str, ...], capsys: pytest.CaptureFixture[str]
 ) -> None:
     with pytest.raises(InputError) as info:
         read_forecast_grid(files[which])
@@ -184,6 +184,13 @@ def test_spectral_and_model_levels_refused_with_what_to_ask(
     assert "\n" not in text and str(files[which]) in text
     for word in words:
         assert word in text
+    from vairdata.cli.main import main
+
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as stop:
+        main(["forecast", "info", str(files[which])])
+    err = [x for x in capsys.readouterr().err.splitlines() if x.strip()]
+    assert stop.value.code == 2 and len(err) == 1 and words[0] in err[0]
 
 
 def test_missing_variable_lists_what_the_file_holds(tmp_path: Path) -> None:
