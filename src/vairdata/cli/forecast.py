@@ -48,14 +48,27 @@ def _times(text: str) -> np.ndarray:
     return np.array(out, dtype="datetime64[ns]")
 
 
-def _open(file: str) -> Any:
+def _member(text: str | None) -> int | str | None:
+    if text is None:
+        return None
+    if text.lstrip("-").isdigit():
+        return int(text)
+    if text in ("mean", "spread"):
+        return text
+    raise InputError(f"--member must be a number, 'mean' or 'spread', got {text!r}", field="member")
+
+
+def _open(file: str, member: str | None = None) -> Any:
     import warnings
 
     from vairdata.io.forecast import open_forecast
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # logged as well; printed once by logging
-        return open_forecast(None if file.lower() == "none" else file)
+        return open_forecast(None if file.lower() == "none" else file, member=_member(member))
+
+
+_MEMBER_HELP = "Ensemble GRIB: a member number, 'mean' (default) or 'spread' (docs/forecast.md)."
 
 
 @click.group(name="forecast")
@@ -80,6 +93,8 @@ def _format_info(info: dict[str, Any]) -> str:
         f"format:     {info['format']}",
         f"variables:  {info.get('variables', '')}",
     ]
+    if info.get("members") is not None:
+        lines.append(f"members:    {info['members']} (grid {info.get('grid_type', '')})")
     if info["format"] == "sounding":
         lines.append(f"site:       lat {lat['first']:g}, lon {lon['first']:g} (uniform in space and time)")
     else:
@@ -110,7 +125,8 @@ def _format_info(info: dict[str, Any]) -> str:
 @forecast.command("info")
 @click.argument("file")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of text.")
-def info(file: str, as_json: bool) -> None:
+@click.option("--member", default=None, help=_MEMBER_HELP)
+def info(file: str, as_json: bool, member: str | None) -> None:
     """What FILE holds: format, variables, region, valid times and levels.
 
     \b
@@ -118,7 +134,7 @@ def info(file: str, as_json: bool) -> None:
       vairdata forecast info run1/forecast.grib2
       vairdata forecast info era5.nc --json
     """
-    field = _open(file)
+    field = _open(file, member)
     data = field.info()
     if as_json:
         click.echo(json.dumps(data, indent=2, default=str))
@@ -138,7 +154,10 @@ def info(file: str, as_json: bool) -> None:
     help="UTC time, ISO 8601 (or a list); default: the forecast's first valid time.",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
-def sample(file: str, lat: str, lon: str, alt: str, time_text: str | None, as_json: bool) -> None:
+@click.option("--member", default=None, help=_MEMBER_HELP)
+def sample(
+    file: str, lat: str, lon: str, alt: str, time_text: str | None, as_json: bool, member: str | None
+) -> None:
     """Wind, temperature and pressure from FILE at the given points.
 
     Lists are broadcast against each other (one value or the same length).
@@ -149,7 +168,7 @@ def sample(file: str, lat: str, lon: str, alt: str, time_text: str | None, as_js
           --time 2007-02-24T10:00:00Z
       vairdata forecast sample era5.nc --lat 40 --lon 9.7 --alt 5000,10000,15000 --json
     """
-    field = _open(file)
+    field = _open(file, member)
     lat_v, lon_v, alt_v = _floats(lat, "lat"), _floats(lon, "lon"), _floats(alt, "alt")
     if time_text is None:
         info_data = field.info()
@@ -203,3 +222,114 @@ def sample(file: str, lat: str, lon: str, alt: str, time_text: str | None, as_js
             f"{r['wind_e']:>9.2f}{r['wind_speed']:>8.2f}{r['wind_from_deg']:>6.0f}{r['temperature']:>9.2f}"
             f"{r['pressure']:>11.1f}"
         )
+
+
+def forecast_request(flight: Any, margin_deg: float | None = None) -> dict[str, Any]:
+    """What to download for a flight: area, pressure levels and valid times.
+
+    The area is the flight's extent plus ``CROP_MARGIN_DEG`` (what ``estimate`` reads),
+    rounded outwards to the 0.25 deg grid; the levels are the ERA5 levels from the one
+    below the flight's lowest point to the one above its highest (US 1976 pressures, plus
+    one more level on each side for a warmer or colder day); the times are the whole
+    hours bracketing the flight (ERA5 is hourly).
+    """
+    import math
+
+    from vairdata.atmosphere.standard import standard_atmosphere
+    from vairdata.io.forecast import CROP_MARGIN_DEG, ERA5_LEVELS_HPA, flight_extent
+
+    ext = flight_extent(flight)
+    lat_s, lat_n, lon_w, lon_e = ext.region(CROP_MARGIN_DEG if margin_deg is None else margin_deg)
+    step = 0.25
+    area = {
+        "north": min(90.0, math.ceil(lat_n / step) * step),
+        "south": max(-90.0, math.floor(lat_s / step) * step),
+        "west": math.floor(lon_w / step) * step,
+        "east": math.ceil(lon_e / step) * step,
+    }
+    if area["east"] - area["west"] >= 360.0:
+        area["west"], area["east"] = 0.0, 360.0 - step
+    p_low = float(standard_atmosphere(ext.alt_min).pressure) / 100.0
+    p_high = float(standard_atmosphere(ext.alt_max).pressure) / 100.0
+    levels = sorted(ERA5_LEVELS_HPA, reverse=True)  # 1000 .. 1
+    below = [i for i, p in enumerate(levels) if p >= p_low]
+    above = [i for i, p in enumerate(levels) if p <= p_high]
+    i0 = max((below[-1] if below else 0) - 1, 0)
+    i1 = min((above[0] if above else len(levels) - 1) + 1, len(levels) - 1)
+    hour = np.timedelta64(1, "h")
+    t0 = ext.time_start.astype("datetime64[h]")
+    t1 = ext.time_end.astype("datetime64[h]")
+    if t1 < ext.time_end:
+        t1 = t1 + hour
+    times = [str(t) for t in np.arange(t0, t1 + hour, hour)]
+    return {"area": area, "levels_hpa": [float(x) for x in levels[i0 : i1 + 1]], "times": times}
+
+
+def _format_request(req: dict[str, Any]) -> str:
+    a = req["area"]
+    levels = [f"{p:g}" for p in req["levels_hpa"]]
+    dates = sorted({t[:10] for t in req["times"]})
+    hours = sorted({t[11:13] + ":00" for t in req["times"]})
+    area = f"[{a['north']:g}, {a['west']:g}, {a['south']:g}, {a['east']:g}]"
+    cds = "\n".join([
+        "# ERA5 from the Climate Data Store (pip install cdsapi; an account and ~/.cdsapirc)",
+        "import cdsapi",
+        "",
+        "cdsapi.Client().retrieve(",
+        '    "reanalysis-era5-pressure-levels",',
+        "    {",
+        '        "product_type": ["reanalysis"],',
+        '        "variable": ["geopotential", "temperature", "u_component_of_wind", "v_component_of_wind"],',
+        f'        "pressure_level": {levels!r},'.replace("'", '"'),
+        f'        "date": {dates!r},'.replace("'", '"'),
+        f'        "time": {hours!r},'.replace("'", '"'),
+        f'        "area": {area},  # north, west, south, east',
+        '        "grid": [0.25, 0.25],',
+        '        "data_format": "grib",',
+        "    },",
+        '    "era5.grib",',
+        ")",
+    ])
+    mars = "\n".join([
+        "# The same from MARS (ECMWF's archive; for an IFS forecast use class=od, stream=oper,",
+        "# type=fc, the run's date/time and step=...; always levtype=pl and a regular grid)",
+        "retrieve,",
+        "    class    = ea,",
+        "    expver   = 1,",
+        "    stream   = oper,",
+        "    type     = an,",
+        "    levtype  = pl,",
+        f"    levelist = {'/'.join(levels)},",
+        "    param    = 129/130/131/132,",
+        f"    date     = {'/'.join(d.replace('-', '') for d in dates)},",
+        f"    time     = {'/'.join(h.replace(':', '') for h in hours)},",
+        f"    area     = {a['north']:g}/{a['west']:g}/{a['south']:g}/{a['east']:g},",
+        "    grid     = 0.25/0.25,",
+        "    target   = \"era5.grib\"",
+    ])
+    return cds + "\n\n" + mars
+
+
+@forecast.command("request")
+@click.argument("flight", type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print the area, levels and times as JSON.")
+@click.option("--t0", default=None, help="UTC origin of the time column of a CSV/Parquet log (ISO 8601).")
+def request(flight: str, as_json: bool, t0: str | None) -> None:
+    """Print what to download for FLIGHT: a CDS API request (ERA5) and a MARS request.
+
+    The area (the flight's extent plus 0.5 deg, on the 0.25 deg grid), the pressure
+    levels and the hours are exactly what `vairdata estimate` reads. Nothing is
+    downloaded.
+
+    \b
+    Examples:
+      vairdata forecast request run1/flight.nc
+      vairdata forecast request run1/flight.nc --json
+    """
+    from vairdata.io.flight_log import read_flight_log
+
+    req = forecast_request(read_flight_log(flight, t0=t0))
+    if as_json:
+        click.echo(json.dumps(req, indent=2))
+    else:
+        click.echo(_format_request(req))
