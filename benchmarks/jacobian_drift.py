@@ -2,11 +2,13 @@
 
 Every case below is a JSBSim flight where the textbook filter's true airspeed drifts low
 along the weakly observable direction in which lift, drag and dynamic pressure scale
-together (docs/estimation.md, "The force Jacobian and the drift of the along-track
-wind"). The script runs the EKF with the force Jacobian at the estimate (``estimate``, the
-textbook EKF), at the mean flow (``mean-flow``: the Dryden gust states zeroed), and with the
-default (the mean flow and the Jacobian's force-proportional terms low-passed,
-``jacobian_lowpass_s = 0.2``), and prints alpha, Mach and the TAS bias after the first 15 s.
+together (docs/notes/2026-12-13-force-jacobian-drift.md). The script runs the EKF with the
+force Jacobian at the mean flow (the Dryden gust states zeroed) and with the default (the
+mean flow and the Jacobian's force-proportional terms low-passed, ``jacobian_lowpass_s =
+0.2``), and prints alpha, Mach and the TAS bias after the first 15 s. The textbook filter
+(Jacobian at the estimate) left the package on 22 Dec 2026; its figures are in that note,
+and tests/integration/test_force_jacobian_drift.py reproduces its drift with the numpy
+oracle (tests/oracle).
 
     .venv/bin/python benchmarks/jacobian_drift.py [--cases f16-clean x15-perfect ...]
 
@@ -56,8 +58,7 @@ CASES: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
 
 #: label: filter settings compared
 MODES: dict[str, dict[str, Any]] = {
-    "estimate (textbook)": {"force_jacobian": "estimate", "jacobian_lowpass_s": 0.0},
-    "mean-flow only": {"force_jacobian": "mean-flow", "jacobian_lowpass_s": 0.0},
+    "mean-flow only": {"jacobian_lowpass_s": 0.0},
     "default (mean-flow, low-pass 0.2 s)": {},
 }
 
