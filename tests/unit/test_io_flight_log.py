@@ -102,3 +102,52 @@ def test_corrupt_and_empty_files(tmp_path: Path) -> None:
         read_flight_log(empty, t0="2007-02-24T10:00:00Z")
     with pytest.raises(InputError, match="no such file"):
         read_flight_log(tmp_path / "absent.nc")
+
+
+def test_rates_in_deg_per_s_are_refused_with_the_reason(tmp_path: Path) -> None:
+    # 30 deg/s written as a number in a rad/s column: 30 "rad/s" is not a flight
+    ds = make_log()
+    ds["q"] = ("time", np.full(ds.sizes["time"], 30.0), {"units": "rad/s"})
+    path = write_netcdf_atomic(ds, tmp_path / "deg.nc")
+    with pytest.raises(InputError) as info:
+        read_flight_log(path)
+    assert info.value.field == "q" and "deg/s" in str(info.value) and "\n" not in str(info.value)
+    # the same rate in rad/s (0.52) is accepted
+    ds["q"] = ("time", np.full(ds.sizes["time"], np.radians(30.0)), {"units": "rad/s"})
+    read_flight_log(write_netcdf_atomic(ds, tmp_path / "rad.nc"))
+
+
+def test_deflections_and_vanes_that_look_like_degrees(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    ds = make_log()
+    ds["delta_elevator"] = ("time", np.full(ds.sizes["time"], 12.0), {"units": "rad"})
+    with pytest.raises(InputError, match="looks like degrees") as info:
+        read_flight_log(write_netcdf_atomic(ds, tmp_path / "a.nc"))
+    assert info.value.field == "delta_elevator"
+    # 50 deg as rad is possible but unusual: accepted with a warning naming the column
+    ds["delta_elevator"] = ("time", np.full(ds.sizes["time"], 0.0), {"units": "rad"})
+    ds["alpha_meas"] = ("time", np.full(ds.sizes["time"], np.radians(50.0)), {"units": "rad"})
+    with caplog.at_level("WARNING"):
+        read_flight_log(write_netcdf_atomic(ds, tmp_path / "b.nc"))
+    assert any("alpha_meas" in r.message and "degrees" in r.message for r in caplog.records)
+    caplog.clear()
+    ds["alpha_meas"] = ("time", np.full(ds.sizes["time"], np.radians(5.0)), {"units": "rad"})
+    with caplog.at_level("WARNING"):
+        read_flight_log(write_netcdf_atomic(ds, tmp_path / "c.nc"))
+    assert not any("degrees" in r.message for r in caplog.records)
+
+
+class _Vehicle:
+    def __init__(self, used: set[str]) -> None:
+        self._used = frozenset(used)
+        self.control_names = ("delta_elevator",)
+
+
+def test_rates_are_required_only_where_the_vehicle_reads_them(tmp_path: Path) -> None:
+    path = write_netcdf_atomic(make_log().drop_vars(["p", "q", "r"]), tmp_path / "norates.nc")
+    assert "p" not in read_flight_log(path)  # no vehicle given: absent rates accepted
+    read_flight_log(path, vehicle=_Vehicle({"alpha", "mach", "ctrl:delta_elevator"}))
+    with pytest.raises(InputError, match="reads it") as info:
+        read_flight_log(path, vehicle=_Vehicle({"alpha", "q"}))
+    assert info.value.field == "q"

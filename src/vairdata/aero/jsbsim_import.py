@@ -148,8 +148,15 @@ def find_aircraft_xml(name_or_path: str | Path) -> Path:
     cand = root / str(name_or_path) / f"{name_or_path}.xml"
     if cand.is_file():
         return cand
+    known = sorted(d.name for d in root.iterdir() if (d / f"{d.name}.xml").is_file()) if root.is_dir() else []
+    data = Path(__file__).parent.parent / "data"
+    shipped = sorted(f.name.removesuffix("_adb.nc") for f in data.glob("*_adb.nc"))
     raise InputError(
-        f"no such vehicle: neither a file nor a JSBSim aircraft in {root}", str(name_or_path), "vehicle"
+        f"no such vehicle: neither a file nor a JSBSim aircraft in {root}; known: "
+        f"{', '.join(shipped) or 'none'} (pre-trained ADB shipped), and the JSBSim aircraft "
+        f"{', '.join(known) or 'none'}",
+        str(name_or_path),
+        "vehicle",
     )
 
 

@@ -45,7 +45,7 @@ def estimate(
     from vairdata.aero import load_vehicle
     from vairdata.estimation.api import estimate as run_estimate
     from vairdata.estimation.config import FilterConfig
-    from vairdata.io.flight_log import read_flight_log
+    from vairdata.io.flight_log import check_vehicle_columns, read_flight_log
     from vairdata.io.forecast import open_forecast
     from vairdata.io.netcdf import check_can_write, write_netcdf_atomic
 
@@ -56,6 +56,7 @@ def estimate(
     log_ds.attrs.setdefault("source_path", str(flight))
     field = open_forecast(None if forecast_path in (None, "none", "") else forecast_path)
     veh = load_vehicle(vehicle)
+    check_vehicle_columns(log_ds, veh, flight)  # p, q, r only where the vehicle's model reads them
     ds = run_estimate(log_ds, field, veh, method=method, config=config)
     ds.attrs["source_flight"] = str(flight)
     ds.attrs["source_forecast"] = str(forecast_path or "none")

@@ -11,6 +11,7 @@ import importlib
 import importlib.util
 import logging
 import sys
+import warnings
 from typing import Any
 
 import click
@@ -87,6 +88,8 @@ def cli(ctx: click.Context, quiet: bool, verbose: int) -> None:
     """
     level = logging.ERROR if quiet else (logging.WARNING, logging.INFO, logging.DEBUG)[min(verbose, 2)]
     logging.basicConfig(level=level, format="%(levelname)s: %(message)s")
+    # vairdata logs each of its UserWarnings as a WARNING line: the CLI prints it once, not twice
+    warnings.filterwarnings("ignore", category=UserWarning, module=r"vairdata(\.|$)")
     ctx.ensure_object(dict)
     ctx.obj["quiet"] = quiet
     ctx.obj["verbose"] = verbose

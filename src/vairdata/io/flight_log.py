@@ -19,6 +19,16 @@ Documented exceptions (docs/reliability.md), each a warning, then a flag in the 
   (missing rows). Up to :data:`MAX_GAP_S` it is bridged by the filter's prediction (a
   warning; the sample after the gap is flagged, ``quality`` bit 32); longer is an error.
 - **Unknown columns**: a column that is not in the contract is ignored, with a warning.
+- **Angular rates the vehicle does not use**: ``p``, ``q``, ``r`` are required only where
+  the vehicle's aerodynamic model reads them (:func:`vehicle_columns`; give ``vehicle``
+  to :func:`read_flight_log`, or call :func:`check_vehicle_columns`). Absent, the
+  estimator takes them as 0 rad/s.
+
+Units at the edge: an angular rate above :data:`MAX_RATE_RAD_S` (10 rad/s, 573 deg/s) or a
+control deflection above pi/2 rad is not physical for these vehicles and is refused as a
+column given in degrees; a deflection or measured vane angle above
+:data:`DEGREE_WARNING_RAD` (40 deg when read as rad) is accepted with a warning that it
+looks like degrees.
 """
 
 from __future__ import annotations
@@ -50,6 +60,15 @@ GAP_FACTOR = 2.0
 #: Longest data gap (s) bridged by prediction; a longer one is an input error.
 MAX_GAP_S = 1.0
 
+#: Angular rates the estimator can do without (taken as 0) where the vehicle does not use them.
+RATES: tuple[str, ...] = ("p", "q", "r")
+#: Largest plausible angular rate, rad/s: above it the column is taken to be in deg/s (refused).
+MAX_RATE_RAD_S = 10.0
+#: A deflection or vane angle above this (rad) is accepted with a "looks like degrees" warning.
+DEGREE_WARNING_RAD = float(np.radians(40.0))
+#: Largest plausible control deflection, rad: above it the column is taken to be in degrees.
+MAX_DEFLECTION_RAD = float(np.pi / 2)
+
 #: Physical range of each variable: values outside are an input error.
 _RANGES: dict[str, tuple[float, float]] = {
     "lat": (-90.0, 90.0),
@@ -61,14 +80,55 @@ _RANGES: dict[str, tuple[float, float]] = {
     "v_n": (-1e4, 1e4),
     "v_e": (-1e4, 1e4),
     "v_d": (-1e4, 1e4),
-    "p": (-50.0, 50.0),
-    "q": (-50.0, 50.0),
-    "r": (-50.0, 50.0),
+    "p": (-MAX_RATE_RAD_S, MAX_RATE_RAD_S),
+    "q": (-MAX_RATE_RAD_S, MAX_RATE_RAD_S),
+    "r": (-MAX_RATE_RAD_S, MAX_RATE_RAD_S),
     "f_x": (-2000.0, 2000.0),
     "f_y": (-2000.0, 2000.0),
     "f_z": (-2000.0, 2000.0),
     "mass": (0.0, 1e7),
+    "alpha_meas": (-np.pi, np.pi),
+    "beta_meas": (-np.pi, np.pi),
+    "mach_meas": (0.0, 50.0),
+    "tas_meas": (0.0, 2e4),
 }
+
+#: What a value outside its range most likely means (added to the error message).
+_RANGE_HINT: dict[str, str] = {
+    **{n: f"above {MAX_RATE_RAD_S:g} rad/s: looks like deg/s (the contract wants rad/s)" for n in RATES},
+    "roll": "looks like degrees (the contract wants rad)",
+    "pitch": "looks like degrees (the contract wants rad)",
+    "yaw": "looks like degrees (the contract wants rad)",
+    "alpha_meas": "looks like degrees (the contract wants rad)",
+    "beta_meas": "looks like degrees (the contract wants rad)",
+}
+
+
+def vehicle_columns(vehicle: object) -> tuple[list[str], list[str]]:
+    """The angular rates and the controls a vehicle's aerodynamic model reads.
+
+    Returns
+    -------
+    rates, controls
+        Subsets of ``p, q, r`` and the ``delta_*`` contract names. A vehicle that does not
+        say what it reads (no ``_used`` set) is taken to read every rate.
+    """
+    used = getattr(vehicle, "_used", None)
+    rates = list(RATES) if used is None else [n for n in RATES if n in used]
+    return rates, [str(c) for c in getattr(vehicle, "control_names", ())]
+
+
+def check_vehicle_columns(
+    ds: xr.Dataset, vehicle: object, path: str | os.PathLike[str] | None = None
+) -> None:
+    """Raise :class:`InputError` if the log lacks an angular rate the vehicle's model reads.
+
+    A missing control of the vehicle stays a warning of the estimator (taken as 0 rad).
+    """
+    rates, _controls = vehicle_columns(vehicle)
+    for name in rates:
+        if name not in ds.variables:
+            raise InputError("missing variable (the vehicle's aerodynamic model reads it)", path, name)
 
 
 def _expected_units(name: str) -> str | None:
@@ -104,10 +164,14 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist(), strict=True))
 
 
-def validate_flight_log(ds: xr.Dataset, path: str | os.PathLike[str] | None = None) -> xr.Dataset:
+def validate_flight_log(
+    ds: xr.Dataset, path: str | os.PathLike[str] | None = None, vehicle: object | None = None
+) -> xr.Dataset:
     """Check a flight log against the contract; return it with float64 variables.
 
-    A data gap (missing rows) up to :data:`MAX_GAP_S` and ``NaN`` INS velocity rows
+    ``p``, ``q``, ``r`` may be absent (the estimator takes 0 rad/s); with ``vehicle``, those
+    its aerodynamic model reads are required (:func:`check_vehicle_columns`). A data gap
+    (missing rows) up to :data:`MAX_GAP_S` and ``NaN`` INS velocity rows
     (a dropout) are accepted with a warning (module docstring); a column outside the
     contract is ignored with a warning.
 
@@ -144,8 +208,10 @@ def validate_flight_log(ds: xr.Dataset, path: str | os.PathLike[str] | None = No
             "gap flagged in 'quality' (bit 32)", path, gap_at.size, where,
         )
     for name in FLIGHT_LOG_REQUIRED:
-        if name not in ds.variables:
+        if name not in ds.variables and name not in RATES:
             raise InputError("missing variable", path, name)
+    if vehicle is not None:
+        check_vehicle_columns(ds, vehicle, path)
     out = ds.copy()
     for var_name in list(ds.data_vars):
         name = str(var_name)
@@ -173,13 +239,26 @@ def validate_flight_log(ds: xr.Dataset, path: str | os.PathLike[str] | None = No
         lo, hi = _RANGES.get(str(name), (-np.inf, np.inf))
         if name == "mass" and np.any(values <= 0):
             raise InputError("must be > 0", path, "mass")
+        if name.startswith(CONTROL_PREFIX):
+            lo, hi = -MAX_DEFLECTION_RAD, MAX_DEFLECTION_RAD
         if np.any(values < lo) or np.any(values > hi):
             k = int(np.flatnonzero((values < lo) | (values > hi))[0])
+            hint = _RANGE_HINT.get(
+                name, "looks like degrees (the contract wants rad)" if name.startswith(CONTROL_PREFIX) else ""
+            )
             raise InputError(
-                f"value {values[k]:.6g} at sample {k} is outside [{lo:.6g}, {hi:.6g}] {expected}",
+                f"value {values[k]:.6g} at sample {k} is outside [{lo:.6g}, {hi:.6g}] {expected}"
+                + (f"; {hint}" if hint else ""),
                 path,
                 str(name),
             )
+        if name.startswith(CONTROL_PREFIX) or name in ("alpha_meas", "beta_meas"):
+            worst = float(np.nanmax(np.abs(values))) if values.size else 0.0
+            if worst > DEGREE_WARNING_RAD:
+                log.warning(
+                    "%s: '%s': largest value %.3g rad (%.0f deg): looks like degrees; the contract wants rad",
+                    path, name, worst, np.degrees(worst),
+                )
         out[name] = ("time", values, {**var.attrs, "units": expected})
     _check_ins_dropouts(out, time, path)
     out = out.assign_coords(time=("time", time, {"units": "s"}))
@@ -213,7 +292,9 @@ def control_names(ds: xr.Dataset) -> list[str]:
     return sorted(str(n) for n in ds.data_vars if str(n).startswith(CONTROL_PREFIX))
 
 
-def read_flight_log(path: str | os.PathLike[str], t0: str | None = None) -> xr.Dataset:
+def read_flight_log(
+    path: str | os.PathLike[str], t0: str | None = None, vehicle: object | None = None
+) -> xr.Dataset:
     """Read and validate a flight log (NetCDF, CSV or Parquet).
 
     Parameters
@@ -223,6 +304,9 @@ def read_flight_log(path: str | os.PathLike[str], t0: str | None = None) -> xr.D
     t0
         UTC origin (ISO 8601) of the time column of a CSV or Parquet log; ignored
         for NetCDF, whose ``time`` units carry it.
+    vehicle
+        The vehicle the log will be estimated with: the angular rates its model reads
+        are required (otherwise ``p``, ``q``, ``r`` may be absent).
 
     Returns
     -------
@@ -238,7 +322,7 @@ def read_flight_log(path: str | os.PathLike[str], t0: str | None = None) -> xr.D
         ds = _read_table(path, t0)
     else:
         ds = open_time_series(path)
-    return validate_flight_log(ds, path)
+    return validate_flight_log(ds, path, vehicle)
 
 
 def _read_table(path: Path, t0: str | None) -> xr.Dataset:
