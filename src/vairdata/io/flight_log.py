@@ -253,11 +253,11 @@ def validate_flight_log(
                 str(name),
             )
         if name.startswith(CONTROL_PREFIX) or name in ("alpha_meas", "beta_meas"):
-            worst = float(np.nanmax(np.abs(values))) if values.size else 0.0
-            if worst > DEGREE_WARNING_RAD:
+            largest = float(np.nanmax(np.abs(values))) if values.size else 0.0
+            if largest > DEGREE_WARNING_RAD:
                 log.warning(
                     "%s: '%s': largest value %.3g rad (%.0f deg): looks like degrees; the contract wants rad",
-                    path, name, worst, np.degrees(worst),
+                    path, name, largest, np.degrees(largest),
                 )
         out[name] = ("time", values, {**var.attrs, "units": expected})
     _check_ins_dropouts(out, time, path)
