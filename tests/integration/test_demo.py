@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import itertools
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -47,16 +49,48 @@ def test_demo_writes_every_output_and_prints_the_table(
     assert not list(out.glob(".*.tmp"))
 
 
-def test_demo_refuses_to_overwrite_and_writes_nothing(
+def _progress_times(stdout: str) -> list[float]:
+    return [float(m) for m in re.findall(r"^\[\s*(\d+) s\]", stdout, flags=re.MULTILINE)]
+
+
+def test_demo_says_what_it_does_at_least_every_5_s(
+    demo_run: tuple[Path, subprocess.CompletedProcess[str]],
+) -> None:
+    _, result = demo_run
+    times = _progress_times(result.stdout)
+    for phase in ("simulating", "estimating: ekf", "writing the report"):
+        assert phase in result.stdout
+    assert len(times) >= 6
+    # a line at least every 5 s (the reminder thread; 1 s of slack for the rounding)
+    assert max(b - a for a, b in itertools.pairwise(times)) <= 6.0, result.stdout
+    assert "UserWarning" not in result.stderr
+
+
+@pytest.mark.slow
+def test_a_second_demo_replaces_its_own_outputs(
     demo_run: tuple[Path, subprocess.CompletedProcess[str]],
 ) -> None:
     out, _ = demo_run
+    assert (out / ".vairdata-demo").is_file()
+    before = (out / "flight.nc").stat().st_mtime_ns
+    again = vairdata("demo", "--out", str(out))
+    assert again.returncode == 0, again.stderr
+    assert "replacing its outputs" in again.stdout
+    assert (out / "flight.nc").stat().st_mtime_ns > before
+    assert not list(out.glob(".*.tmp"))
+
+
+def test_demo_refuses_a_folder_it_did_not_write_and_writes_nothing(tmp_path: Path) -> None:
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "flight.nc").write_bytes(b"somebody else's flight")
     before = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
     again = vairdata("demo", "--out", str(out))
     assert again.returncode == 2
     assert "--force" in again.stderr and "Traceback" not in again.stderr
     assert len(again.stderr.strip().splitlines()) == 1
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*")} == before
+    assert not (out / ".vairdata-demo").exists()
 
 
 def test_demo_bad_option_is_exit_2(tmp_path: Path) -> None:

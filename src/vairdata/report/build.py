@@ -19,6 +19,7 @@ import json
 import math
 import os
 import tempfile
+from collections.abc import Callable
 from importlib import metadata
 from io import BytesIO
 from pathlib import Path
@@ -29,6 +30,7 @@ import xarray as xr
 from matplotlib.figure import Figure
 
 from vairdata.errors import InputError, OutputExistsError
+from vairdata.report import consistency as cons
 from vairdata.report import figures as figs
 from vairdata.report.data import AIR_DATA, RunData, first_time, load_run
 from vairdata.report.html import FigureEntry, Page, Section, render_page, table_html
@@ -37,8 +39,8 @@ from vairdata.report.stats import TABLE1_BOUNDS, ErrorStats, measurement_statist
 REPORT_NAME = "report.html"
 MANIFEST_NAME = "report.json"
 DPI = 100
-MAX_PLOT_SAMPLES = 20000
-"""Most samples per file a figure draws (a 1000-pixel-wide panel shows no more)."""
+MAX_PLOT_SAMPLES = 4000
+"""Most samples per file a figure draws (every k-th; a panel is about 900 pixels wide)."""
 DEFAULT_T_START = 15.0
 """Seconds after the flight's first sample before which statistics ignore samples (paper Sec. V)."""
 
@@ -138,11 +140,16 @@ def _stats_json(stats: dict[str, dict[str, ErrorStats]], share_key: str) -> dict
     }
 
 
+ProgressCallback = Callable[[str], None]
+"""Called with the title of each figure once it is rendered (progress display)."""
+
+
 class _Builder:
     """Renders figures into sections, remembering every entry."""
 
-    def __init__(self) -> None:
+    def __init__(self, progress: ProgressCallback | None = None) -> None:
         self.entries: list[FigureEntry] = []
+        self.progress = progress
 
     def add(self, section: Section, slug: str, title: str, fig: Figure | None, caption: str) -> bool:
         if fig is None:
@@ -150,6 +157,8 @@ class _Builder:
         entry = FigureEntry(slug=slug, title=title, caption=caption, png=_png(fig))
         section.figures.append(entry)
         self.entries.append(entry)
+        if self.progress is not None:
+            self.progress(title)
         return True
 
 
@@ -174,6 +183,7 @@ def _air_data_caption(name: str, run: RunData) -> str:
         if run.truth is not None and name in run.truth
         else "(no truth in the run: none drawn)"
     )
+    parts.append("; each estimate with its own ± 2σ band (shaded)")
     paper = {
         "alpha": " Compare paper Figs. 6, 10 and 14.",
         "beta": " Compare paper Figs. 8, 11 and 15.",
@@ -185,8 +195,18 @@ def _air_data_caption(name: str, run: RunData) -> str:
     return " ".join(parts) + "." + paper
 
 
+def _consistency_box(checks: list[cons.Check], has_truth: bool) -> tuple[list[str], str]:
+    """The warnings (failed checks, in words) and a one-line summary of what was checked."""
+    failed = [c.text for c in checks if not c.passed]
+    kinds = sorted({c.kind for c in checks})
+    done = f"{len(checks)} consistency checks ({', '.join(kinds)})" if checks else "no consistency check"
+    missing = "" if has_truth else "; NEES and 2σ coverage need the truth, which this run does not have"
+    summary = f"{done}: {len(failed)} failed{missing}."
+    return failed, summary
+
+
 def build_page(
-    run: RunData, t_start: float = DEFAULT_T_START
+    run: RunData, t_start: float = DEFAULT_T_START, progress: ProgressCallback | None = None
 ) -> tuple[Page, list[FigureEntry], dict[str, Any]]:
     """Figures, captions, tables and statistics of a run.
 
@@ -204,8 +224,9 @@ def build_page(
     decimated = {label: decimate(est) for label, est in ests.items()}
     p_ests = {label: ds for label, (ds, _) in decimated.items()}
     strides = [k for k in (k_flight, k_truth, *(k for _, k in decimated.values())) if k > 1]
-    builder = _Builder()
+    builder = _Builder(progress)
     sections: list[Section] = []
+    flight_file = run.flight_file or "flight.nc"
     origin = run.time_origin or "an unknown origin"
 
     # Overview
@@ -274,12 +295,32 @@ def build_page(
     for name in AIR_DATA:
         section = Section(titles[name], anchor=name)
         q = figs.quantity(name)
+        meas = figs.MEASURED_NAME[name]
+        has_meas = run.flight is not None and meas in run.flight
+        what = "vane" if name in ("alpha", "beta") else "probe"
         builder.add(
             section,
             name,
-            f"{titles[name]}: estimates against measurement and truth",
+            figs.air_data_title(titles[name], has_meas, run.truth is not None and name in run.truth, what),
             figs.fig_air_data(name, p_ests, p_flight, p_truth, TABLE1_BOUNDS.get(name)),
             _air_data_caption(name, run),
+        )
+        bound = TABLE1_BOUNDS.get(name)
+        builder.add(
+            section,
+            f"minus_{meas}",
+            f"{titles[name]}: estimate minus {what}"
+            + (" with the Table 1 accuracy" if bound is not None else ""),
+            figs.fig_against_measurement(name, p_ests, p_flight, bound, t_from),
+            f"Estimate minus the measured {what} ({meas}) of each method, {q.unit}"
+            + (
+                f"; shaded: the {what}'s declared accuracy ± {bound * q.factor:g} {q.unit} (paper Table 1). "
+                "Where the measurement is good the difference should stay inside it."
+                if bound is not None
+                else "; Table 1 declares no accuracy for it."
+            )
+            + " The vertical scale keeps the band visible (larger differences leave the frame); the "
+            f"dotted line marks the start of the statistics window (t = {t_from:g} s).",
         )
         builder.add(
             section,
@@ -333,6 +374,37 @@ def build_page(
     if wind.figures:
         sections.append(wind)
 
+    # Atmosphere: T, p, q-bar, pressure altitude
+    atmosphere = Section("Atmosphere and dynamic pressure", anchor="atmosphere")
+    with_std = sorted({f"{n}_std" for n, *_ in figs.ATMOSPHERE for e in ests.values() if f"{n}_std" in e})
+    builder.add(
+        atmosphere,
+        "atmosphere",
+        "Static temperature, static pressure, dynamic pressure and pressure altitude",
+        figs.fig_atmosphere(p_flight, p_truth, p_ests),
+        "Static temperature T (K), static pressure p (hPa), dynamic pressure q̄ (kPa) and pressure "
+        "altitude (km) of each estimate (the forecast's T and p at the vehicle, q̄ from the estimated "
+        "airspeed); "
+        + (
+            f"shaded ± 2σ where the estimate publishes it ({', '.join(with_std)}); "
+            if with_std
+            else "no estimate publishes a σ of T, p or the pressure altitude (no *_std variable): no band "
+            "there; "
+        )
+        + (
+            "the q̄ band is derived from the Mach number's σ (q̄ = γ/2 p M², so σ_q̄ = 2 q̄ σ_M / M; the "
+            "pressure's own error left out); "
+            if "qbar_std" not in with_std
+            and any(figs.qbar_sigma_from_mach(e) is not None for e in ests.values())
+            else ""
+        )
+        + ("the truth dashed; " if run.truth is not None else "no truth in the run; ")
+        + f"the pressure-altitude panel also shows the flight log's geometric altitude ({flight_file}, "
+        "dotted): the two differ by the forecast's departure from the standard atmosphere.",
+    )
+    if atmosphere.figures:
+        sections.append(atmosphere)
+
     # Vanes at low airspeed
     vane = Section("Vanes at low airspeed", anchor="vanes")
     result = figs.fig_vane_oscillation(p_flight, p_truth, p_ests)
@@ -357,17 +429,45 @@ def build_page(
 
     # Filter consistency
     consistency = Section("Filter consistency", anchor="consistency")
+    innovation_seen: list[tuple[str, list[np.ndarray]]] = []
+    repeated: list[str] = []
     for label in ests:
         safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in label)
+        series = figs.innovation_series(ests[label])
+        values = [v for _, v, _, _ in series]
+        twin = next(
+            (
+                other
+                for other, vals in innovation_seen
+                if values
+                and len(vals) == len(values)
+                and all(np.array_equal(a, b, equal_nan=True) for a, b in zip(vals, values, strict=True))
+            ),
+            None,
+        )
+        if twin is not None:
+            repeated.append(
+                f"the {label} estimate carries the {twin} estimate's innovations (its forward pass)"
+            )
+            continue
+        innovation_seen.append((label, values))
+        has_std = any(std is not None for _, _, std, _ in series)
         builder.add(
             consistency,
             f"innovations_{safe}",
             f"Innovations of the {label} estimate",
             figs.fig_innovations(p_ests[label], label),
-            "Innovations (measurement minus prediction) of each measurement the filter uses, with "
-            "± 2 predicted σ when the estimate carries it; about 95 % of the points should fall "
-            f"inside. At most {figs.MAX_INNOVATION_ROWS} panels.",
+            "Innovations (measurement minus prediction) of each measurement the filter uses, "
+            + (
+                "with ± 2 predicted σ (shaded); about 95 % of the points should fall inside. "
+                if has_std
+                else "without a predicted-σ band: the estimate carries no innovation_std (the square root "
+                "of the diagonal of S); the NIS figure below judges their size instead. "
+            )
+            + f"At most {figs.MAX_INNOVATION_ROWS} panels.",
         )
+    if repeated:
+        consistency.intro = "Not repeated: " + "; ".join(repeated) + "."
     nis_notes = []
     for label, est in ests.items():
         for name in figs.nis_variables(est):
@@ -380,16 +480,19 @@ def build_page(
                 nis_notes.append(
                     f"{label} {name}: {100 * share:.1f} % inside, mean {finite.mean():.2f} (expected {dof})"
                 )
+    nis_checks, nis_skipped = cons.nis_checks(ests, t_from)
+    unique_nis = {c.method for c in nis_checks}
     builder.add(
         consistency,
         "nis",
         "Normalized innovation squared",
-        figs.fig_nis(p_ests),
+        figs.fig_nis({k: v for k, v in p_ests.items() if k in unique_nis or not figs.nis_variables(v)}),
         "NIS of each estimate and measurement group that has it (nis, nis_<group>; single values as "
         "dots, 1-s running mean as line), with the 95 % χ² interval for the number of measurements "
         "(degrees of freedom from the variable's dof attribute, else the innovations shared equally "
         "among the NIS series). About 95 % of the values should fall inside. "
-        + ("; ".join(nis_notes) + "." if nis_notes else ""),
+        + ("; ".join(nis_notes) + ". " if nis_notes else "")
+        + " ".join(nis_skipped),
     )
     meanings = figs.quality_meanings(ests)
     meaning_text = " ".join(f"{label}: {text}." for label, text in meanings.items())
@@ -406,6 +509,10 @@ def build_page(
     if consistency.figures:
         sections.append(consistency)
 
+    shares = {label: {n: s.within for n, s in per.items()} for label, per in truth_stats.items()}
+    checks = [*nis_checks, *cons.nees_checks(ests, run.truth, t_from), *cons.coverage_checks(shares)]
+    warnings, checked = _consistency_box(checks, run.truth is not None)
+
     notes = list(run.notes)
     if strides:
         notes.append(
@@ -421,7 +528,7 @@ def build_page(
     meta = [
         ("run directory", str(run.run_dir)),
         ("estimates", ", ".join(f"{label} ({path.name})" for label, path in run.estimate_paths.items())),
-        ("flight log", "flight.nc" if run.flight is not None else "absent"),
+        ("flight log", flight_file if run.flight is not None else "absent"),
         ("truth", "truth.nc" if run.truth is not None else "absent"),
         ("other files", ", ".join(run.other_files) or "none"),
         ("time origin", run.time_origin or "unknown (time taken as plain seconds)"),
@@ -429,13 +536,30 @@ def build_page(
         ("written by", f"vairdata {version}"),
     ]
     page = Page(
-        title=f"vairdata report: {run.run_dir.resolve().name}", meta=meta, notes=notes, sections=sections
+        title=f"vairdata report: {run.run_dir.resolve().name}",
+        meta=meta,
+        notes=notes,
+        sections=sections,
+        warnings=warnings,
+        checked=checked,
     )
     summary = {
         "t_from": t_from,
         "time_origin": run.time_origin,
         "against_truth": _stats_json(truth_stats, "within_2sigma"),
         "against_measurement": _stats_json(meas_stats, "within_table1"),
+        "consistency_checks": [
+            {
+                "kind": c.kind,
+                "method": c.method,
+                "series": c.series,
+                "value": c.value if math.isfinite(c.value) else None,
+                "expected": c.expected,
+                "passed": c.passed,
+                "text": c.text,
+            }
+            for c in checks
+        ],
     }
     return page, builder.entries, summary
 
@@ -446,6 +570,7 @@ def write_report(
     *,
     force: bool = False,
     t_start: float = DEFAULT_T_START,
+    progress: ProgressCallback | None = None,
 ) -> Path:
     """Write the HTML report of a run directory, with its figures as PNG.
 
@@ -460,6 +585,8 @@ def write_report(
         Overwrite an existing report.
     t_start
         Statistics ignore the first ``t_start`` seconds of the flight.
+    progress
+        Called with each figure's title once it is rendered.
 
     Returns
     -------
@@ -486,7 +613,7 @@ def write_report(
     if not math.isfinite(t_start) or t_start < 0:
         raise InputError(f"t_start must be a finite number of seconds >= 0, not {t_start}", None, "t_start")
     run = load_run(run_dir)
-    page, entries, summary = build_page(run, t_start)
+    page, entries, summary = build_page(run, t_start, progress)
     html = render_page(page)
 
     out.mkdir(parents=True, exist_ok=True)

@@ -1,8 +1,9 @@
 """Reading a run directory for the report.
 
-A run directory holds (see the data contract) ``flight.nc``, ``truth.nc``, the
-forecast file(s) and one estimate per method, ``estimate_<method>.nc``. Any subset
-works, except that at least one estimate is needed.
+A run directory holds (see the data contract) ``flight.nc`` (or the same log as
+``flight.csv`` / ``flight.parquet``, time in seconds since the estimates' origin),
+``truth.nc``, the forecast file(s) and one estimate per method, ``estimate_<method>.nc``.
+Any subset works, except that at least one estimate is needed.
 
 Times are read with ``decode_times=False``: the coordinate ``time`` becomes float64
 seconds since the origin of its CF units (``seconds since <ISO-8601>``). When files
@@ -29,6 +30,9 @@ METHOD_ORDER: tuple[str, ...] = ("zero-wind", "basic", "ekf", "smoother")
 
 AIR_DATA: tuple[str, ...] = ("alpha", "beta", "mach", "tas")
 """The four air-data quantities the report compares and scores."""
+
+FLIGHT_TABLES: tuple[str, ...] = ("flight.csv", "flight.parquet", "flight.pq")
+"""Flight logs as tables that the report reads when there is no ``flight.nc`` (time in s)."""
 
 _UNIT_SECONDS = {
     "s": 1.0, "sec": 1.0, "secs": 1.0, "second": 1.0, "seconds": 1.0,
@@ -60,6 +64,9 @@ class RunData:
         Names of the other files in the directory (forecast files and the like).
     notes
         Remarks for the reader (missing files, shifted origins).
+    flight_file
+        Name of the file the flight log came from (``flight.nc``, ``flight.csv``,
+        ``flight.parquet``), or ``None``.
     """
 
     run_dir: Path
@@ -70,6 +77,7 @@ class RunData:
     time_origin: str | None
     other_files: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    flight_file: str | None = None
 
 
 def parse_time_units(units: str | None, path: Path) -> tuple[float, pd.Timestamp | None]:
@@ -221,20 +229,26 @@ def load_run(run_dir: str | Path) -> RunData:
 
     notes: list[str] = []
     opened: list[tuple[str, Path, xr.Dataset, pd.Timestamp | None]] = []
+    table = next((run_dir / n for n in FLIGHT_TABLES if (run_dir / n).is_file()), None)
     for name in ("flight", "truth"):
         path = run_dir / f"{name}.nc"
         if path.exists():
             ds, origin = open_time_series(path)
             opened.append((name, path, ds, origin))
-        else:
+        elif not (name == "flight" and table is not None):
             notes.append(
                 f"No {name}.nc in the run directory: figures and statistics that need it are skipped."
             )
+    estimates_opened = []
     for path in estimate_files:
         ds, origin = open_time_series(path)
         if not any(name in ds.variables for name in AIR_DATA):
             raise InputError("estimate has none of alpha, beta, mach, tas", path, "alpha")
-        opened.append(("estimate", path, ds, origin))
+        estimates_opened.append(("estimate", path, ds, origin))
+    if table is not None and not (run_dir / "flight.nc").exists():
+        origin = next((o for _, _, _, o in estimates_opened if o is not None), None)
+        opened.insert(0, ("flight", table, *_read_flight_table(table, origin, notes)))
+    opened.extend(estimates_opened)
 
     origins = [origin for _, _, _, origin in opened if origin is not None]
     reference = origins[0] if origins else None
@@ -263,7 +277,13 @@ def load_run(run_dir: str | Path) -> RunData:
             estimates[label] = ds
             paths[label] = path
     order = sorted(estimates, key=_order_key)
-    known = {"flight.nc", "truth.nc", *(p.name for p in paths.values())}
+    flight_name = next((p.name for k, p, _, _ in opened if k == "flight"), None)
+    known = {
+        "flight.nc",
+        "truth.nc",
+        *([flight_name] if flight_name else []),
+        *(p.name for p in paths.values()),
+    }
     other_files = sorted(p.name for p in run_dir.iterdir() if p.is_file() and p.name not in known)
     return RunData(
         run_dir=run_dir,
@@ -274,7 +294,24 @@ def load_run(run_dir: str | Path) -> RunData:
         time_origin=None if reference is None else _iso(reference),
         other_files=other_files,
         notes=notes,
+        flight_file=flight_name,
     )
+
+
+def _read_flight_table(
+    path: Path, origin: pd.Timestamp | None, notes: list[str]
+) -> tuple[xr.Dataset, pd.Timestamp | None]:
+    """A CSV or Parquet flight log (time in s) on the estimates' time origin, validated."""
+    from vairdata.io.flight_log import read_flight_log
+
+    t0 = _iso(origin) if origin is not None else "1970-01-01T00:00:00Z"
+    ds = read_flight_log(path, t0=t0)
+    check_series(ds, path)
+    notes.append(
+        f"Flight log read from {path.name}; its time column taken as seconds since "
+        + (f"{t0}, the estimates' time origin." if origin is not None else "an unknown origin.")
+    )
+    return ds, origin
 
 
 def series_on(ds: xr.Dataset | None, name: str, time: np.ndarray) -> np.ndarray | None:

@@ -32,7 +32,9 @@ from vairdata.report.data import series_on
 from vairdata.report.stats import MEASURED_NAME
 
 ROW_HEIGHT_IN = 2.2
-WIDTH_IN = 10.0
+WIDTH_IN = 12.0
+LEGEND_IN = 2.7
+"""Width (in) right of the axes kept for the legends, so that no legend covers the data."""
 MAX_INNOVATION_ROWS = 8
 
 _METHOD_COLORS = {"zero-wind": "#7f7f7f", "basic": "#ff7f0e", "ekf": "#1f77b4", "smoother": "#2ca02c"}
@@ -88,7 +90,7 @@ def _new_figure(rows: int, *, height: float = ROW_HEIGHT_IN) -> tuple[Figure, li
     # fixed margins (in inches) rather than constrained layout: half the rendering time
     fig.subplots_adjust(
         left=0.8 / WIDTH_IN,
-        right=1.0 - 0.2 / WIDTH_IN,
+        right=1.0 - LEGEND_IN / WIDTH_IN,
         top=1.0 - 0.62 / total,
         bottom=0.5 / total,
         hspace=0.35 * ROW_HEIGHT_IN / height,
@@ -123,9 +125,38 @@ def _ylabel(name: str, prefix: str = "") -> str:
 
 
 def _legend(ax: Axes) -> None:
+    """The legend of ``ax`` to the right of the axes (off the data)."""
     handles, _ = ax.get_legend_handles_labels()
     if handles:
-        ax.legend(fontsize="small", loc="best", ncol=min(4, len(handles)), framealpha=0.8)
+        ax.legend(
+            fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, framealpha=0.9
+        )
+
+
+def _sigma_band(ax: Axes, t: np.ndarray, value: np.ndarray, std: np.ndarray | None, color: str) -> bool:
+    """Shade ``value +/- 2 std`` (already in display units); whether a band was drawn."""
+    if std is None or not np.any(np.isfinite(std)):
+        return False
+    ax.fill_between(t, value - 2.0 * std, value + 2.0 * std, color=color, alpha=0.22, lw=0, label="± 2σ")
+    return True
+
+
+def _limits_of_curves(ax: Axes, curves: Sequence[np.ndarray], margin: float = 0.15) -> None:
+    """Vertical limits from the curves themselves (0.5-99.5 percentiles), not from wide early bands."""
+    values = np.concatenate([np.asarray(c, dtype=np.float64).ravel() for c in curves])
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return
+    lo, hi = (float(v) for v in np.percentile(values, [0.5, 99.5]))
+    span = max(hi - lo, 1e-9 * max(abs(lo), abs(hi), 1.0))
+    ax.set_ylim(lo - margin * span, hi + margin * span)
+
+
+def air_data_title(label: str, has_meas: bool, has_truth: bool, what: str = "measurement") -> str:
+    """``"<label>: estimates [with ± 2σ] against <what> and truth"``, naming only what is drawn."""
+    against = [w for w, present in ((what, has_meas), ("truth", has_truth)) if present]
+    tail = f" against {' and '.join(against)}" if against else " (no measurement, no truth)"
+    return f"{label}: estimates with ± 2σ{tail}"
 
 
 def _first(*datasets: xr.Dataset | None) -> xr.Dataset | None:
@@ -206,13 +237,19 @@ def fig_overview(
                 )
             for label, est in estimates.items():
                 if name in est:
-                    ax.plot(
-                        _time(est),
-                        _values(est, name) * q.factor,
-                        lw=0.9,
-                        color=method_color(label, order),
-                        label=label,
-                    )
+                    t_e, v_e = _time(est), _values(est, name) * q.factor
+                    std = series_on(est, f"{name}_std", t_e)
+                    color = method_color(label, order)
+                    if std is not None:
+                        ax.fill_between(
+                            t_e,
+                            v_e - 2 * std * q.factor,
+                            v_e + 2 * std * q.factor,
+                            color=color,
+                            alpha=0.18,
+                            lw=0,
+                        )
+                    ax.plot(t_e, v_e, lw=0.9, color=color, label=label + (" ± 2σ" if std is not None else ""))
             if truth is not None and name in truth:
                 ax.plot(_time(truth), _values(truth, name) * q.factor, label="truth", **TRUTH_STYLE)
         ax.set_ylabel(_ylabel(name))
@@ -267,20 +304,160 @@ def fig_air_data(
                     label=f"measured ± {bound * q.factor:g} {q.unit} (Table 1)",
                 )
             ax.plot(t_m, meas, color=MEASURED_COLOR, lw=0.7, alpha=0.8, label="measured")
-        ax.plot(
-            _time(est),
-            _values(est, name) * q.factor,
-            color=method_color(label, list(estimates)),
-            lw=1.1,
-            label=f"{label} estimate",
-        )
+        t_e, v_e = _time(est), _values(est, name) * q.factor
+        color = method_color(label, list(estimates))
+        std = series_on(est, f"{name}_std", t_e)
+        if std is not None:
+            ax.fill_between(
+                t_e,
+                v_e - 2 * std * q.factor,
+                v_e + 2 * std * q.factor,
+                color=color,
+                alpha=0.3,
+                lw=0,
+                label=f"{label} ± 2σ (its own)",
+                zorder=3,
+            )
+        ax.plot(t_e, v_e, color=color, lw=1.1, label=f"{label} estimate", zorder=4)
+        curves = [v_e]
+        if has_meas:
+            assert flight is not None
+            curves.append(_values(flight, meas_name) * q.factor)
         if truth is not None and name in truth:
             ax.plot(_time(truth), _values(truth, name) * q.factor, label="truth", **TRUTH_STYLE)
+            curves.append(_values(truth, name) * q.factor)
+        _limits_of_curves(ax, curves)
         ax.set_ylabel(_ylabel(name))
         ax.set_title(label, fontsize="medium", loc="left")
         _legend(ax)
     axes[-1].set_xlabel(_time_label(_first(*estimates.values())))
-    _suptitle(fig, f"{q.label[0].upper()}{q.label[1:]}: estimates against measurement and truth")
+    what = "vane" if name in ("alpha", "beta") else "probe"
+    _suptitle(
+        fig,
+        air_data_title(
+            f"{q.label[0].upper()}{q.label[1:]}", has_meas, truth is not None and name in truth, what
+        ),
+    )
+    return fig
+
+
+def fig_against_measurement(
+    name: str,
+    estimates: Mapping[str, xr.Dataset],
+    flight: xr.Dataset | None,
+    bound: float | None,
+    t_from: float | None = None,
+) -> Figure | None:
+    """Estimate minus vane (or probe) of each method, with the Table 1 accuracy band.
+
+    Where there is no truth this is the figure that judges the estimate: the difference
+    should stay within the measurement's declared accuracy (paper Table 1) where the
+    measurement is good. The vertical scale keeps the band visible (at least +/- 2 bound,
+    at most +/- 8 bound; larger differences leave the frame).
+    """
+    meas_name = MEASURED_NAME.get(name, f"{name}_meas")
+    if flight is None or meas_name not in flight:
+        return None
+    labels = [label for label, est in estimates.items() if name in est]
+    if not labels:
+        return None
+    q = quantity(name)
+    what = "vane" if name in ("alpha", "beta") else "probe"
+    fig, axes = _new_figure(len(labels))
+    for ax, label in zip(axes, labels, strict=True):
+        est = estimates[label]
+        t = _time(est)
+        meas = series_on(flight, meas_name, t)
+        assert meas is not None
+        diff = (_values(est, name) - meas) * q.factor
+        color = method_color(label, list(estimates))
+        if bound is not None:
+            b = bound * q.factor
+            ax.axhspan(-b, b, color="#bbbbbb", alpha=0.45, lw=0, label=f"± {b:g} {q.unit} (Table 1)")
+        ax.plot(t, diff, color=color, lw=0.8, label=f"{label} − {what}")
+        ax.axhline(0.0, color="black", lw=0.6)
+        keep = t >= t_from if t_from is not None else np.ones(t.shape, dtype=bool)
+        if t_from is not None and t[0] < t_from < t[-1]:
+            ax.axvline(t_from, color="black", lw=0.8, ls=":", label="statistics from here")
+        limit = _symmetric_limit([diff], [keep])
+        if bound is not None:
+            b = bound * q.factor
+            limit = float(np.clip(limit if limit is not None else 2 * b, 2 * b, 8 * b))
+        if limit is not None:
+            ax.set_ylim(-limit, limit)
+        ax.set_ylabel(f"estimate − {what} [{q.unit}]" if q.unit and q.unit != "-" else f"estimate − {what}")
+        ax.set_title(label, fontsize="medium", loc="left")
+        _legend(ax)
+    axes[-1].set_xlabel(_time_label(flight))
+    band = "with the Table 1 accuracy" if bound is not None else "(Table 1 declares no accuracy)"
+    _suptitle(fig, f"{q.label[0].upper()}{q.label[1:]}: estimate minus {what} {band}")
+    return fig
+
+
+ATMOSPHERE: tuple[tuple[str, str, float, str], ...] = (
+    ("temperature", "static temperature T", 1.0, "K"),
+    ("pressure", "static pressure p", 1e-2, "hPa"),
+    ("qbar", "dynamic pressure q̄", 1e-3, "kPa"),
+    ("pressure_altitude", "pressure altitude", 1e-3, "km"),
+)
+"""Panels of :func:`fig_atmosphere`: variable, label, factor from SI, display unit."""
+
+
+def qbar_sigma_from_mach(est: xr.Dataset) -> np.ndarray | None:
+    """1-sigma of q-bar from the Mach number's: ``qbar = (gamma / 2) p M^2`` gives ``2 qbar sigma_M / M``.
+
+    The static pressure's own error is left out (the estimate publishes none); ``None``
+    without ``qbar``, ``mach`` and ``mach_std``.
+    """
+    if not all(n in est for n in ("qbar", "mach", "mach_std")):
+        return None
+    mach = _values(est, "mach")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sigma = 2.0 * _values(est, "qbar") * _values(est, "mach_std") / np.where(mach > 0, mach, np.nan)
+    return np.asarray(sigma, dtype=np.float64)
+
+
+def fig_atmosphere(
+    flight: xr.Dataset | None, truth: xr.Dataset | None, estimates: Mapping[str, xr.Dataset]
+) -> Figure | None:
+    """Static temperature, static pressure, dynamic pressure and pressure altitude of each estimate.
+
+    With ``<name>_std`` in an estimate its +/- 2 sigma band is shaded (where the estimator
+    publishes none, the caption says so); the truth is dashed where it has the variable;
+    the pressure-altitude panel also shows the flight log's altitude (GNSS/INS, geometric).
+    """
+    rows = [row for row in ATMOSPHERE if any(row[0] in e for e in estimates.values())]
+    if not rows:
+        return None
+    fig, axes = _new_figure(len(rows))
+    order = list(estimates)
+    for ax, (name, label, factor, unit) in zip(axes, rows, strict=True):
+        for method, est in estimates.items():
+            if name not in est:
+                continue
+            t, v = _time(est), _values(est, name) * factor
+            color = method_color(method, order)
+            std = series_on(est, f"{name}_std", t)
+            if std is None and name == "qbar":
+                std = qbar_sigma_from_mach(est)
+            drawn = _sigma_band(ax, t, v, None if std is None else std * factor, color)
+            ax.plot(t, v, color=color, lw=0.9, label=method + (" ± 2σ" if drawn else ""))
+        if name == "pressure_altitude" and flight is not None and "alt" in flight:
+            ax.plot(
+                _time(flight),
+                _values(flight, "alt") * factor,
+                color="black",
+                lw=0.9,
+                ls=":",
+                label="flight log alt (geometric)",
+            )
+        truth_name = "alt" if name == "pressure_altitude" else name
+        if truth is not None and name != "pressure_altitude" and truth_name in truth:
+            ax.plot(_time(truth), _values(truth, truth_name) * factor, label="truth", **TRUTH_STYLE)
+        ax.set_ylabel(f"{label} [{unit}]")
+        _legend(ax)
+    axes[-1].set_xlabel(_time_label(_first(flight, truth, *estimates.values())))
+    _suptitle(fig, "Atmosphere along the flight: T, p, q̄ and pressure altitude")
     return fig
 
 

@@ -46,6 +46,10 @@ class Page:
     meta: list[tuple[str, str]]
     notes: list[str]
     sections: list[Section]
+    warnings: list[str] = field(default_factory=list)
+    """Failed consistency checks, in words: a box at the top of the page."""
+    checked: str = ""
+    """One line saying which checks were made (under the box, or alone when all passed)."""
 
 
 _CSS = """
@@ -63,6 +67,8 @@ figure { margin: 1.2em 0 2em; }
 figure img { max-width: 100%; height: auto; border: 1px solid #eee; }
 figcaption { font-size: 0.92em; color: #333; margin-top: 0.4em; }
 .notes { background: #fff8e1; border-left: 4px solid #f0ad4e; padding: 0.5em 1em; }
+.warnings { background: #fdecea; border-left: 5px solid #c9302c; padding: 0.5em 1em; margin: 1em 0; }
+.passed { background: #eaf6ec; border-left: 5px solid #3c963c; padding: 0.5em 1em; margin: 1em 0; }
 nav ol { columns: 2; font-size: 0.92em; }
 .small { font-size: 0.85em; color: #555; }
 """
@@ -105,6 +111,13 @@ def render_page(page: Page) -> str:
         "<body>",
         f"<h1>{escape(page.title)}</h1>",
     ]
+    if page.warnings:
+        out.append('<div class="warnings" id="consistency-warnings" role="alert">')
+        out.append(f"<strong>Failed consistency checks ({len(page.warnings)})</strong><ul>")
+        out.extend(f"<li>{escape(w)}</li>" for w in page.warnings)
+        out.append(f'</ul><p class="small">{escape(page.checked)}</p></div>')
+    elif page.checked:
+        out.append(f'<div class="passed" id="consistency-passed">{escape(page.checked)}</div>')
     if page.meta:
         out.append('<table class="meta">')
         out.extend(f"<tr><th>{escape(k)}</th><td>{escape(v)}</td></tr>" for k, v in page.meta)
