@@ -22,6 +22,7 @@ two-sided bounds are ``chi2.ppf([0.025, 0.975], N n) / N``. The summary gives th
 average over runs and times (``mean``) against the bounds for all ``N`` runs, and the
 fraction of the sampled times whose run-average lies inside its bounds (about 0.95
 for a consistent filter, fewer if the samples of one run are correlated in time).
+``summary["warnings"]`` says each failed check (average outside its bounds) in words.
 """
 
 from __future__ import annotations
@@ -143,6 +144,44 @@ def _consistency(records: list[dict[str, Any]]) -> tuple[dict[str, Any], dict[st
         arrays[f"{name}_upper"] = xr.DataArray(hi_t, dims=(tdim,), attrs={"long_name": "95 % upper bound"})
         arrays[tdim] = xr.DataArray(np.asarray(times), dims=(tdim,), attrs={"units": "s"})
     return summary, arrays
+
+
+def consistency_warnings(consistency: dict[str, Any]) -> list[str]:
+    """Each failed consistency check of a campaign summary, as one sentence.
+
+    A check fails when the average over runs and times of a chi-square statistic lies
+    outside its 95 % bounds for the number of runs (``inside`` false). NEES measures the
+    estimation error against its published sigma, NIS the innovations against their
+    predicted covariance.
+    """
+    out = []
+    for name, c in sorted(consistency.items()):
+        mean, dof = c.get("mean"), c.get("dof")
+        if c.get("inside", True) or mean is None or not dof or not math.isfinite(float(mean)):
+            continue
+        mean, dof = float(mean), int(dof)
+        low = name.lower()
+        kind = "NEES" if low.startswith("nees") else "NIS" if low.startswith("nis") else name
+        head = (
+            f"{name}: average {kind} {mean:.3g} over {c.get('runs', 0)} runs against an expected {dof} "
+            f"(95 % bounds {float(c['lower']):.3g} to {float(c['upper']):.3g})"
+        )
+        if mean < float(c["lower"]):
+            what = (
+                "the innovations are smaller than the filter predicts: its measurement or process noise is "
+                "set too large"
+                if kind == "NIS"
+                else "the errors are smaller than the published sigma"
+            )
+            out.append(f"{head}: {dof / max(mean, 1e-12):.1f} times too small; {what} (pessimistic bounds).")
+        else:
+            what = (
+                "the innovations are larger than the filter predicts: noise set too small, or a model error"
+                if kind == "NIS"
+                else "the errors are larger than the published sigma"
+            )
+            out.append(f"{head}: {mean / dof:.1f} times too large; {what} (optimistic bounds).")
+    return out
 
 
 def _accel(records: list[dict[str, Any] | None], nrun: int) -> tuple[dict[str, Any], dict[str, xr.DataArray]]:
@@ -289,6 +328,7 @@ def build_campaign(
         "consistency": consistency,
         "accel_model_error": accel_summary,
         "failures": failures,
+        "warnings": consistency_warnings(consistency),
     }
     ds.attrs.update(
         title=f"vairdata Monte Carlo campaign {name}",

@@ -8,6 +8,10 @@ RunResult (:mod:`vairdata.montecarlo.aggregate`) holds
 * ``consistency``: for the filters (``ekf``, ``smoother``), the NEES of the air data
   ``(alpha, beta, tas)`` (3 dof), and for ``ekf`` the NIS of the INS velocity and of the
   specific force (3 dof each), every ``consistency_step_s`` after ``t_start``;
+* ``samples``: every ``consistency_step_s`` after ``t_start``, each method's error
+  (estimate minus truth) and 1-sigma of alpha, beta, mach, tas, and the truth's Mach
+  number and altitude (``samples["truth"]``), for the campaign report's error against
+  Mach and altitude;
 * ``accel_error``: the zero-frequency spectrum of the acceleration-model error along
   north, east, down (:mod:`vairdata.montecarlo.tuning`).
 
@@ -74,6 +78,25 @@ def nees_air_data(est: xr.Dataset, truth: xr.Dataset) -> np.ndarray:
         with np.errstate(invalid="ignore", divide="ignore"):
             total = total + (err / std) ** 2
     return total
+
+
+def error_samples(
+    est: xr.Dataset, truth: xr.Dataset, t: np.ndarray, t0: float, step: float
+) -> dict[str, Any]:
+    """Estimate minus truth of alpha, beta, mach, tas and the estimate's 1-sigma, every ``step`` s.
+
+    With the truth's Mach number and altitude at the same instants (``samples["truth"]``
+    of the RunResult) the campaign report pools them into error against Mach and altitude.
+    """
+    out: dict[str, Any] = {}
+    for q in ("alpha", "beta", "mach", "tas"):
+        if q not in est or q not in truth:
+            continue
+        err = np.asarray(est[q].values, float) - np.asarray(truth[q].values, float)
+        out[q] = _series(t, err, t0, step)["values"]
+        if f"{q}_std" in est:
+            out[f"{q}_std"] = _series(t, np.asarray(est[f"{q}_std"].values, float), t0, step)["values"]
+    return out
 
 
 def accel_model_error(
@@ -183,6 +206,7 @@ def run_one(scenario: dict[str, Any], run_index: int, seed: int, options: dict[s
     t0 = float(t[0]) + t_start
     metrics: dict[str, Any] = {}
     consistency: dict[str, Any] = {}
+    samples: dict[str, Any] = {}
     backend = str(options.get("ekf_backend", "python"))
     for method in methods:
         if method == "ekf" and backend == "kernel":
@@ -193,6 +217,7 @@ def run_one(scenario: dict[str, Any], run_index: int, seed: int, options: dict[s
         metrics[method] = {
             q: {k: v for k, v in s.items() if k != "units"} for q, s in stats.items() if isinstance(s, dict)
         }
+        samples[method] = error_samples(est, sim.truth, t, t0, step)
         if method in FILTER_METHODS:
             consistency[f"nees_{method}"] = {"dof": 3, **_series(t, nees_air_data(est, sim.truth), t0, step)}
             if method == "ekf":
@@ -200,7 +225,10 @@ def run_one(scenario: dict[str, Any], run_index: int, seed: int, options: dict[s
                     if name in est:
                         values = np.asarray(est[name].values, float)
                         consistency[name] = {"dof": 3, **_series(t, values, t0, step)}
-    result: dict[str, Any] = {"metrics": metrics, "consistency": consistency}
+    truth_at = _series(t, np.asarray(sim.truth["mach"].values, float), t0, step)
+    alt_at = _series(t, np.asarray(sim.truth["alt"].values, float), t0, step)
+    samples["truth"] = {"time": truth_at["time"], "mach": truth_at["values"], "alt": alt_at["values"]}
+    result: dict[str, Any] = {"metrics": metrics, "consistency": consistency, "samples": samples}
     if options.get("accel_error", True):
         err = accel_model_error(sim.flight, sim.truth, forecast, vehicle, config)
         dt = float(np.median(np.diff(t)))

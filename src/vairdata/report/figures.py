@@ -83,7 +83,9 @@ def method_color(label: str, order: Sequence[str] = ()) -> str:
     return _OTHER_COLORS[index % len(_OTHER_COLORS)]
 
 
-def _new_figure(rows: int, *, height: float = ROW_HEIGHT_IN) -> tuple[Figure, list[Axes]]:
+def _new_figure(
+    rows: int, *, height: float = ROW_HEIGHT_IN, sharex: bool = True
+) -> tuple[Figure, list[Axes]]:
     total = 0.9 + height * rows
     fig = Figure(figsize=(WIDTH_IN, total))
     FigureCanvasAgg(fig)
@@ -95,7 +97,7 @@ def _new_figure(rows: int, *, height: float = ROW_HEIGHT_IN) -> tuple[Figure, li
         bottom=0.5 / total,
         hspace=0.35 * ROW_HEIGHT_IN / height,
     )
-    axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
+    axes = fig.subplots(rows, 1, sharex=sharex, squeeze=False)[:, 0]
     for ax in axes:
         ax.grid(True, linewidth=0.4, alpha=0.6)
     return fig, list(axes)

@@ -234,3 +234,97 @@ def write_sample_run(
             )
         _write(ds, run_dir / f"estimate_{method}.nc")
     return run_dir
+
+
+def write_sample_campaign(
+    folder: str | Path,
+    *,
+    runs: int = 20,
+    noise_scale: float = 1.0,
+    failed_runs: Iterable[int] = (7,),
+    seed: int = 20070224,
+    duration: float = 60.0,
+) -> Path:
+    """Write an aggregated synthetic campaign directory (records, campaign.nc, summary.json).
+
+    Each run's record has what :func:`vairdata.montecarlo.runner.run_one` writes, from
+    analytic curves instead of a simulation: per method, the error statistics of alpha,
+    beta, mach, tas (errors drawn with the method's own sigma, so about 95 % lie within
+    2 sigma), the NEES of the air data (3 dof, chi-square), the NIS of the INS velocity
+    and of the specific force (3 dof), error samples with the truth's Mach number and
+    altitude, and an acceleration-model error spectrum. ``noise_scale`` is the factor by
+    which the filter's assumed measurement noise is mistuned: its innovation covariance
+    grows by ``noise_scale**2``, so the NIS shrinks by that factor (the NEES and errors are
+    left as they are). The runs in ``failed_runs`` are recorded as failed.
+    """
+    from vairdata.montecarlo.aggregate import aggregate_campaign
+    from vairdata.montecarlo.campaign import MANIFEST, write_record
+
+    folder = Path(folder)
+    (folder / "runs").mkdir(parents=True, exist_ok=True)
+    failed = set(failed_runs)
+    step = 0.5
+    t = np.arange(15.0, duration + 1e-9, step)
+    rate_hz = 1.0 / step
+    for i in range(runs):
+        rng = np.random.default_rng([seed, i])
+        if i in failed:
+            write_record(
+                folder,
+                {
+                    "run": i,
+                    "seed": i,
+                    "status": "failed",
+                    "error": f"InputError: synthetic failure of run {i}",
+                    "dispersion": {},
+                },
+            )
+            continue
+        true = sample_truth(
+            np.linspace(0.0, duration, t.size + 30)[30:] * (1.0 + 0.05 * rng.standard_normal())
+        )
+        metrics: dict[str, dict[str, dict[str, float]]] = {}
+        samples: dict[str, dict[str, list[float]]] = {
+            "truth": {"time": t.tolist(), "mach": true["mach"].tolist(), "alt": true["alt"].tolist()}
+        }
+        for method in ("zero-wind", "basic", "ekf", "smoother"):
+            metrics[method], samples[method] = {}, {}
+            for q in ("alpha", "beta", "mach", "tas"):
+                # sigma grows near Mach 1 (the transonic regime), errors follow it
+                sigma = (
+                    _STD[method] * _BASE_SIGMA[q] * (1.0 + 1.5 * np.exp(-(((true["mach"] - 1.0) / 0.1) ** 2)))
+                )
+                err = sigma * _ar1(t.size, rate_hz, rng, tau=1.0)
+                metrics[method][q] = {
+                    "rms": float(np.sqrt(np.mean(err**2))), "max": float(np.max(np.abs(err))),
+                    "within_2sigma": float(np.mean(np.abs(err) <= 2 * sigma)), "bias": float(np.mean(err)),
+                    "n": int(t.size),
+                }  # fmt: skip
+                samples[method][q] = err.tolist()
+                samples[method][f"{q}_std"] = sigma.tolist()
+        consistency = {
+            f"nees_{m}": {"dof": 3, "time": t.tolist(), "values": rng.chisquare(3, t.size).tolist()}
+            for m in ("ekf", "smoother")
+        }
+        for name in ("nis_velocity", "nis_force"):
+            values = rng.chisquare(3, t.size) / noise_scale**2
+            consistency[name] = {"dof": 3, "time": t.tolist(), "values": values.tolist()}
+        psd = (0.05 * (1.0 + 0.2 * rng.standard_normal(3))).tolist()
+        accel = {"psd": psd, "std": [0.3, 0.3, 0.4], "mean": [0.0, 0.0, 0.0], "corr_time": [0.5, 0.5, 0.4],
+                 "dt": 0.01, "n": 6000}  # fmt: skip
+        write_record(folder, {
+            "run": i, "seed": i, "status": "ok", "dispersion": {"vehicle.aero_scale.lift": 1.0},
+            "elapsed_s": 1.0, "cpu_s": 1.0,
+            "result": {"metrics": metrics, "consistency": consistency, "samples": samples,
+                       "accel_error": accel, "flight_duration_s": duration},
+        })  # fmt: skip
+    config = {"sigma_v_meas": 0.1 * noise_scale, "sigma_f_meas": 0.05 * noise_scale}
+    manifest = {"format": 1, "runs": runs, "definition": {
+        "name": "synthetic", "seed": seed, "scenario": {}, "dispersions": {}, "run_function": "synthetic",
+        "options": {"methods": ["ekf", "smoother", "basic", "zero-wind"], "config": config},
+    }}  # fmt: skip
+    import json
+
+    (folder / MANIFEST).write_text(json.dumps(manifest, indent=1, sort_keys=True), encoding="utf-8")
+    aggregate_campaign(folder, runs, name="synthetic", wall_time_s=float(runs))
+    return folder
