@@ -99,3 +99,56 @@ def test_skips_with_the_reason_when_chromium_is_absent(monkeypatch: pytest.Monke
     monkeypatch.setattr(shutil, "which", lambda _name: None)
     with pytest.raises(pytest.skip.Exception, match="Chromium not installed"):
         _chromium()
+
+
+def _text(dom: str) -> str:
+    """The visible text of a dumped DOM (tags, the script and the style removed)."""
+    dom = re.sub(r"<(script|style)\b.*?</\1>", " ", dom, flags=re.DOTALL)
+    return re.sub(r"\s+", " ", re.sub(r"<[^>]+>", " ", dom))
+
+
+def _all_loaded(dom: str) -> int:
+    status = image_status(dom)
+    assert status and status == ["yes"] * len(status), status
+    return len(status)
+
+
+def test_a_flight_with_no_truth_in_chromium(tmp_path: Path) -> None:
+    run = write_sample_run(tmp_path / "real", duration=30.0, rate_hz=5.0, truth=False, flight_format="csv")
+    html = write_report(run)
+    dom = dump_dom(html, tmp_path / "profile")
+    n = _all_loaded(dom)
+    text = _text(dom)
+    assert n >= 12
+    # the title wording matches the data: vanes and probe, no truth
+    assert "estimates with ± 2σ against vane" in text and "against vane and truth" not in text
+    assert "Static temperature, static pressure, dynamic pressure and pressure altitude" in text
+    assert "estimate minus vane with the Table 1 accuracy" in text
+    assert "flight.csv" in text
+    # the sample's NIS are consistent: the check is made and passes
+    assert "consistency checks (NIS): 0 failed" in text
+
+
+@pytest.mark.parametrize("noise_scale", [1.0, 5.0])
+def test_a_20_run_campaign_in_chromium(tmp_path: Path, noise_scale: float) -> None:
+    from vairdata.report.campaign import write_campaign_report
+    from vairdata.report.sample import write_sample_campaign
+
+    camp = write_sample_campaign(tmp_path / "mc", runs=20, noise_scale=noise_scale)
+    dom = dump_dom(write_campaign_report(camp), tmp_path / "profile")
+    assert _all_loaded(dom) == 5
+    text = _text(dom)
+    for title in (
+        "Each run's RMS error",
+        "Each run's share within 2σ",
+        "Error against Mach number, pooled over the runs",
+        "Error against altitude, pooled over the runs",
+        "NEES and NIS against time",
+    ):
+        assert title in text
+    assert "synthetic failure of run 7" in text
+    if noise_scale == 1.0:
+        assert "Failed consistency checks" not in text and "2 failed" not in text
+    else:
+        assert "Failed consistency checks (2)" in text
+        assert "nis_velocity: average NIS" in text and "times too small" in text

@@ -98,6 +98,7 @@ def write_sample_run(
     seed: int = 20070224,
     time_origin: str = TIME_ORIGIN,
     estimate_origin: str | None = None,
+    flight_format: str = "nc",
 ) -> Path:
     """Write a contract-conformant synthetic run directory.
 
@@ -122,6 +123,10 @@ def write_sample_run(
     estimate_origin
         Different origin for the estimates (the same instants, other numbers), to test the
         reader's shift onto a common origin.
+    flight_format
+        ``"nc"`` (``flight.nc``), or ``"csv"`` / ``"parquet"``: the same log as
+        ``flight.csv`` / ``flight.parquet`` with time in seconds, as a real flight's
+        log may come.
 
     Returns
     -------
@@ -158,7 +163,17 @@ def write_sample_run(
         units = {**FLIGHT_LOG_REQUIRED, **FLIGHT_LOG_OPTIONAL, "delta_elevator": CONTROL_UNITS}
         for name, values in data.items():
             ds[name] = xr.Variable("time", np.asarray(values, dtype=np.float64), {"units": units[name]})
-        _write(ds, run_dir / "flight.nc")
+        if flight_format == "nc":
+            _write(ds, run_dir / "flight.nc")
+        elif flight_format in ("csv", "parquet"):
+            frame = ds.reset_coords(drop=True).to_dataframe().reset_index()
+            frame["time"] = t
+            if flight_format == "csv":
+                frame.to_csv(run_dir / "flight.csv", index=False)
+            else:
+                frame.to_parquet(run_dir / "flight.parquet")
+        else:
+            raise ValueError(f"flight_format must be nc, csv or parquet, not {flight_format!r}")
 
     if truth:
         names = (
