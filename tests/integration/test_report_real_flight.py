@@ -63,7 +63,8 @@ def test_every_estimate_panel_has_its_sigma_band(tmp_path: Path) -> None:
     fig = figs.fig_atmosphere(run.flight, None, run.estimates)
     assert fig is not None and len(fig.axes) == 4
     qbar_panel = fig.axes[2]
-    assert any("± 2σ" in c.get_label() for c in qbar_panel.collections)  # from mach_std
+    assert any(isinstance(c, PolyCollection) for c in qbar_panel.collections)  # from mach_std
+    assert any("± 2σ" in line.get_label() for line in qbar_panel.lines)
     ekf = run.estimates["ekf"]
     sigma = figs.qbar_sigma_from_mach(ekf)
     assert sigma is not None

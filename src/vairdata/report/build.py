@@ -172,7 +172,7 @@ def _air_data_caption(name: str, run: RunData) -> str:
         if bound is not None:
             parts.append(
                 f"against the measured {what} ({meas}, red) with its declared accuracy "
-                f"± {bound * q.factor:g} {q.unit} (Table 1, shaded)"
+                f"± {bound * q.factor:g}{q.suffix} (Table 1, shaded)"
             )
         else:
             parts.append(f"against the measurement ({meas}, red; Table 1 declares no accuracy for it)")
@@ -183,7 +183,7 @@ def _air_data_caption(name: str, run: RunData) -> str:
         if run.truth is not None and name in run.truth
         else "(no truth in the run: none drawn)"
     )
-    parts.append("; each estimate with its own ± 2σ band (shaded)")
+    parts[-1] += "; each estimate with its own ± 2σ band (shaded)"
     paper = {
         "alpha": " Compare paper Figs. 6, 10 and 14.",
         "beta": " Compare paper Figs. 8, 11 and 15.",
@@ -312,9 +312,10 @@ def build_page(
             f"{titles[name]}: estimate minus {what}"
             + (" with the Table 1 accuracy" if bound is not None else ""),
             figs.fig_against_measurement(name, p_ests, p_flight, bound, t_from),
-            f"Estimate minus the measured {what} ({meas}) of each method, {q.unit}"
+            f"Estimate minus the measured {what} ({meas}) of each method"
+            + (f", {q.unit}" if q.suffix else "")
             + (
-                f"; shaded: the {what}'s declared accuracy ± {bound * q.factor:g} {q.unit} (paper Table 1). "
+                f"; shaded: the {what}'s declared accuracy ± {bound * q.factor:g}{q.suffix} (paper Table 1). "
                 "Where the measurement is good the difference should stay inside it."
                 if bound is not None
                 else "; Table 1 declares no accuracy for it."
@@ -351,7 +352,7 @@ def build_page(
     builder.add(
         wind,
         "wind",
-        "Wind: estimated, forecast and true",
+        figs.wind_title(has_forecast, run.truth is not None),
         figs.fig_wind(p_ests, p_truth),
         "North and east wind (the direction the air moves towards) of each method with ± 2σ, "
         + (
@@ -505,7 +506,9 @@ def build_page(
         + (f"What the bits mean, as the files say: {meaning_text}" if meaning_text else ""),
     )
     if not added and any("quality" in e for e in ests.values()):
-        consistency.intro = "No quality flag is set in any sample of any estimate."
+        consistency.intro = " ".join(
+            p for p in (consistency.intro, "No quality flag is set in any sample of any estimate.") if p
+        )
     if consistency.figures:
         sections.append(consistency)
 

@@ -55,6 +55,11 @@ class Quantity:
     unit: str
     label: str
 
+    @property
+    def suffix(self) -> str:
+        """`` <unit>`` to follow a number, empty for a dimensionless quantity (``-``)."""
+        return "" if self.unit in ("", "-") else f" {self.unit}"
+
 
 QUANTITIES: dict[str, Quantity] = {
     "alpha": Quantity(1.0 / DEG_TO_RAD, "deg", "angle of attack α"),
@@ -139,7 +144,7 @@ def _sigma_band(ax: Axes, t: np.ndarray, value: np.ndarray, std: np.ndarray | No
     """Shade ``value +/- 2 std`` (already in display units); whether a band was drawn."""
     if std is None or not np.any(np.isfinite(std)):
         return False
-    ax.fill_between(t, value - 2.0 * std, value + 2.0 * std, color=color, alpha=0.22, lw=0, label="± 2σ")
+    ax.fill_between(t, value - 2.0 * std, value + 2.0 * std, color=color, alpha=0.22, lw=0)
     return True
 
 
@@ -303,7 +308,7 @@ def fig_air_data(
                     color=MEASURED_COLOR,
                     alpha=0.15,
                     lw=0,
-                    label=f"measured ± {bound * q.factor:g} {q.unit} (Table 1)",
+                    label=f"measured ± {bound * q.factor:g}{q.suffix} (Table 1)",
                 )
             ax.plot(t_m, meas, color=MEASURED_COLOR, lw=0.7, alpha=0.8, label="measured")
         t_e, v_e = _time(est), _values(est, name) * q.factor
@@ -375,7 +380,7 @@ def fig_against_measurement(
         color = method_color(label, list(estimates))
         if bound is not None:
             b = bound * q.factor
-            ax.axhspan(-b, b, color="#bbbbbb", alpha=0.45, lw=0, label=f"± {b:g} {q.unit} (Table 1)")
+            ax.axhspan(-b, b, color="#bbbbbb", alpha=0.45, lw=0, label=f"± {b:g}{q.suffix} (Table 1)")
         ax.plot(t, diff, color=color, lw=0.8, label=f"{label} − {what}")
         ax.axhline(0.0, color="black", lw=0.6)
         keep = t >= t_from if t_from is not None else np.ones(t.shape, dtype=bool)
@@ -510,6 +515,12 @@ def fig_error(
     return fig
 
 
+def wind_title(has_forecast: bool, has_truth: bool) -> str:
+    """``"Wind: estimated[, forecast][ and true]"``, naming only what is drawn."""
+    parts = ["estimated", *(["forecast"] if has_forecast else []), *(["true"] if has_truth else [])]
+    return "Wind: " + (", ".join(parts[:-1]) + " and " + parts[-1] if len(parts) > 1 else parts[0])
+
+
 def fig_wind(estimates: Mapping[str, xr.Dataset], truth: xr.Dataset | None) -> Figure | None:
     """Estimated, forecast and true wind, north and east components.
 
@@ -553,7 +564,7 @@ def fig_wind(estimates: Mapping[str, xr.Dataset], truth: xr.Dataset | None) -> F
         ax.set_ylabel(_ylabel(comp))
         _legend(ax)
     axes[-1].set_xlabel(_time_label(_first(truth, *estimates.values())))
-    _suptitle(fig, "Wind: estimated, forecast and true (towards which the air moves)")
+    _suptitle(fig, wind_title(has_forecast, have_truth) + " (towards which the air moves)")
     return fig
 
 
