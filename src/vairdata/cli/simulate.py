@@ -45,16 +45,23 @@ def simulate(
       vairdata simulate --scenario dtft1 --seed 1 --out run1
       vairdata simulate --scenario my_mission.toml --seed 7 --out run7 --force
     """
+    from rich.console import Console
+
+    from vairdata.cli._progress import Phases
     from vairdata.simulation.scenario import load_scenario
     from vairdata.simulation.simulate import simulate as run_simulation
     from vairdata.simulation.simulate import write_result
 
     start = time.perf_counter()
-    scenario = load_scenario(scenario_name)
-    result = run_simulation(scenario, seed)
-    paths = write_result(result, out_dir, force=force, era5=era5 or None)
-    truth = result.truth
     quiet = bool(ctx.obj.get("quiet")) if ctx.obj else False
+    scenario = load_scenario(scenario_name)
+    # JSBSim's loop has no progress hook: a line per phase and a reminder every 5 s (on stderr)
+    with Phases(Console(stderr=True, quiet=quiet)) as phases:
+        phases.step(f"simulating {scenario.name} on JSBSim")
+        result = run_simulation(scenario, seed)
+        phases.step("writing the files")
+        paths = write_result(result, out_dir, force=force, era5=era5 or None)
+    truth = result.truth
     if not quiet:
         click.echo(
             f"{scenario.name} seed {result.seed}: {float(truth['time'][-1]):.1f} s, "
