@@ -119,7 +119,7 @@ def test_a_flight_with_no_truth_in_chromium(tmp_path: Path) -> None:
     dom = dump_dom(html, tmp_path / "profile")
     n = _all_loaded(dom)
     text = _text(dom)
-    assert n >= 12
+    assert n >= 12, n
     # the title wording matches the data: vanes and probe, no truth
     assert "estimates with ± 2σ against vane" in text and "against vane and truth" not in text
     assert "Static temperature, static pressure, dynamic pressure and pressure altitude" in text

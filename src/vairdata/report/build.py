@@ -311,7 +311,8 @@ def build_page(
             f"minus_{meas}",
             f"{titles[name]}: estimate minus {what}"
             + (" with the Table 1 accuracy" if bound is not None else ""),
-            figs.fig_against_measurement(name, p_ests, p_flight, bound, t_from),
+            # only where Table 1 declares an accuracy (alpha, beta, Mach): TAS's difference is in the table
+            None if bound is None else figs.fig_against_measurement(name, p_ests, p_flight, bound, t_from),
             f"Estimate minus the measured {what} ({meas}) of each method"
             + (f", {q.unit}" if q.suffix else "")
             + (
