@@ -89,6 +89,10 @@ def test_report_command_on_a_campaign_and_its_bad_input(campaigns: tuple[Path, P
     result = CliRunner().invoke(cli, ["report", str(good), "--out", str(out)])
     assert result.exit_code == 0, result.output
     assert (out / "report.html").is_file() and (out / "campaign_consistency.png").is_file()
+    assert "failed consistency check" not in result.output
+    _, bad = campaigns
+    said = CliRunner().invoke(cli, ["report", str(bad), "--out", str(tmp_path / "bad-report")])
+    assert said.exit_code == 0 and said.output.count("failed consistency check: nis_") == 2, said.output
     half = tmp_path / "half"
     (half / "runs").mkdir(parents=True)
     (half / "campaign.json").write_text(json.dumps({"runs": 2, "definition": {}}))

@@ -95,6 +95,16 @@ def demo(ctx: click.Context, out_dir: Path, seed: int, scenario: str, force: boo
         elapsed = phases.elapsed()
     console.print(accuracy_table(result.stats))
     console.print(f"Report: {result.report}")
+    if result.report is not None:
+        from vairdata.report.build import failed_checks
+
+        failed = failed_checks(result.report)
+        if failed:
+            console.print(
+                f"{len(failed)} failed consistency checks (the box at the top of the report says them):"
+            )
+            for text in failed:
+                console.print(f"  - {text}", highlight=False, markup=False)
     console.print(
         f"Files in {result.out_dir} ({elapsed:.0f} s)"
         + (", replacing the earlier demo's" if replacing else "")

@@ -75,3 +75,7 @@ def report(ctx: click.Context, run_dir: Path, out_dir: Path | None, force: bool,
             path = write_report(run_dir, out_dir, force=force, t_start=t_start, progress=progress)
     if not quiet:
         click.echo(f"report written: {path}")
+        from vairdata.report.build import failed_checks
+
+        for text in failed_checks(path):
+            click.echo(f"  failed consistency check: {text}")

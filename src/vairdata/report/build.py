@@ -568,6 +568,18 @@ def build_page(
     return page, builder.entries, summary
 
 
+def failed_checks(report_path: str | os.PathLike[str]) -> list[str]:
+    """The failed consistency checks, in words, of a written report (from its ``report.json``)."""
+    manifest = Path(report_path).with_name(MANIFEST_NAME)
+    try:
+        data = json.loads(manifest.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return []
+    if "warnings" in data:  # a campaign report
+        return [str(w) for w in data["warnings"]]
+    return [str(c["text"]) for c in data.get("consistency_checks", []) if not c.get("passed", True)]
+
+
 def write_report(
     run_dir: str | os.PathLike[str],
     out_dir: str | os.PathLike[str] | None = None,
