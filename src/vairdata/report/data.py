@@ -284,7 +284,8 @@ def load_run(run_dir: str | Path) -> RunData:
         *([flight_name] if flight_name else []),
         *(p.name for p in paths.values()),
     }
-    other_files = sorted(p.name for p in run_dir.iterdir() if p.is_file() and p.name not in known)
+    listed = (p for p in run_dir.iterdir() if p.is_file() and not p.name.startswith("."))  # no hidden files
+    other_files = sorted(p.name for p in listed if p.name not in known)
     return RunData(
         run_dir=run_dir,
         flight=flight,
