@@ -129,7 +129,7 @@ def test_a_flight_with_no_truth_in_chromium(tmp_path: Path) -> None:
     assert "consistency checks (NIS): 0 failed" in text
 
 
-@pytest.mark.parametrize("noise_scale", [1.0, 5.0])
+@pytest.mark.parametrize("noise_scale", [pytest.param(1.0, marks=pytest.mark.slow), 5.0])
 def test_a_20_run_campaign_in_chromium(tmp_path: Path, noise_scale: float) -> None:
     from vairdata.report.campaign import write_campaign_report
     from vairdata.report.sample import write_sample_campaign
