@@ -79,10 +79,14 @@ def _filter_dataset(
             "units": "1", "long_name": "bit flags: 1 velocity gated, 2 force gated, 4 low TAS, "
             "8 measurement missing, 16 divergence recovery, 32 after a data gap, 64 accelerometer axis "
             "frozen (0: all good)"}),
-        "nis_velocity": (("time",), run.nis[:, 0], {"units": "1", "long_name": "NIS of the INS velocity"}),
-        "nis_force": (("time",), run.nis[:, 1], {"units": "1", "long_name": "NIS of the specific force"}),
+        "nis_velocity": (("time",), run.nis[:, 0], {"units": "1", "dof": 3, "long_name":
+                         "NIS of the INS velocity (chi-square, dof: its finite axes, 3 when all are)"}),
+        "nis_force": (("time",), run.nis[:, 1], {"units": "1", "dof": 3, "long_name":
+                      "NIS of the specific force (chi-square, dof: its finite axes, 3 when all are)"}),
         "innovation": (("time", "measurement"), run.innovation, {"units": "m/s; m/s^2",
                        "long_name": "forward-pass innovations (v_n v_e v_d f_x f_y f_z)"}),
+        "innovation_std": (("time", "measurement"), run.innovation_std, {"units": "m/s; m/s^2",
+                           "long_name": "predicted 1-sigma of the innovations, sqrt diag(H P H^T + R)"}),
     }
     names = st.StateLayout(config.aero_error).names
     for i, name in enumerate(names):

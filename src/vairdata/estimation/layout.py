@@ -135,6 +135,7 @@ class Memory(NamedTuple):
     rejected: FloatArray  # (2,) s of consecutive rejection: velocity, force
     nis: FloatArray  # (2,) NIS of this sample: velocity, force
     innovation: FloatArray  # (6,) v_n v_e v_d f_x f_y f_z
+    innovation_std: FloatArray  # (6,) their predicted 1-sigma, sqrt of diag(H P H^T + R)
     lowpass: FloatArray  # (12,) low-passed force/qbar (3) and aero-error columns/qbar (3x3)
     status: NDArray[np.int64]  # (3,) cache valid, low-pass set, quality of this sample
     cache_f: FloatArray  # (3,) force at the posterior, reused by the next prediction
@@ -148,7 +149,8 @@ M_CACHE, M_LP_SET, M_QUALITY = 0, 1, 2
 def new_memory(n: int) -> Memory:
     """Zeroed memory for ``n`` states (the filter then starts from its prior)."""
     return Memory(
-        rejected=np.zeros(2), nis=np.full(2, np.nan), innovation=np.full(6, np.nan), lowpass=np.zeros(12),
+        rejected=np.zeros(2), nis=np.full(2, np.nan), innovation=np.full(6, np.nan),
+        innovation_std=np.full(6, np.nan), lowpass=np.zeros(12),
         status=np.zeros(3, dtype=np.int64), cache_f=np.zeros(3), cache_H=np.zeros((3, n)), F=np.eye(n),
     )  # fmt: skip
 
@@ -158,6 +160,7 @@ def reset_memory(mem: Memory) -> None:
     mem.rejected[:] = 0.0
     mem.nis[:] = np.nan
     mem.innovation[:] = np.nan
+    mem.innovation_std[:] = np.nan
     mem.lowpass[:] = 0.0
     mem.status[:] = 0
     mem.F[:, :] = np.eye(mem.F.shape[0])

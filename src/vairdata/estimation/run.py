@@ -58,6 +58,7 @@ class EkfRun:
     F: FloatArray  # (N, n, n): transition from k-1 to k (row 0: identity)
     nis: FloatArray  # (N, 2) velocity, force
     innovation: FloatArray  # (N, 6)
+    innovation_std: FloatArray  # (N, 6) predicted 1-sigma of the innovations
     quality: NDArray[np.int32]  # (N,)
 
 
@@ -185,7 +186,7 @@ def run_filter(
     x_pred = np.empty((N, n)) if keep else np.empty((0, n))
     P_pred = np.empty((N, n, n)) if keep else np.empty((0, n, n))
     F_out = np.empty((N, n, n)) if keep else np.empty((0, n, n))
-    nis, innov = np.full((N, 2), np.nan), np.full((N, 6), np.nan)
+    nis, innov, innov_std = np.full((N, 2), np.nan), np.full((N, 6), np.nan), np.full((N, 6), np.nan)
     quality = np.zeros(N, dtype=np.int32)
     x, P = model.prior(v_meas[0], float(U[0, U_TURB]))
     dt_nominal = float(np.median(np.diff(time))) if N > 1 else 0.01
@@ -196,10 +197,10 @@ def run_filter(
     run_log(
         c(time, dtype=float), c(U), c(v_meas, dtype=float), c(f_meas, dtype=float), x, P, dt_nominal,
         model.settings, mem, model.prog, aw, wk,
-        keep, x_out, P_out, x_pred, P_pred, F_out, nis, innov, quality,
+        keep, x_out, P_out, x_pred, P_pred, F_out, nis, innov, innov_std, quality,
     )  # fmt: skip
     log.debug("filter pass: %d samples in %.3f s", N, _time.perf_counter() - t0)
-    return EkfRun(x_out, P_out, x_pred, P_pred, F_out, nis, innov, quality)
+    return EkfRun(x_out, P_out, x_pred, P_pred, F_out, nis, innov, innov_std, quality)
 
 
 @dataclass

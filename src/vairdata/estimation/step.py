@@ -46,6 +46,7 @@ def update(dt: float, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any
         mem.nis[i] = math.nan
     for i in range(6):
         mem.innovation[i] = math.nan
+        mem.innovation_std[i] = math.nan
     mem.status[M_CACHE] = 0  # the cached linearisation belongs to this sample's force update
     m = velocity.measure(x, v_meas, cfg, mem, wk)
     if m < 3:
@@ -87,7 +88,7 @@ def step(first: bool, dt: float, u_prev: Any, u: Any, v_meas: Any, f_meas: Any, 
 @njit(cache=True)
 def run_log(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nominal: float, cfg: Any,
             mem: Any, prog: Any, aw: Any, wk: Any, keep: bool, x_out: Any, P_out: Any, x_pred: Any,
-            P_pred: Any, F_out: Any, nis: Any, innov: Any, quality: Any) -> None:  # fmt: skip
+            P_pred: Any, F_out: Any, nis: Any, innov: Any, innov_std: Any, quality: Any) -> None:  # fmt: skip
     """The forward pass over a log (x, P: the prior on entry, the last posterior on exit).
 
     ``keep``: also store the predictions and transitions (the smoother's).
@@ -110,6 +111,7 @@ def run_log(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nomi
         nis[k, 0], nis[k, 1] = mem.nis[0], mem.nis[1]
         for i in range(6):
             innov[k, i] = mem.innovation[i]
+            innov_std[k, i] = mem.innovation_std[i]
 
 
 @njit(cache=True)

@@ -17,6 +17,7 @@ Any measurement unit (:mod:`vairdata.estimation.measurements`) leaves ``m <= 3``
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from numba import njit
@@ -25,7 +26,7 @@ from vairdata.estimation import state as st
 from vairdata.estimation.layout import Q_DIVERGED, Q_GATE_F, Q_GATE_V
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _inverse(S: Any, m: int, out: Any) -> None:
     """Inverse of the leading ``m x m`` block of S (m <= 3) by the adjugate."""
     if m == 1:
@@ -46,7 +47,7 @@ def _inverse(S: Any, m: int, out: Any) -> None:
     out[2, 0], out[2, 1], out[2, 2] = C * inv, -(a * h - b * g) * inv, (a * e - b * d) * inv
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _innovation_covariance(m: int, P: Any, wk: Any) -> None:
     """``HP = H P`` (m, n), ``S = HP H^T + R`` and its inverse (m, m)."""
     n = P.shape[0]
@@ -68,7 +69,7 @@ def _innovation_covariance(m: int, P: Any, wk: Any) -> None:
     _inverse(S, m, wk.S_inv)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _reopen(P: Any, cfg: Any) -> None:
     """Divergence recovery: the prior variances of the wind-error and velocity states added."""
     P[st.DELTA_E, st.DELTA_E] += cfg.wind_sigma_e**2
@@ -77,7 +78,7 @@ def _reopen(P: Any, cfg: Any) -> None:
         P[st.V_N + i, st.V_N + i] += cfg.sigma_v**2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _joseph(m: int, x: Any, P: Any, cfg: Any, wk: Any) -> None:
     """Gain (weighted rows), Joseph-form covariance and mean from the scratch's group."""
     n = x.shape[0]
@@ -120,7 +121,7 @@ def _joseph(m: int, x: Any, P: Any, cfg: Any, wk: Any) -> None:
         x[i] += acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def apply_group(g: int, m: int, dt: float, x: Any, P: Any, cfg: Any, mem: Any, wk: Any) -> tuple[bool, int]:
     """Gate and apply group ``g`` (0 velocity, 1 force) of ``m`` rows: ``(applied, quality bits)``."""
     _innovation_covariance(m, P, wk)
@@ -129,6 +130,8 @@ def apply_group(g: int, m: int, dt: float, x: Any, P: Any, cfg: Any, mem: Any, w
         for c in range(m):
             nis += wk.y[r] * wk.S_inv[r, c] * wk.y[c]
     mem.nis[g] = nis
+    for r in range(m):
+        mem.innovation_std[3 * g + wk.rows[r]] = math.sqrt(wk.S[r, r])
     bits = 0
     if nis <= cfg.gates[m]:
         mem.rejected[g] = 0.0

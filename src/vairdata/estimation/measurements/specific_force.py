@@ -52,7 +52,7 @@ from vairdata.estimation.layout import (
 )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def tas_body(x: Any, u: Any, out: Any) -> None:
     """Body TAS vector of Eq. 15-16 into ``out`` (3,)."""
     tn = x[st.V_N] - u[U_WN] - x[st.DELTA_N]
@@ -182,7 +182,7 @@ def specific_force(
         H[2, st.K_Z] -= kz * sa * cbt
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _lowpass_terms(
     x_j: Any, u: Any, f_j: Any, H: Any, dt: float, cfg: Any, mem: Any, update: bool, aw: Any, now: Any
 ) -> None:
@@ -227,7 +227,7 @@ def _lowpass_terms(
         mem.status[M_LP_SET] = 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def linearise(
     x: Any, u: Any, cfg: Any, mem: Any, dt: float, update_lowpass: bool, prog: Any, aw: Any, wk: Any,
     f: Any, H: Any,
@@ -245,7 +245,7 @@ def linearise(
     specific_force(x, u, cfg.n_aero, cfg.tas_min, prog, aw, f, H, False)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def measure(x: Any, u: Any, f_meas: Any, dt: float, cfg: Any, mem: Any, prog: Any, aw: Any, wk: Any) -> int:
     """Innovation, Jacobian and noise of the finite accelerometer axes into ``wk.y``, ``wk.Hm``,
     ``wk.R`` (rows ``wk.rows``); returns their number.

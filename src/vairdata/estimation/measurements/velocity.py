@@ -15,7 +15,7 @@ from numba import njit
 from vairdata.estimation import state as st
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def measure(x: Any, v_meas: Any, cfg: Any, mem: Any, wk: Any) -> int:
     """Innovation, Jacobian and noise of the finite axes into ``wk.y``, ``wk.Hm``, ``wk.R``;
     returns their number."""
