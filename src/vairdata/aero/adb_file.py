@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from vairdata.aero.expr import from_json
+from vairdata.aero.expr import GraphError, check_graph, from_json
 from vairdata.aero.surrogate import FitReport, TanhNet
 from vairdata.aero.tables import GridTable
 from vairdata.aero.vehicle import TableEntry, Vehicle, dumps, vehicle_from_parts
@@ -123,6 +123,8 @@ def from_dataset(ds: xr.Dataset, path: str | Path = "<dataset>") -> Vehicle:
             return json.loads(raw)
         except json.JSONDecodeError as exc:
             raise InputError(f"attribute is not valid JSON: {exc.msg}", path, key) from exc
+        except RecursionError:
+            raise InputError("attribute nested too deep", path, key) from None
 
     tables: dict[str, TableEntry] = {}
     for var in ds.data_vars:
@@ -133,8 +135,8 @@ def from_dataset(ds: xr.Dataset, path: str | Path = "<dataset>") -> Vehicle:
         da = ds[name]
         try:
             inputs = tuple(from_json(x) for x in json.loads(da.attrs["inputs"]))
-        except (KeyError, json.JSONDecodeError, TypeError) as exc:
-            raise InputError("table without a valid 'inputs' attribute", path, name) from exc
+        except (KeyError, json.JSONDecodeError, TypeError, ValueError, AttributeError, RecursionError):
+            raise InputError("table without a valid 'inputs' attribute", path, name) from None
         if len(inputs) != da.ndim:
             raise InputError(f"{len(inputs)} inputs for a {da.ndim}-D table", path, name)
         bps = [np.asarray(da[d].values, dtype=float) for d in da.dims]
@@ -178,18 +180,29 @@ def from_dataset(ds: xr.Dataset, path: str | Path = "<dataset>") -> Vehicle:
         "source": ds.attrs.get("source", ""),
         "mass_note": ds.attrs.get("mass_note", ""),
     }
-    missing = [
-        n.table
-        for f in parts["functions"].values()
-        for n in _tables_in(from_json(f))
-        if n.table not in tables
-    ]
+    try:
+        missing = [
+            n.table
+            for f in parts["functions"].values()
+            for n in _tables_in(from_json(f))
+            if n.table not in tables
+        ]
+    except (KeyError, ValueError, TypeError, AttributeError, RecursionError) as exc:
+        raise InputError(f"invalid ADB functions: {type(exc).__name__}", path, "functions") from None
     if missing:
         raise InputError("a term refers to a table that is not in the file", path, f"table_{missing[0]}")
     try:
-        return vehicle_from_parts(parts, tables)
-    except (KeyError, ValueError, TypeError) as exc:
-        raise InputError(f"invalid ADB: {exc}", path, None) from exc
+        functions = {k: from_json(v) for k, v in dict(parts["functions"]).items()}
+        check_graph(functions, {tid: t.inputs for tid, t in tables.items()})
+        names = set(functions)
+        for term in parts["terms"]:
+            if str(term["name"]) not in names:
+                raise ValueError(f"term {term['name']!r} has no function")
+        return vehicle_from_parts({**parts, "functions": functions}, tables)
+    except GraphError as exc:
+        raise InputError(str(exc), path, exc.function) from None
+    except (KeyError, ValueError, TypeError, AttributeError, RecursionError) as exc:
+        raise InputError(f"invalid ADB: {type(exc).__name__}: {exc}", path, None) from None
 
 
 def _tables_in(node: Any) -> list[Any]:

@@ -526,3 +526,106 @@ def walk(node: Node, functions: Mapping[str, Node] | None = None) -> list[Node]:
             seen.add(n.name)
             stack.append(functions[n.name])
     return out
+
+
+MAX_DEPTH = 100
+"""Deepest nesting of an ADB expression, counted through function references and table
+inputs (JSBSim aircraft need about ten levels; evaluating deeper would exhaust Python's
+stack)."""
+
+
+class GraphError(ValueError):
+    """A function graph that cannot be evaluated: a cycle, too deep, or a missing function."""
+
+    def __init__(self, function: str, message: str) -> None:
+        super().__init__(f"function {function!r}: {message}")
+        self.function = function
+
+
+def _children(node: Node, table_inputs: Mapping[str, tuple[Node, ...]]) -> tuple[Node, ...]:
+    if isinstance(node, Op):
+        return node.args
+    if isinstance(node, TableRef):
+        return tuple(table_inputs.get(node.table, ()))
+    return ()
+
+
+def check_graph(
+    functions: Mapping[str, Node],
+    table_inputs: Mapping[str, tuple[Node, ...]],
+    max_depth: int = MAX_DEPTH,
+) -> dict[str, int]:
+    """Depth of every function; refuse cycles, missing functions and deep nesting.
+
+    The walk is iterative, so a hostile graph cannot exhaust the stack while it is checked.
+
+    Returns
+    -------
+    dict
+        Function name -> nesting depth (a constant is 1).
+
+    Raises
+    ------
+    GraphError
+        A function refers to itself (directly or through others), to a function that
+        does not exist, or nests deeper than ``max_depth``; ``function`` names it.
+    """
+
+    def refs(name: str) -> list[tuple[str, int]]:
+        """(referenced function, depth of the reference inside ``name``'s expression)."""
+        out = []
+        stack: list[tuple[Node, int]] = [(functions[name], 1)]
+        while stack:
+            node, d = stack.pop()
+            if d > max_depth:
+                raise GraphError(name, f"nested deeper than {max_depth} levels")
+            if isinstance(node, FuncRef):
+                if node.name not in functions:
+                    raise GraphError(name, f"refers to {node.name!r}, which is not defined")
+                out.append((node.name, d))
+            stack.extend((c, d + 1) for c in _children(node, table_inputs))
+        return out
+
+    def own_depth(name: str) -> int:
+        best = 0
+        stack: list[tuple[Node, int]] = [(functions[name], 1)]
+        while stack:
+            node, d = stack.pop()
+            if isinstance(node, FuncRef):
+                d = d + depth[node.name]  # the reference is a level (a call) of its own
+            best = max(best, d)
+            stack.extend((c, d + 1) for c in _children(node, table_inputs))
+        return best
+
+    depth: dict[str, int] = {}
+    edges: dict[str, list[tuple[str, int]]] = {}
+    for start in functions:
+        if start in depth:
+            continue
+        path: list[str] = [start]
+        on_path = {start}
+        edges[start] = refs(start)
+        cursor = [0]
+        while path:
+            name = path[-1]
+            i = cursor[-1]
+            if i < len(edges[name]):
+                cursor[-1] += 1
+                nxt = edges[name][i][0]
+                if nxt in on_path:
+                    cycle = " -> ".join([*path[path.index(nxt):], nxt])
+                    raise GraphError(nxt, f"refers to itself ({cycle})")
+                if nxt not in depth:
+                    if nxt not in edges:
+                        edges[nxt] = refs(nxt)
+                    path.append(nxt)
+                    on_path.add(nxt)
+                    cursor.append(0)
+                continue
+            depth[name] = own_depth(name)
+            if depth[name] > max_depth:
+                raise GraphError(name, f"nested deeper than {max_depth} levels (through what it reads)")
+            path.pop()
+            cursor.pop()
+            on_path.discard(name)
+    return depth

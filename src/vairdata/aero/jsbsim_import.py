@@ -43,7 +43,19 @@ from pathlib import Path
 
 import numpy as np
 
-from vairdata.aero.expr import OPERATORS, Const, FuncRef, Leaf, Node, Op, TableRef, qbar_degree
+from vairdata.aero.expr import (
+    MAX_DEPTH,
+    OPERATORS,
+    Const,
+    FuncRef,
+    GraphError,
+    Leaf,
+    Node,
+    Op,
+    TableRef,
+    check_graph,
+    qbar_degree,
+)
 from vairdata.aero.jsbsim_surfaces import aircraft_components, axes_of, position_limits, surface_form
 from vairdata.aero.names import control_name_from_property
 from vairdata.aero.tables import GridTable
@@ -140,7 +152,8 @@ def find_aircraft_xml(name_or_path: str | Path) -> Path:
     p = Path(name_or_path)
     if p.suffix.lower() == ".xml" or p.exists():
         if not p.is_file():
-            raise InputError("aircraft file not found", p, None)
+            what = "not a regular file (pipes, devices, folders are not read)" if p.exists() else "not found"
+            raise InputError(f"aircraft file {what}", p, None)
         return p
     import jsbsim  # local import: only needed for bundled aircraft
 
@@ -232,11 +245,21 @@ class _Importer:
             raise self.root.error("no <aerodynamics> element")
         ref = aero.attrib.get("file")
         if ref:
-            cand = [self.path.parent / ref, self.path.parent / f"{ref}.xml"]
-            f = next((c for c in cand if c.is_file()), None)
-            if f is None:
-                raise aero.error(f"aerodynamics file {ref!r} not found")
-            sub = parse_xml(f)
+            folder = self.path.parent
+            cand = [folder / ref, folder / f"{ref}.xml"]
+            inside = [c for c in cand if _inside(c, folder)]
+            if not inside:
+                raise aero.error(f"aerodynamics file {ref!r}: outside the aircraft's folder {str(folder)!r}")
+            f = next((c for c in inside if c.exists()), None)
+            try:
+                if f is None:
+                    raise InputError("missing", f, None)
+                sub = parse_xml(f)
+            except InputError as exc:
+                if exc.reason.startswith("line "):
+                    raise  # a readable file with an error inside: its own message, its line
+                # Missing or unreadable: one message (it does not tell which files exist).
+                raise aero.error(f"aerodynamics file {ref!r} not found or not readable") from None
             if sub.tag != "aerodynamics":
                 raise sub.error("expected <aerodynamics> as the root element")
             return sub
@@ -324,7 +347,9 @@ class _Importer:
             raise el.error(f"a function must hold exactly one operation, found {len(kids)}")
         return self.parse_node(kids[0], el.attrib.get("name", "function"))
 
-    def parse_node(self, el: XNode, owner: str) -> Node:
+    def parse_node(self, el: XNode, owner: str, depth: int = 1) -> Node:
+        if depth > MAX_DEPTH:
+            raise el.error(f"function {owner!r}: operations nested deeper than {MAX_DEPTH} levels")
         tag = el.tag
         if tag in ("property", "p"):
             return self.leaf(el.text, el)
@@ -339,7 +364,7 @@ class _Importer:
         op = "nq" if tag == "ne" else tag
         if op not in OPERATORS:
             raise el.error("element not supported by the vairdata importer")
-        args = tuple(self.parse_node(c, owner) for c in el.children if c.tag not in _FUNCTION_SKIP)
+        args = tuple(self.parse_node(c, owner, depth + 1) for c in el.children if c.tag not in _FUNCTION_SKIP)
         lo, hi = OPERATORS[op]
         if len(args) < lo or (hi is not None and len(args) > hi):
             want = f"{lo}" if lo == hi else f"at least {lo}" if hi is None else f"{lo} to {hi}"
@@ -481,7 +506,11 @@ class _Importer:
             frame = child.attrib.get("frame", "").upper()
             if axis in _MOMENT_AXES:
                 for fn in child.findall("function"):
-                    self.parse_function(fn)  # checked, not stored (forces only)
+                    expr = self.parse_function(fn)  # checked; kept only if a force term reads it
+                    name = fn.attrib.get("name")
+                    if name:
+                        self.functions.setdefault(name, expr)
+                        self.function_el.setdefault(name, fn)
                 continue
             if axis not in _FORCE_AXES:
                 raise child.error(f"unknown axis name {axis!r}")
@@ -510,6 +539,11 @@ class _Importer:
                     raise other.error("element not supported in a force <axis>")
         if not terms:
             raise aero.error("no force axis with functions: missing aerodynamic tables")
+        try:  # cycles (self or mutual reference) and deep nesting, before any recursive walk
+            check_graph(self.functions, {tid: t[0] for tid, t in self.tables.items()})
+        except GraphError as exc:
+            where = self.function_el.get(exc.function, aero)
+            raise where.error(str(exc)) from None
         for t in terms:
             fn_el = self.function_el[str(t["name"])]
             try:
@@ -571,6 +605,15 @@ class _Importer:
             "others": dict(sorted(others.items())),
             "source": _source_name(self.path),
         }
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    """Whether ``path`` (symbolic links resolved) lies inside ``folder``."""
+    try:
+        path.resolve().relative_to(folder.resolve())
+    except (ValueError, OSError):
+        return False
+    return True
 
 
 def _walk_all(node: Node, functions: dict[str, Node]) -> list[Node]:

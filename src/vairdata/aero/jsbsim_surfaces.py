@@ -102,12 +102,13 @@ def system_roots(root: ET.Element, folder: Path) -> list[tuple[ET.Element, ET.El
             folder / f"{ref}.xml",
             shared / f"{ref}.xml",
         ):
-            if cand.is_file():
-                try:
-                    out.append((system, ET.parse(cand).getroot()))
-                except ET.ParseError:
-                    pass
-                break
+            # Only files inside the aircraft's folder or JSBSim's shared systems are read.
+            if not (_inside(cand, folder) or _inside(cand, shared)) or not cand.is_file():
+                continue
+            content = _safe_parse(cand)
+            if content is not None:
+                out.append((system, content))
+            break
     return out
 
 
@@ -213,10 +214,32 @@ def norm_of_position(pos: float, lo: float, hi: float) -> float:
     return pos / hi if pos >= 0.0 else pos / -lo
 
 
+def _inside(path: Path, folder: Path) -> bool:
+    """Whether ``path`` (symbolic links resolved) lies inside ``folder``."""
+    try:
+        path.resolve().relative_to(folder.resolve())
+    except (ValueError, OSError):
+        return False
+    return True
+
+
+def _safe_parse(path: Path) -> ET.Element | None:
+    """The root of an XML file, or None if it is unreadable, malformed or declares an entity
+    (refused before ElementTree could expand it: :func:`vairdata.aero.xmlsource.check_no_entities`)."""
+    from vairdata.aero.xmlsource import check_no_entities, read_limited
+    from vairdata.errors import InputError
+
+    try:
+        data = read_limited(path)
+        check_no_entities(data, path)
+        return ET.fromstring(data)
+    except (InputError, ET.ParseError):
+        return None
+
+
 def aircraft_components(path: Path) -> dict[str, ET.Element]:
     """:func:`flight_control_components` of the aircraft file ``path`` ({} if unreadable)."""
-    try:
-        root = ET.fromstring(path.read_text(encoding="utf-8", errors="replace"))
-    except (OSError, ET.ParseError):
+    root = _safe_parse(path)
+    if root is None:
         return {}
     return flight_control_components(root, path.parent)

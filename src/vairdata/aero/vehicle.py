@@ -510,12 +510,16 @@ def dumps(obj: Any) -> str:
 
 def load_vehicle_path(name_or_path: str | Path) -> Vehicle:
     """Load a vehicle: our ADB NetCDF, a JSBSim aircraft XML, or a bundled JSBSim name."""
+    from vairdata.aero.validate import check_finite
+
     p = Path(name_or_path)
     if p.suffix.lower() in (".nc", ".nc4", ".netcdf"):
         from vairdata.aero.adb_file import read_adb
 
-        return read_adb(p)
-    from vairdata.aero.jsbsim_import import import_jsbsim
+        vehicle = read_adb(p)
+        check_finite(vehicle, p)  # a bad model is bad input, named by its function
+        return vehicle
+    from vairdata.aero.jsbsim_import import find_aircraft_xml, import_jsbsim
 
     parts = import_jsbsim(name_or_path)
     raw_tables = parts.pop("tables")
@@ -524,4 +528,6 @@ def load_vehicle_path(name_or_path: str | Path) -> Vehicle:
         tid: TableEntry(inputs=inp, grid=grid, source=src, input_names=names)
         for tid, (inp, grid, src, names) in raw_tables.items()
     }
-    return vehicle_from_parts(parts, tables)
+    vehicle = vehicle_from_parts(parts, tables)
+    check_finite(vehicle, find_aircraft_xml(name_or_path))
+    return vehicle
