@@ -19,9 +19,7 @@ Layout (format ``vairdata-adb-1``)
 from __future__ import annotations
 
 import json
-import os
 import re
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -90,23 +88,10 @@ def to_dataset(vehicle: Vehicle) -> xr.Dataset:
 
 def write_adb(vehicle: Vehicle, path: str | Path, force: bool = False) -> Path:
     """Write the ADB NetCDF atomically (never over an existing file unless ``force``)."""
-    path = Path(path)
-    if path.exists() and not force:
-        from vairdata.errors import OutputExistsError
+    from vairdata.io.netcdf import write_netcdf_atomic
 
-        raise OutputExistsError("file exists (use --force to overwrite)", path, None)
-    ds = to_dataset(vehicle)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".adb-", suffix=".nc", dir=path.parent)
-    os.close(fd)
-    try:
-        ds.to_netcdf(tmp, engine="netcdf4")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    # Temporary file, signals held, a full disk or read-only folder as one line (io.netcdf).
+    return write_netcdf_atomic(to_dataset(vehicle), path, force=force)
 
 
 def from_dataset(ds: xr.Dataset, path: str | Path = "<dataset>") -> Vehicle:
@@ -216,9 +201,13 @@ def read_adb(path: str | Path) -> Vehicle:
     path = Path(path)
     if not path.is_file():
         raise InputError("file not found", path, None)
+    from vairdata.aero.validate import check_finite
+
     try:
         with xr.open_dataset(path, engine="netcdf4") as ds:
             ds.load()
-            return from_dataset(ds, path)
+            vehicle = from_dataset(ds, path)
     except OSError as exc:
         raise InputError(f"cannot read NetCDF: {exc}", path, None) from exc
+    check_finite(vehicle, path)  # a bad model is bad input, named by its function
+    return vehicle

@@ -516,9 +516,7 @@ def load_vehicle_path(name_or_path: str | Path) -> Vehicle:
     if p.suffix.lower() in (".nc", ".nc4", ".netcdf"):
         from vairdata.aero.adb_file import read_adb
 
-        vehicle = read_adb(p)
-        check_finite(vehicle, p)  # a bad model is bad input, named by its function
-        return vehicle
+        return read_adb(p)  # checked by check_finite there
     from vairdata.aero.jsbsim_import import find_aircraft_xml, import_jsbsim
 
     parts = import_jsbsim(name_or_path)

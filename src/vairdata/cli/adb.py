@@ -9,8 +9,6 @@ from typing import Any
 
 import click
 
-from vairdata.errors import InputError
-
 
 @click.group("adb")
 def adb() -> None:
@@ -52,9 +50,11 @@ def build(vehicle_name: str, out: Path, neurons: int, target: float, force: bool
     """
     from vairdata.aero import load_vehicle
     from vairdata.aero.adb_file import write_adb
+    from vairdata.cli import _checks
+    from vairdata.io.netcdf import check_output
 
-    if out.exists() and not force:
-        raise InputError("file exists (use --force to overwrite)", out, None)
+    check_output(out, force)  # before the work; creates nothing
+    _checks.input_file(vehicle_name, "--vehicle")
     t0 = time.perf_counter()
     vehicle = load_vehicle(vehicle_name, use_bundled=False)
     vehicle.train_surrogates(neurons=neurons, target=target, only_missing=False)

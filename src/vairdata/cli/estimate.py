@@ -43,14 +43,20 @@ def estimate(
           --vehicle X15 --method ekf --out run1/ekf.nc
     """
     from vairdata.aero import load_vehicle
+    from vairdata.cli import _checks
     from vairdata.estimation.api import estimate as run_estimate
     from vairdata.estimation.config import FilterConfig
     from vairdata.io.flight_log import read_flight_log
     from vairdata.io.forecast import open_forecast
-    from vairdata.io.netcdf import check_can_write, write_netcdf_atomic
+    from vairdata.io.netcdf import check_output, write_netcdf_atomic
 
-    check_can_write(out_path, force)  # fail before the work, not after
+    check_output(out_path, force)  # fail before the work, not after; creates nothing
     _refuse_overwriting_an_input(out_path, flight, forecast_path, config_path, vehicle)
+    _checks.input_file(flight)
+    _checks.input_file(forecast_path, "--forecast")
+    _checks.input_file(config_path, "--config")
+    _checks.input_file(vehicle, "--vehicle")
+    _checks.iso_t0(t0, flight)
     config = FilterConfig.from_toml(config_path) if config_path is not None else FilterConfig()
     log_ds = read_flight_log(flight, t0=t0)
     log_ds.attrs.setdefault("source_path", str(flight))

@@ -51,8 +51,10 @@ def _times(text: str) -> np.ndarray:
 def _open(file: str) -> Any:
     import warnings
 
+    from vairdata.cli import _checks
     from vairdata.io.forecast import open_forecast
 
+    _checks.input_file(file)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # logged as well; printed once by logging
         return open_forecast(None if file.lower() == "none" else file)

@@ -120,7 +120,8 @@ def fit(
     """
     import numpy as np
 
-    from vairdata.io.netcdf import check_can_write
+    from vairdata.cli import _checks
+    from vairdata.io.netcdf import check_output
     from vairdata.montecarlo.forecast_error_fit import fit_profiles, plot_fit, profiles_from_pairs, write_fit
 
     all_pairs = list(pairs) + (_read_pairs_file(pairs_file) if pairs_file else [])
@@ -131,8 +132,12 @@ def fit(
     if not (alt_step > 0 and alt_max > alt_min):
         raise InputError("need --alt-step > 0 and --alt-max > --alt-min", field="--alt-step")
     figure = figure_path or out_path.with_suffix(".png")
-    check_can_write(out_path, force)
-    check_can_write(figure, force)
+    check_output(out_path, force)  # before the work; creates nothing
+    check_output(figure, force)
+    _checks.input_file(pairs_file, "--pairs")
+    for a, b in all_pairs:
+        _checks.input_file(a, "--pair")
+        _checks.input_file(b, "--pair")
     alt = alt_min + alt_step * np.arange(int((alt_max - alt_min) // alt_step) + 1)
     de, dn, sources = profiles_from_pairs(
         all_pairs, alt, list(lats) if lats else None, list(lons) if lons else None, max_columns

@@ -92,35 +92,66 @@ def cli(ctx: click.Context, quiet: bool, verbose: int) -> None:
     ctx.obj["verbose"] = verbose
 
 
+def _one_line(text: str) -> str:
+    """Error text on one line: a newline in a file name is shown as ``\\n``."""
+    return "".join(c if c >= " " and c != "\x7f" else repr(c)[1:-1] for c in text)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that every command cleans up as for SIGINT."""
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated()
+
+
 def main(argv: list[str] | None = None) -> Any:
     """Run the command line; map errors to the contract's exit codes."""
+    import signal
+
+    try:
+        previous = signal.signal(signal.SIGTERM, _terminate)
+    except ValueError:  # not the main thread
+        previous = None
+    try:
+        return _main(argv)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv: list[str] | None) -> Any:
     from vairdata.errors import VairdataError
 
     try:
         return cli.main(args=argv, prog_name="vairdata", standalone_mode=False)
-    except click.exceptions.Abort:
-        click.echo("vairdata: aborted", err=True)
+    except click.exceptions.Abort as exc:  # click turns KeyboardInterrupt (SIGINT, SIGTERM) into Abort
+        what = "terminated" if isinstance(exc.__cause__, Terminated) else "aborted"
+        click.echo(f"vairdata: {what}", err=True)
         sys.exit(1)
     except click.exceptions.UsageError as exc:
         # Unknown option, missing argument, bad choice: bad input.
-        click.echo(f"vairdata: {exc.format_message()}", err=True)
+        click.echo(f"vairdata: {_one_line(exc.format_message())}", err=True)
         sys.exit(2)
     except click.exceptions.Exit as exc:
         sys.exit(exc.exit_code)
     except click.exceptions.ClickException as exc:
-        click.echo(f"vairdata: {exc.format_message()}", err=True)
+        click.echo(f"vairdata: {_one_line(exc.format_message())}", err=True)
         sys.exit(exc.exit_code)
     except VairdataError as exc:
-        click.echo(f"vairdata: error: {exc}", err=True)
+        click.echo(f"vairdata: error: {_one_line(str(exc))}", err=True)
         sys.exit(exc.exit_code)
-    except KeyboardInterrupt:
-        click.echo("vairdata: interrupted", err=True)
+    except KeyboardInterrupt as exc:  # SIGINT, or SIGTERM (Terminated); outputs are atomic
+        what = "terminated" if isinstance(exc, Terminated) else "interrupted"
+        click.echo(f"vairdata: {what}", err=True)
         sys.exit(1)
     except Exception as exc:  # the last line of defence: one line, status 1
         if logging.getLogger().isEnabledFor(logging.DEBUG):
             raise
         click.echo(
-            f"vairdata: internal error: {type(exc).__name__}: {exc} (run with -vv for details)", err=True
+            f"vairdata: internal error: {type(exc).__name__}: {_one_line(str(exc))} "
+            "(run with -vv for details)",
+            err=True,
         )
         sys.exit(1)
 

@@ -167,9 +167,17 @@ def montecarlo(
       vairdata montecarlo --scenario dtft1 --runs 200 --workers 2 --out mc1
       vairdata montecarlo --scenario my.toml --runs 2000 --scheduler tcp://10.0.0.5:8786 --out mc2
     """
+    from vairdata.cli import _checks
+    from vairdata.io.netcdf import check_output
     from vairdata.montecarlo.campaign import DEFAULT_RUN_FUNCTION, CampaignSpec, run_campaign
     from vairdata.montecarlo.scenario_io import load_campaign_scenario
 
+    _checks.scheduler_address(scheduler)  # before anything is written
+    _checks.finite_option(t_start, "--t-start")
+    _checks.input_file(config_path, "--config")
+    if _checks.is_path(scenario):
+        _checks.input_file(scenario, "--scenario")
+    check_output(out_dir / "summary.json", force=True)  # the folder can be written; creates nothing
     chosen = [m.strip() for m in methods.split(",") if m.strip()]
     for m in chosen:
         if m not in _METHODS:
@@ -285,8 +293,12 @@ def tune(
       vairdata tune mc1 --out tuned.toml
       vairdata montecarlo --scenario dtft1 --runs 50 --config tuned.toml --out mc1-tuned
     """
+    from vairdata.cli import _checks
+    from vairdata.io.netcdf import check_output
     from vairdata.montecarlo.tuning import tune_from_campaign, write_tuned_config
 
+    check_output(out_path, force)
+    _checks.input_file(base_config, "--base-config")
     result = tune_from_campaign(campaign_dir, statistic, combine)
     path = write_tuned_config(result, out_path, base_config, force=force, source=str(campaign_dir))
     if not _quiet(ctx):

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import click
 
+from vairdata.errors import InputError
+
 log = logging.getLogger(__name__)
 
 
@@ -45,14 +47,23 @@ def simulate(
       vairdata simulate --scenario dtft1 --seed 1 --out run1
       vairdata simulate --scenario my_mission.toml --seed 7 --out run7 --force
     """
+    from vairdata.cli import _checks
+    from vairdata.io.netcdf import check_output, output_group
     from vairdata.simulation.scenario import load_scenario
     from vairdata.simulation.simulate import simulate as run_simulation
     from vairdata.simulation.simulate import write_result
 
     start = time.perf_counter()
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError("is a file, not a folder", out_dir, "--out")
+    for name in ("flight.nc", "truth.nc", "scenario.toml"):  # before the work; creates nothing
+        check_output(out_dir / name, force)
+    if _checks.is_path(scenario_name):
+        _checks.input_file(scenario_name, "--scenario")
     scenario = load_scenario(scenario_name)
     result = run_simulation(scenario, seed)
-    paths = write_result(result, out_dir, force=force, era5=era5 or None)
+    with output_group():  # every file or none (an interrupt, a full disk)
+        paths = write_result(result, out_dir, force=force, era5=era5 or None)
     truth = result.truth
     quiet = bool(ctx.obj.get("quiet")) if ctx.obj else False
     if not quiet:
