@@ -8,12 +8,15 @@ nothing written) is in tests/integration/test_reliability_hostile.py.
 
 from __future__ import annotations
 
+import json
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
+import xarray as xr
 from test_aero_import import MINIMAL
 
 from vairdata.aero import AeroState, load_vehicle
@@ -273,3 +276,51 @@ def test_states_cover_table_breakpoints_and_zero(tmp_path: Path) -> None:
 def test_bundled_x15_passes() -> None:
     load_vehicle("X15")
     load_vehicle("X15", use_bundled=False)
+
+
+# ------------------------------------------------------------------ ADB files (.nc)
+def _adb_file(tmp_path: Path, edit: Callable[[xr.Dataset], None]) -> Path:
+    from vairdata.aero.adb_file import to_dataset
+
+    v = load_vehicle(write(tmp_path, "<table><independentVar>aero/alpha-rad</independentVar>"
+                                     "<tableData>0 1\n1 2</tableData></table>"))
+    ds = to_dataset(v)
+    edit(ds)
+    path = tmp_path / "edited_adb.nc"
+    ds.to_netcdf(path)
+    return path
+
+
+def test_adb_with_a_cycle_refused(tmp_path: Path) -> None:
+    def cycle(ds: xr.Dataset) -> None:
+        functions = json.loads(ds.attrs["functions"])
+        name = next(iter(functions))
+        functions[name] = {"op": "sum", "args": [1.0, {"ref": name}]}
+        ds.attrs["functions"] = json.dumps(functions)
+
+    path = _adb_file(tmp_path, cycle)
+    with pytest.raises(InputError, match="refers to itself") as info:
+        load_vehicle(path)
+    assert str(path) in str(info.value)
+
+
+@pytest.mark.parametrize("levels", [MAX_DEPTH + 50, 3000])  # 3000: past json's own recursion limit
+def test_adb_with_deep_expressions_refused(tmp_path: Path, levels: int) -> None:
+    def deep(ds: xr.Dataset) -> None:
+        name = next(iter(json.loads(ds.attrs["functions"])))
+        nested = '{"op": "abs", "args": [' * levels + "1.0" + "]}" * levels
+        ds.attrs["functions"] = json.dumps({name: 0.0}).replace("0.0", nested)
+
+    path = _adb_file(tmp_path, deep)
+    with pytest.raises(InputError) as info:
+        load_vehicle(path)
+    assert str(path) in str(info.value) and "\n" not in str(info.value)
+
+
+def test_adb_with_a_nan_table_value_refused(tmp_path: Path) -> None:
+    def nan(ds: xr.Dataset) -> None:
+        var = next(v for v in ds.data_vars if str(v).startswith("table_"))
+        ds[var].values[...] = np.nan
+
+    with pytest.raises(InputError, match="non-finite"):
+        load_vehicle(_adb_file(tmp_path, nan))
