@@ -185,6 +185,30 @@ def test_hostile_vehicle_refused_by_the_command(case: str, tmp_path: Path) -> No
     assert sorted(os.listdir(tmp_path)) == ["hostile.xml"]  # no output, no folder
 
 
+@SLOW
+def test_estimate_with_a_vehicle_dividing_by_zero_exits_2(mission: Path, tmp_path: Path) -> None:
+    """Was exit 0 with NaN alpha, sigma, Mach and TAS on 1000 of 1001 samples."""
+    xml = tmp_path / "div0.xml"
+    xml.write_text(VEHICLES["division by a property reaching 0"][0])
+    out = tmp_path / "est.nc"
+    args = estimate_args(mission, out, method="ekf")
+    args[args.index("X15")] = str(xml)
+    r = vairdata_run(*args)
+    assert_one_line_error(r, str(xml), "'aero/coefficient/CL'", "not finite")
+    assert not out.exists() and leftovers(tmp_path) == []
+
+
+@SLOW
+def test_large_vehicle_file_reads(tmp_path: Path) -> None:
+    """240 k short lines (the issue's 2.6 MB file took 23 s): read and built; time in
+    benchmarks/vehicle_xml.py, not here."""
+    xml = tmp_path / "big.xml"
+    xml.write_text(MINIMAL_VEHICLE.replace("FUNCTIONS", "<documentation>" + "a short line\n" * 240_000
+                                           + "</documentation>").replace("BODY", "<value>0.3</value>"))
+    r = vairdata_run("adb", "build", "--vehicle", str(xml), "--out", str(tmp_path / "adb.nc"), timeout=60)
+    assert r.returncode == 0, r.stderr
+
+
 BILLION_LAUGHS_PROBE = r"""
 import resource, sys, time
 from vairdata.aero import load_vehicle
