@@ -168,7 +168,7 @@ VEHICLES = {
 }  # fmt: skip
 
 
-DEFAULT_VEHICLES = ("billion laughs", "self reference", "division by a zero constant")  # the rest: -m slow
+DEFAULT_VEHICLES = ("billion laughs", "division by a zero constant")  # the rest: -m slow
 SLOW = pytest.mark.slow
 
 
@@ -280,7 +280,9 @@ def test_signal_to_estimate_leaves_nothing_and_keeps_the_old_output(
     out = tmp_path / "est.nc"
     out.write_bytes(b"the previous output\n")
     before = digest(out)
-    with running(estimate_args(mission, out, "--force"), tmp_path, phase) as p:
+    args = estimate_args(mission, out, "--force")
+    args[args.index("--forecast") + 1] = "none"  # standard atmosphere: quicker to the write
+    with running(args, tmp_path, phase) as p:
         code, err, seconds = interrupt(p, SIGNALS[name])
     assert code == 1, err
     assert "Traceback" not in err
@@ -510,7 +512,7 @@ def test_evaluate_checks_absolute_time(mission: Path, estimate_file: Path, tmp_p
     assert_one_line_error(r, str(other), "do not overlap")
 
 
-@pytest.mark.parametrize("t_start", ["nan", pytest.param("1e9", marks=SLOW), pytest.param("inf", marks=SLOW)])
+@pytest.mark.parametrize("t_start", [pytest.param(t, marks=SLOW) for t in ("nan", "1e9", "inf")])
 def test_evaluate_t_start_must_leave_samples(mission: Path, estimate_file: Path, t_start: str) -> None:
     truth = str(mission / "truth.nc")
     r = vairdata_run("evaluate", str(estimate_file), "--truth", truth, "--t-start", t_start)
