@@ -61,8 +61,10 @@ def _member(text: str | None) -> int | str | None:
 def _open(file: str, member: str | None = None) -> Any:
     import warnings
 
+    from vairdata.cli import _checks
     from vairdata.io.forecast import open_forecast
 
+    _checks.input_file(file)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # logged as well; printed once by logging
         return open_forecast(None if file.lower() == "none" else file, member=_member(member))
