@@ -32,6 +32,7 @@ SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
         "Fit the forecast wind-error model.",
     ),
     "bench": ("vairdata.cli.bench", "bench", "Measure the filter's speed."),
+    "validate": ("vairdata.cli.validate", "validate", "Check the estimator on unseen flights."),
 }
 
 

@@ -151,7 +151,8 @@ def run_one(scenario: dict[str, Any], run_index: int, seed: int, options: dict[s
         scenario's forecast-error statistics), ``ekf_backend`` (``python``, default: the
         public ``estimate``, with the turbulence fit and the NIS series; ``kernel``: the
         compact forward pass of the same compiled filter, with the configured turbulence
-        curve and without the NIS series).
+        curve and without the NIS series), ``trajectory_summary`` (default false: add
+        ``trajectory``, :func:`trajectory_summary` of the truth, to the result).
     """
     from vairdata.atmosphere.forecast_error import GaussMarkovWindError
     from vairdata.estimation.api import estimate
@@ -208,4 +209,36 @@ def run_one(scenario: dict[str, Any], run_index: int, seed: int, options: dict[s
         dt = float(np.median(np.diff(t)))
         result["accel_error"] = zero_frequency_psd(err, dt).to_dict()
     result["flight_duration_s"] = float(t[-1] - t[0])
+    if options.get("trajectory_summary", False):
+        result["trajectory"] = trajectory_summary(
+            sim.truth, [str(p["name"]) for p in scen["guidance.phases"]]
+        )
     return result
+
+
+def trajectory_summary(truth: xr.Dataset, phase_names: list[str]) -> dict[str, Any]:
+    """What a flight flew: guidance phases entered, Mach, altitude, alpha and bank ranges.
+
+    ``phases_entered`` counts the guidance phases the flight reached of the scenario's
+    ``phases`` (``phase_names``); a flight that stops early (minimum altitude, end time)
+    enters fewer. Angles in degrees, altitude in metres.
+    """
+    names = list(phase_names)
+    phase = np.asarray(truth["phase"].values, float) if "phase" in truth else np.zeros(1)
+    mach = np.asarray(truth["mach"].values, float)
+    alpha = np.degrees(np.asarray(truth["alpha"].values, float))
+    out: dict[str, Any] = {
+        "phases": len(names),
+        "phase_names": names,
+        "phases_entered": int(np.nanmax(phase)) + 1 if phase.size else 0,
+        "mach_min": float(np.nanmin(mach)),
+        "mach_max": float(np.nanmax(mach)),
+        "alpha_min_deg": float(np.nanmin(alpha)),
+        "alpha_max_deg": float(np.nanmax(alpha)),
+    }
+    if "roll" in truth:
+        out["bank_max_deg"] = float(np.degrees(np.nanmax(np.abs(np.asarray(truth["roll"].values, float)))))
+    if "alt" in truth:
+        alt = np.asarray(truth["alt"].values, float)
+        out["alt_start_m"], out["alt_end_m"] = float(alt[0]), float(alt[-1])
+    return out
