@@ -270,17 +270,20 @@ def test_grib_forecast_missing_a_variable(
 ) -> None:
     import eccodes
 
-    path = tmp_path / "no_z.grib2"
+    # Without temperature the file is bad input, and the line lists what the file holds. (A
+    # file without geopotential is read since 22 Dec 2026: heights integrated from t, issue 22.)
+    path = tmp_path / "no_t.grib2"
     with (mission[0] / "forecast.grib2").open("rb") as src, path.open("wb") as dst:
         while (h := eccodes.codes_grib_new_from_file(src)) is not None:
             try:
-                if eccodes.codes_get(h, "shortName") not in ("z", "gh"):
+                if eccodes.codes_get(h, "shortName") != "t":
                     eccodes.codes_write(h, dst)
             finally:
                 eccodes.codes_release(h)
     out = tmp_path / "e.nc"
     code, err = estimate(capsys, mission, mission[0] / "flight.nc", out, forecast=path)
-    assert_bad_input(code, err, path, "z", out)
+    assert_bad_input(code, err, path, "t", out)
+    assert "holds" in err or "u" in err
 
 
 @pytest.mark.parametrize(
@@ -430,9 +433,10 @@ def test_a_failed_write_leaves_nothing_behind(tmp_path: Path, monkeypatch: pytes
         raise OSError("disk full")
 
     monkeypatch.setattr(xr.Dataset, "to_netcdf", explode)
-    with pytest.raises(OSError, match="disk full"):
+    # the failure becomes one line naming the path and the cause (exit 2 in the CLI)
+    with pytest.raises(netcdf.WriteError, match="disk full"):
         netcdf.write_netcdf_atomic(ds, path, force=True)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(netcdf.WriteError, match="disk full"):
         netcdf.write_netcdf_atomic(ds, tmp_path / "new.nc")
     assert path.read_bytes() == good  # the old file is intact
     assert sorted(os.listdir(tmp_path)) == ["out.nc"]  # no temporary, no half file

@@ -7,6 +7,7 @@ file sampled along the true trajectory by ``open_forecast`` (what ``estimate`` u
 from __future__ import annotations
 
 import importlib.util
+import re
 from pathlib import Path
 from typing import Any
 
@@ -93,6 +94,8 @@ def test_a_file_that_does_not_cover_the_mission_exits_2(
     with pytest.raises(SystemExit) as info:
         main(["simulate", "--scenario", str(toml), "--seed", "1", "--out", str(tmp_path / "out")])
     assert info.value.code == 2
-    lines = [x for x in capsys.readouterr().err.splitlines() if x.strip()]
+    # one error line (the progress lines before it, "[  0 s] simulating ...", are not errors)
+    err = capsys.readouterr().err.splitlines()
+    lines = [x for x in err if x.strip() and not re.match(r"\[\s*\d+ s\]", x)]
     assert len(lines) == 1 and "does not cover the mission" in lines[0], lines
     assert not (tmp_path / "out" / "flight.nc").exists()

@@ -232,11 +232,14 @@ def air_data_dataset(
     extra
         Further variables: name -> (dims, data, attrs).
     """
-    rows = air_data_rows(
-        np.ascontiguousarray(tas_body, dtype=float), np.ascontiguousarray(P_tas, dtype=float),
-        np.ascontiguousarray(temperature, dtype=float), np.ascontiguousarray(pressure, dtype=float),
-        float(sigma_temperature),
-    )  # fmt: skip
+    from vairdata.estimation.run import compiling
+
+    with compiling():
+        rows = air_data_rows(
+            np.ascontiguousarray(tas_body, dtype=float), np.ascontiguousarray(P_tas, dtype=float),
+            np.ascontiguousarray(temperature, dtype=float), np.ascontiguousarray(pressure, dtype=float),
+            float(sigma_temperature),
+        )  # fmt: skip
     alpha, beta, mach, tas, alpha_std, beta_std, mach_std, tas_std, qbar = rows.T
     p0 = total_pressure(pressure, mach)
 

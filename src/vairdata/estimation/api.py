@@ -25,7 +25,7 @@ from vairdata.estimation.config import FilterConfig
 from vairdata.estimation.health import screen
 from vairdata.estimation.inputs import FlightInputs, prepare_inputs
 from vairdata.estimation.layout import Q_GAP, Q_LOW_TAS, Q_MISSING, U_TURB
-from vairdata.estimation.run import CompiledModel, EkfRun, input_matrix, run_filter
+from vairdata.estimation.run import CompiledModel, EkfRun, compiling, input_matrix, run_filter
 from vairdata.estimation.smoother import rts_smooth
 
 FloatArray = NDArray[np.float64]
@@ -35,7 +35,8 @@ METHODS: tuple[str, ...] = ("ekf", "smoother", "basic", "zero-wind")
 
 def _states_to_tas(x: FloatArray, P: FloatArray, U: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Body TAS vector (N, 3) and covariance (N, 3, 3) from filter states (Eq. 15-16)."""
-    return tas_from_states(np.ascontiguousarray(x), np.ascontiguousarray(P), np.ascontiguousarray(U))
+    with compiling():
+        return tas_from_states(np.ascontiguousarray(x), np.ascontiguousarray(P), np.ascontiguousarray(U))
 
 
 class _Passes:

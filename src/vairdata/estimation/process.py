@@ -96,9 +96,10 @@ def predict(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, prog: Any, aw
     n = x.shape[0]
     F, fv, Hv, a = mem.F, wk.f, wk.H, wk.acc
     if mem.status[M_CACHE] != 0:
-        for j in range(3):
-            fv[j] = mem.cache_f[j]
-        Hv[:, :] = mem.cache_H
+        for i in range(3):
+            fv[i] = mem.cache_f[i]
+            for j in range(n):
+                Hv[i, j] = mem.cache_H[i, j]
     else:
         linearise(x, u, cfg, mem, dt, False, prog, aw, wk, fv, Hv)
     # a = C_nb f + (0,0,g) - omega x V ; A_v = C_nb H - skew(omega) on VEL

@@ -9,7 +9,10 @@ smoother, the turbulence fit); :func:`run_compact` the Monte Carlo runs and long
 from __future__ import annotations
 
 import logging
+import os
 import time as _time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -153,16 +156,30 @@ def input_matrix(inp: Any, control_names: tuple[str, ...]) -> FloatArray:
 _COMPILED = False
 
 
-def _announce_compilation() -> None:
-    """Say so (once per process) when the filter is about to be compiled, not loaded from the cache."""
+@contextmanager
+def compiling() -> Iterator[None]:
+    """Around a call into the compiled filter: say so (once per process, on the ``vairdata``
+    logger) when the filter is about to be compiled rather than loaded from numba's cache,
+    and compile it at LLVM -O1 (``numba.config.OPT``, unless the user set ``NUMBA_OPT``):
+    measured the same step time as numba's default -O3 and a quarter of the compile time
+    (docs/performance.md). Other numba code of the process is unaffected once it returns."""
     global _COMPILED
-    if _COMPILED:
-        return
+    fresh = not _COMPILED
     _COMPILED = True
-    from vairdata.estimation import step
+    if fresh:
+        from vairdata.estimation import step
 
-    if not step.run_log.signatures and not _cache_present(step.run_log):
-        log.warning("compiling the filter (once; about 30 s, cached for later runs)")
+        if not step.run_log.signatures and not _cache_present(step.run_log):
+            log.warning("compiling the filter (once: about half a minute; later runs load it from the cache)")
+    from numba.core import config as numba_config
+
+    old = numba_config.OPT  # type: ignore[attr-defined]
+    if "NUMBA_OPT" not in os.environ:
+        numba_config.OPT = type(old)(1)  # type: ignore[attr-defined]
+    try:
+        yield
+    finally:
+        numba_config.OPT = old  # type: ignore[attr-defined]
 
 
 def _cache_present(dispatcher: Any) -> bool:
@@ -191,14 +208,14 @@ def run_filter(
     x, P = model.prior(v_meas[0], float(U[0, U_TURB]))
     dt_nominal = float(np.median(np.diff(time))) if N > 1 else 0.01
     mem, aw, wk = model.scratch()
-    _announce_compilation()
     t0 = _time.perf_counter()
     c = np.ascontiguousarray
-    run_log(
-        c(time, dtype=float), c(U), c(v_meas, dtype=float), c(f_meas, dtype=float), x, P, dt_nominal,
-        model.settings, mem, model.prog, aw, wk,
-        keep, x_out, P_out, x_pred, P_pred, F_out, nis, innov, innov_std, quality,
-    )  # fmt: skip
+    with compiling():
+        run_log(
+            c(time, dtype=float), c(U), c(v_meas, dtype=float), c(f_meas, dtype=float), x, P, dt_nominal,
+            model.settings, mem, model.prog, aw, wk,
+            keep, x_out, P_out, x_pred, P_pred, F_out, nis, innov, innov_std, quality,
+        )  # fmt: skip
     log.debug("filter pass: %d samples in %.3f s", N, _time.perf_counter() - t0)
     return EkfRun(x_out, P_out, x_pred, P_pred, F_out, nis, innov, innov_std, quality)
 
@@ -244,11 +261,11 @@ class CompactFilter:
             self.x, self.P = m.prior(v_meas[0], float(U[0, U_TURB]))
         N, n = time.shape[0], m.n
         x_out, Pd_out, air_out = out or (np.empty((N, n)), np.empty((N, n)), np.empty((N, N_OUT)))
-        _announce_compilation()
         c = np.ascontiguousarray
-        run_compact(
-            c(time, dtype=float), c(U), c(v_meas, dtype=float), c(f_meas, dtype=float), self.x, self.P,
-            self.dt_nominal, m.settings, self.mem, m.prog, self.aw, self.wk, self.sigma_t, self.carry,
-            self.u_prev, x_out, Pd_out, air_out,
-        )  # fmt: skip
+        with compiling():
+            run_compact(
+                c(time, dtype=float), c(U), c(v_meas, dtype=float), c(f_meas, dtype=float), self.x, self.P,
+                self.dt_nominal, m.settings, self.mem, m.prog, self.aw, self.wk, self.sigma_t, self.carry,
+                self.u_prev, x_out, Pd_out, air_out,
+            )  # fmt: skip
         return CompactRun(np.asarray(time, dtype=float), x_out, Pd_out, air_out)

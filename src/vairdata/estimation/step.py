@@ -101,13 +101,18 @@ def run_log(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nomi
             mem.F[:, :] = 0.0
             for i in range(x.shape[0]):
                 mem.F[i, i] = 1.0
-        if keep:
-            x_pred[k] = x
-            P_pred[k] = P
-            F_out[k] = mem.F
+        n = x.shape[0]
+        if keep:  # element by element: a whole-array copy compiles a shape-error path
+            for i in range(n):
+                x_pred[k, i] = x[i]
+                for j in range(n):
+                    P_pred[k, i, j] = P[i, j]
+                    F_out[k, i, j] = mem.F[i, j]
         quality[k] = update(dt, U[k], v_meas[k], f_meas[k], x, P, cfg, mem, prog, aw, wk)
-        x_out[k] = x
-        P_out[k] = P
+        for i in range(n):
+            x_out[k, i] = x[i]
+            for j in range(n):
+                P_out[k, i, j] = P[i, j]
         nis[k, 0], nis[k, 1] = mem.nis[0], mem.nis[1]
         for i in range(6):
             innov[k, i] = mem.innovation[i]

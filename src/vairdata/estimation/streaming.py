@@ -53,6 +53,7 @@ from vairdata.estimation.aero_program import AeroWork, Program
 from vairdata.estimation.airdata import N_OUT, OUTPUTS, state_air_data
 from vairdata.estimation.config import FilterConfig
 from vairdata.estimation.layout import Q_FROZEN, Q_GAP, Memory, Settings, Work
+from vairdata.estimation.run import compiling
 from vairdata.estimation.step import step as filter_step
 from vairdata.io.flight_log import GAP_FACTOR
 
@@ -451,7 +452,11 @@ class StreamingVad:
             self._turb_fixed, self.config.turbulence_sigma_min, self.area, self.s_over_m,
             self.config.coriolis, len(self.control_names), self._sigma_t, self._frozen_window_s,
         )  # fmt: skip
-        stream_step(sample, first, self.dt, const, self._bufs, self._filt, self.out)
+        if first:
+            with compiling():
+                stream_step(sample, first, self.dt, const, self._bufs, self._filt, self.out)
+        else:
+            stream_step(sample, first, self.dt, const, self._bufs, self._filt, self.out)
         self._k += 1
         return self.out
 

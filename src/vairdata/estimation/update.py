@@ -121,7 +121,7 @@ def _joseph(m: int, x: Any, P: Any, cfg: Any, wk: Any) -> None:
         x[i] += acc
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def apply_group(g: int, m: int, dt: float, x: Any, P: Any, cfg: Any, mem: Any, wk: Any) -> tuple[bool, int]:
     """Gate and apply group ``g`` (0 velocity, 1 force) of ``m`` rows: ``(applied, quality bits)``."""
     _innovation_covariance(m, P, wk)
