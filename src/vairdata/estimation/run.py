@@ -170,7 +170,7 @@ def compiling() -> Iterator[None]:
         from vairdata.estimation import step
 
         if not step.run_log.signatures and not _cache_present(step.run_log):
-            log.warning("compiling the filter (once: about half a minute; later runs load it from the cache)")
+            log.warning("compiling the filter (once, about a minute; later runs load it from the cache)")
     from numba.core import config as numba_config
 
     old = numba_config.OPT  # type: ignore[attr-defined]
