@@ -31,6 +31,9 @@ VARS = (
 )  # fmt: skip
 FILTER_VARS = ("nis_velocity", "nis_force", "state_k_x", "state_k_x_std", "state_delta_e")
 
+#: The settings of 21 Dec 2026 that a later default changed (the golden cases keep them).
+SETTINGS_21_DEC: dict[str, Any] = {"sigma_v_meas": 0.1}
+
 # (name, flight, method, settings)
 CASES: tuple[tuple[str, str, str, dict[str, Any]], ...] = (
     ("dtft1-ekf", "dtft1", "ekf", {}),
@@ -125,7 +128,7 @@ def compute(case: tuple[str, str, str, dict[str, Any]]) -> dict[str, np.ndarray]
         # frozen from the Python filter of before 22 Dec 2026: the compiled one skipped the
         # whole force update where one accelerometer axis was withheld (issue 19)
         settings = {**settings, "backend": "python"}
-    config = FilterConfig(**settings)
+    config = FilterConfig(**{**SETTINGS_21_DEC, **settings})
     if method == "stream":
         data = _stream(log, forecast, vehicle, config)
     elif method == "long":

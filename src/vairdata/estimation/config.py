@@ -45,7 +45,11 @@ class FilterConfig:
     Attributes
     ----------
     sigma_v_meas
-        1-sigma white noise of the INS velocity, per axis, m/s (R' of Eq. 19).
+        1-sigma white noise of the INS velocity, per axis, m/s (R' of Eq. 19). 0.02, the DTFT
+        sensor set's INS noise (the scenarios' ``sensors.ins.noise_sigma_m_s``); until 22 Dec
+        2026 0.1, five times the sensor's, which left the velocity NIS at 0.11 against 3.
+        Measured: the velocity NIS 1.51 on dtft1/dtft2 (tuning seeds 11, 12), the accuracy
+        table of the built-in missions (seeds 1-4) unchanged within 0.01 m/s (issue 20).
     sigma_f_meas
         1-sigma white noise of the accelerometers, per axis, m/s^2 (R' of Eq. 19).
     f_model_rel
@@ -181,7 +185,7 @@ class FilterConfig:
         tanh networks of Sec. IV.B).
     """
 
-    sigma_v_meas: float = 0.1
+    sigma_v_meas: float = 0.02
     sigma_f_meas: float = 0.05
     f_model_rel: float = 0.01
     sigma_accel_bias: float = 0.015
