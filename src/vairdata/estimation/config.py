@@ -91,7 +91,7 @@ class FilterConfig:
     aero_error_induced_drag
         Let the lift error ``k_z`` change the induced drag where the ADB's drag reads
         ``aero/cl-squared`` (the drag of the actual lift, see
-        :func:`vairdata.estimation.model.specific_force`).
+        :mod:`vairdata.estimation.measurements.specific_force`).
     sigma_aero_scale
         Prior 1-sigma of ``(k_x, k_y, k_z)``, the relative errors of the stability-axis
         force coefficients (drag, side force, lift side): 10 %, 10 %, 7 % by default
