@@ -323,13 +323,22 @@ def test_filterpy_baseline_is_our_model(flight: Any, forecast: Any, vehicle: Any
         fpb.FilterPyBaseline(FilterConfig(), None, np.ones(2), np.ones(2))
 
 
-def test_unsupported_inputs_are_refused(vehicle: Any) -> None:
+def test_unsupported_inputs_are_refused(vehicle: Any, monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(NotImplementedError):
         compile_vehicle(vehicle, "spline")
     with pytest.raises(InputError, match="representation"):
         FilterConfig(representation="spline")
     with pytest.raises(InputError, match="Vehicle"):
         CompiledModel(object(), FilterConfig(), np.ones(2), np.ones(2))
+    # an ADB construct the compiled program lacks is bad input (one line), not an internal error
+    import vairdata.estimation.aero_program as aero_program
+
+    def lacking(*args: Any, **kwargs: Any) -> Any:
+        raise NotImplementedError("operator 'foo' not supported by the compiled filter")
+
+    monkeypatch.setattr(aero_program, "compile_vehicle", lacking)
+    with pytest.raises(InputError, match="cannot compile this vehicle's aerodynamics: operator 'foo'"):
+        CompiledModel(vehicle, FilterConfig(), np.ones(2), np.ones(2))
     # the retired settings: their one remaining value is accepted, any other is bad input
     assert FilterConfig.from_mapping({"force_jacobian": "mean-flow", "backend": "kernel"}) == FilterConfig()
     for key, value in (("force_iterations", 2), ("aero_error_form", "bias"), ("force_jacobian", "estimate"),

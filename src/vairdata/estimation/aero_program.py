@@ -2,7 +2,7 @@
 
 :meth:`vairdata.aero.Vehicle.force_coefficients` walks the ADB's expression trees with
 numpy arrays: general, but about a hundred microseconds per sample. For the compiled
-filter kernel the same trees are translated once, here, into a straight-line register
+filter the same trees are translated once, here, into a straight-line register
 program (integer instruction rows plus a float pool holding the constants, the table
 grids and the surrogate weights) that :func:`eval_force_coefficients` runs in nopython
 mode with forward-mode derivatives with respect to ``(alpha, beta, mach, tas)``: the
@@ -175,7 +175,7 @@ class _Builder:
             return self.emit(OP_CONST, self.const(node.value))
         if isinstance(node, Leaf):
             if node.name not in self.vars:
-                raise NotImplementedError(f"variable {node.name!r} not supported by the kernel")
+                raise NotImplementedError(f"variable {node.name!r} not supported by the compiled filter")
             return self.emit(OP_VAR, self.vars[node.name], self.const(node.scale))
         if isinstance(node, FuncRef):
             if node.name not in self.memo:
@@ -243,7 +243,7 @@ class _Builder:
             x = self.node(args[0])
             rest = [self.node(a) for a in args[1:]]
             return self.emit(OP_INTERP1, x, self.arglist(rest), len(rest) // 2)
-        raise NotImplementedError(f"operator {name!r} not supported by the kernel")
+        raise NotImplementedError(f"operator {name!r} not supported by the compiled filter")
 
     def table(self, tid: str) -> int:
         entry = self.v.tables[tid]
@@ -260,7 +260,7 @@ class _Builder:
         grid = entry.grid
         d = grid.ndim
         if d > MAX_TABLE_DIM:
-            raise NotImplementedError(f"table {tid} has {d} inputs (kernel limit {MAX_TABLE_DIM})")
+            raise NotImplementedError(f"table {tid} has {d} inputs (limit {MAX_TABLE_DIM})")
         if self.rep == "table":
             # ipool: d, values offset, then per dim (bp offset, size, stride)
             vals = np.ascontiguousarray(grid.values, dtype=float)
@@ -307,7 +307,7 @@ class _Builder:
                 meta += [off, int(bp.size), coff]
             return self.arglist(meta)
         raise NotImplementedError(
-            f"representation {self.rep!r} not supported by the kernel (table|surrogate)"
+            f"representation {self.rep!r} not supported by the compiled filter (table|surrogate)"
         )
 
 
@@ -321,10 +321,10 @@ def compile_vehicle(vehicle: Any, representation: str = "table", induced: bool =
     Raises
     ------
     NotImplementedError
-        For a representation or an operator the kernel does not implement.
+        For a representation or an operator the compiled program does not implement.
     """
     if representation not in ("table", "surrogate"):
-        raise NotImplementedError(f"representation {representation!r} not supported by the kernel")
+        raise NotImplementedError(f"representation {representation!r} not supported by the compiled filter")
     if vehicle.force_frame not in FRAMES:
         raise NotImplementedError(f"force frame {vehicle.force_frame!r}")
     b = _Builder(vehicle, representation)

@@ -116,7 +116,15 @@ class CompiledModel:
         self.vehicle = vehicle
         self.wind_sigma = np.asarray(wind_sigma, dtype=float)
         self.wind_scale_m = np.asarray(wind_scale_m, dtype=float)
-        self.program = compile_vehicle(vehicle, config.representation, induced=config.aero_error_induced_drag)
+        try:
+            self.program = compile_vehicle(
+                vehicle, config.representation, induced=config.aero_error_induced_drag
+            )
+        except NotImplementedError as exc:  # a construct the compiled ADB program lacks: one line
+            raise InputError(
+                f"the filter cannot compile this vehicle's aerodynamics: {exc}",
+                getattr(vehicle, "source", None) or getattr(vehicle, "name", None), "vehicle",
+            ) from None
         self.prog = self.program.compiled()
         self.settings: Settings = settings_from_config(config, self.wind_sigma, self.wind_scale_m)
         self.n = st.StateLayout(config.aero_error).n

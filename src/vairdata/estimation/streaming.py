@@ -182,7 +182,7 @@ def fill_inputs(
     coriolis: bool,
     n_ctrl: int,
 ) -> None:
-    """One row of the kernel's input matrix from a raw sample (as ``prepare_inputs``)."""
+    """One row of the filter's input matrix from a raw sample (as ``prepare_inputs``)."""
     phi, th, psi = sample[I_ROLL], sample[I_PITCH], sample[I_YAW]
     cf, sf, ct, s_t, cp, sp = (
         math.cos(phi),
