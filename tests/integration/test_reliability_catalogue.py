@@ -465,3 +465,29 @@ def test_fault_injection_is_deterministic(mission: tuple[Path, SimulationResult]
     assert a.flight.identical(b.flight) and np.array_equal(a.mask, b.mask)
     assert not np.array_equal(a.mask, c.mask) or not a.flight.identical(c.flight)
     assert flight.identical(copy)  # the input is never modified
+
+
+def test_a_missing_force_control_is_bad_input_unless_assumed(
+    mission: tuple[Path, SimulationResult], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The X15's side force reads delta_left_aileron: a log without it is refused by the
+    filters (one line naming it and the way out), accepted with --assume, and not needed by
+    the algebraic methods."""
+    with xr.open_dataset(mission[0] / "flight.nc", decode_times=False) as ds:
+        bad = ds.load().drop_vars("delta_left_aileron")
+    path = tmp_path / "no_aileron.nc"
+    bad.to_netcdf(path)
+    out = tmp_path / "e.nc"
+    code, err = estimate(capsys, mission, path, out, method="ekf")
+    assert_bad_input(code, err, path, "delta_left_aileron", out)
+    assert "--assume delta_left_aileron=0" in err
+    code, err = estimate(capsys, mission, path, tmp_path / "b.nc", method="basic")
+    assert code == 0, err
+    for wrong in ("delta_left_aileron", "delta_canard=0", "delta_left_aileron=nan"):
+        code, err = estimate(capsys, mission, path, tmp_path / "w.nc", "--assume", wrong, method="ekf")
+        assert code == 2 and "--assume" in err and len(err.strip().splitlines()) == 1, (wrong, err)
+        assert not (tmp_path / "w.nc").exists()
+    code, err = estimate(capsys, mission, path, out, "--assume", "delta_left_aileron=0", method="ekf")
+    assert code == 0, err
+    with xr.open_dataset(out) as est:
+        assert np.all(np.isfinite(est["alpha"].values))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import os
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -27,6 +28,9 @@ log = logging.getLogger(__name__)
               help="Ensemble GRIB: member number, 'mean' (default) or 'spread' (the mean, and the members' "
               "spread along the flight as the wind-error RMS).")
 @click.option("--t0", default=None, help="UTC origin of the time column of a CSV/Parquet log (ISO 8601).")
+@click.option("--assume", "assume", multiple=True, metavar="NAME=VALUE",
+              help="A control the vehicle's force model reads and the log lacks, held at VALUE rad "
+                   "(e.g. --assume delta_left_aileron=0); repeatable.")
 @click.option("--force", is_flag=True, help="Replace an existing output file.")
 def estimate(
     flight: Path,
@@ -38,6 +42,7 @@ def estimate(
     t0: str | None,
     force: bool,
     member: str | None = None,
+    assume: tuple[str, ...] = (),
 ) -> None:
     """Estimate alpha, beta, Mach, TAS (with 1-sigma) and the other air data of FLIGHT.
 
@@ -69,7 +74,9 @@ def estimate(
     field = open_forecast(None if forecast_path in (None, "none", "") else forecast_path, crop_to=log_ds,
                           member=member_arg)
     veh = load_vehicle(vehicle)
-    check_vehicle_columns(log_ds, veh, flight)  # p, q, r only where the vehicle's model reads them
+    log_ds = _assumed_controls(log_ds, assume, veh, flight)
+    # p, q, r where the vehicle's model reads them; the force model's controls for the filters
+    check_vehicle_columns(log_ds, veh, flight, controls=method in ("ekf", "smoother"))
     ds = run_estimate(log_ds, field, veh, method=method, config=config)
     ds.attrs["source_flight"] = str(flight)
     ds.attrs["source_forecast"] = str(forecast_path or "none")
@@ -77,6 +84,37 @@ def estimate(
     write_netcdf_atomic(ds, out_path, force=force)
     n_flag = int((ds["quality"].values != 0).sum()) if "quality" in ds else 0
     click.echo(f"{method}: {ds.sizes['time']} samples -> {out_path} ({n_flag} flagged in 'quality')")
+
+
+def _assumed_controls(log_ds: Any, assume: tuple[str, ...], vehicle: Any, flight: Path) -> Any:
+    """The log with a constant column (rad) for each ``--assume NAME=VALUE``."""
+    import math
+
+    import numpy as np
+
+    from vairdata.errors import InputError
+
+    known = tuple(getattr(vehicle, "control_names", ()))
+    for item in assume:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not sep or not math.isfinite(value):
+            raise InputError(f"needs NAME=VALUE with a finite value in rad, got {item!r}", field="--assume")
+        if name not in known:
+            raise InputError(
+                f"{name!r} is not a control of the vehicle's force model (its controls: "
+                f"{', '.join(known) or 'none'})", field="--assume",
+            )  # fmt: skip
+        if name in log_ds.variables:
+            raise InputError(f"the log has the column {name!r}: nothing to assume", flight, "--assume")
+        n = log_ds.sizes["time"]
+        log_ds = log_ds.assign({name: (("time",), np.full(n, value), {"units": "rad",
+                                "comment": "assumed (--assume), not measured"})})
+    return log_ds
 
 
 def _refuse_overwriting_an_input(out_path: Path, *inputs: object) -> None:

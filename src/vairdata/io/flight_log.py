@@ -119,16 +119,24 @@ def vehicle_columns(vehicle: object) -> tuple[list[str], list[str]]:
 
 
 def check_vehicle_columns(
-    ds: xr.Dataset, vehicle: object, path: str | os.PathLike[str] | None = None
+    ds: xr.Dataset, vehicle: object, path: str | os.PathLike[str] | None = None, controls: bool = True
 ) -> None:
-    """Raise :class:`InputError` if the log lacks an angular rate the vehicle's model reads.
-
-    A missing control of the vehicle stays a warning of the estimator (taken as 0 rad).
+    """Raise :class:`InputError` if the log lacks an angular rate or a control the vehicle's
+    force model reads (a control the moments alone read is not among them: the filter uses
+    no moments). ``controls``: check the controls too (the filters' methods; the algebraic ones
+    use no force model). The command line's ``--assume NAME=VALUE`` supplies a control the log
+    lacks; the Python ``estimate`` takes a missing control as 0 rad with a warning.
     """
-    rates, _controls = vehicle_columns(vehicle)
+    rates, read = vehicle_columns(vehicle)
     for name in rates:
         if name not in ds.variables:
             raise InputError("missing variable (the vehicle's aerodynamic model reads it)", path, name)
+    for name in read if controls else ():
+        if name not in ds.variables:
+            raise InputError(
+                f"missing control: the vehicle's force model reads it; give the column, or say what to "
+                f"assume (--assume {name}=0, rad)", path, name,
+            )  # fmt: skip
 
 
 def _expected_units(name: str) -> str | None:
