@@ -64,13 +64,10 @@ from oracle.model import (
 from vairdata.estimation import state as st
 from vairdata.estimation.config import FilterConfig
 
-FloatArray = NDArray[np.float64]
+# the contract's quality bits (constants, not algebra): shared with the compiled filter
+from vairdata.estimation.layout import Q_DIVERGED, Q_GATE_F, Q_GATE_V, Q_LOW_TAS, Q_MISSING
 
-Q_GATE_V = 1
-Q_GATE_F = 2
-Q_LOW_TAS = 4
-Q_MISSING = 8
-Q_DIVERGED = 16
+FloatArray = NDArray[np.float64]
 
 
 def chi2_quantile(p_false: float, dof: int) -> float:

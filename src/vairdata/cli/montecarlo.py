@@ -18,6 +18,67 @@ def _quiet(ctx: click.Context) -> bool:
     return bool(ctx.obj.get("quiet")) if isinstance(ctx.obj, dict) else False
 
 
+# Options and steps every campaign command shares (montecarlo, validate).
+scheduler_option = click.option(
+    "--scheduler",
+    default=None,
+    metavar="ADDRESS",
+    help="Address of a running dask scheduler (tcp://host:port); default: a local cluster.",
+)
+workers_option = click.option(
+    "--workers",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Worker processes of the local cluster (default: the number of CPUs).",
+)
+t_start_option = click.option(
+    "--t-start",
+    type=float,
+    default=15.0,
+    show_default=True,
+    metavar="SECONDS",
+    help="Statistics ignore the first SECONDS of each flight.",
+)
+retry_failed_option = click.option(
+    "--retry-failed", is_flag=True, help="Run again the runs recorded as failed."
+)
+
+
+def check_campaign_inputs(
+    scheduler: str | None, t_start: float, config_path: Path | None, out_dir: Path
+) -> None:
+    """The checks before a campaign writes anything (scheduler address, --t-start, --config,
+    a writable output folder; creates nothing)."""
+    from vairdata.cli import _checks
+    from vairdata.io.netcdf import check_output
+
+    _checks.scheduler_address(scheduler)
+    _checks.finite_option(t_start, "--t-start")
+    _checks.input_file(config_path, "--config")
+    check_output(out_dir / "summary.json", force=True)
+
+
+def run_campaign_quietly(
+    ctx: click.Context, spec: Any, out_dir: Path, scheduler: str | None, workers: int | None,
+    retry_failed: bool,
+) -> Any:  # fmt: skip
+    """:func:`vairdata.montecarlo.campaign.run_campaign` with dask's own INFO chatter (cluster
+    start, connections) shown only with -vv, and the progress bar unless -q."""
+    from vairdata.montecarlo.campaign import run_campaign
+
+    verbose = int(ctx.obj.get("verbose", 0)) if isinstance(ctx.obj, dict) else 0
+    if verbose < 2:
+        import distributed  # noqa: F401  (creates its loggers, with their own levels)
+
+        for name in list(logging.root.manager.loggerDict):
+            if name == "distributed" or name.startswith("distributed."):
+                logging.getLogger(name).setLevel(logging.WARNING)
+    quiet = _quiet(ctx)
+    return run_campaign(
+        spec, out_dir, scheduler=scheduler, workers=workers, retry_failed=retry_failed, progress=not quiet
+    )
+
+
 def _fmt(value: Any, scale: float = 1.0) -> str:
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "-"
@@ -87,18 +148,8 @@ def format_summary(summary: dict[str, Any]) -> str:
     required=True,
     help="Campaign directory (runs/, campaign.nc, summary.json); an existing one is resumed.",
 )
-@click.option(
-    "--scheduler",
-    default=None,
-    metavar="ADDRESS",
-    help="Address of a running dask scheduler (tcp://host:port); default: a local cluster.",
-)
-@click.option(
-    "--workers",
-    type=click.IntRange(min=1),
-    default=None,
-    help="Worker processes of the local cluster (default: the number of CPUs).",
-)
+@scheduler_option
+@workers_option
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Campaign seed.")
 @click.option(
     "--methods",
@@ -113,14 +164,7 @@ def format_summary(summary: dict[str, Any]) -> str:
     default=None,
     help="Filter config TOML (e.g. written by `vairdata tune`).",
 )
-@click.option(
-    "--t-start",
-    type=float,
-    default=15.0,
-    show_default=True,
-    metavar="SECONDS",
-    help="Statistics ignore the first SECONDS of each flight.",
-)
+@t_start_option
 @click.option(
     "--ekf-backend",
     type=click.Choice(["python", "kernel"]),
@@ -130,7 +174,7 @@ def format_summary(summary: dict[str, Any]) -> str:
     "compact forward pass (kernel: the same compiled filter with the configured turbulence curve, "
     "no NIS series, faster).",
 )
-@click.option("--retry-failed", is_flag=True, help="Run again the runs recorded as failed.")
+@retry_failed_option
 @click.option(
     "--run-function",
     default=None,
@@ -169,16 +213,12 @@ def montecarlo(
       vairdata montecarlo --scenario my.toml --runs 2000 --scheduler tcp://10.0.0.5:8786 --out mc2
     """
     from vairdata.cli import _checks
-    from vairdata.io.netcdf import check_output
-    from vairdata.montecarlo.campaign import DEFAULT_RUN_FUNCTION, CampaignSpec, run_campaign
+    from vairdata.montecarlo.campaign import DEFAULT_RUN_FUNCTION, CampaignSpec
     from vairdata.montecarlo.scenario_io import load_campaign_scenario
 
-    _checks.scheduler_address(scheduler)  # before anything is written
-    _checks.finite_option(t_start, "--t-start")
-    _checks.input_file(config_path, "--config")
+    check_campaign_inputs(scheduler, t_start, config_path, out_dir)  # before anything is written
     if _checks.is_path(scenario):
         _checks.input_file(scenario, "--scenario")
-    check_output(out_dir / "summary.json", force=True)  # the folder can be written; creates nothing
     chosen = [m.strip() for m in methods.split(",") if m.strip()]
     for m in chosen:
         if m not in _METHODS:
@@ -200,18 +240,8 @@ def montecarlo(
         name=camp.name,
         source=camp.source,
     )
-    quiet = _quiet(ctx)
-    verbose = int(ctx.obj.get("verbose", 0)) if isinstance(ctx.obj, dict) else 0
-    if verbose < 2:  # dask's own INFO chatter (cluster start, connections) only with -vv
-        import distributed  # noqa: F401  (creates its loggers, with their own levels)
-
-        for name in list(logging.root.manager.loggerDict):
-            if name == "distributed" or name.startswith("distributed."):
-                logging.getLogger(name).setLevel(logging.WARNING)
-    outcome = run_campaign(
-        spec, out_dir, scheduler=scheduler, workers=workers, retry_failed=retry_failed, progress=not quiet
-    )
-    if not quiet:
+    outcome = run_campaign_quietly(ctx, spec, out_dir, scheduler, workers, retry_failed)
+    if not _quiet(ctx):
         click.echo(format_summary(outcome.summary))
         click.echo(
             f"{outcome.ran} runs done now, {outcome.skipped} already on disk, "

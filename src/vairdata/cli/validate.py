@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
-import logging
 from pathlib import Path
 
 import click
 
+from vairdata.cli.montecarlo import (
+    check_campaign_inputs,
+    retry_failed_option,
+    run_campaign_quietly,
+    scheduler_option,
+    t_start_option,
+    workers_option,
+)
 from vairdata.errors import InputError
 
 
@@ -64,14 +71,7 @@ def _names(text: str, option: str) -> list[str]:
     default=None,
     help="Filter config TOML (its sigma_aero_scale is also the prior the ADB errors are drawn from).",
 )
-@click.option(
-    "--t-start",
-    type=float,
-    default=15.0,
-    show_default=True,
-    metavar="SECONDS",
-    help="Statistics ignore the first SECONDS of each flight.",
-)
+@t_start_option
 @click.option(
     "--max-time",
     type=float,
@@ -79,19 +79,9 @@ def _names(text: str, option: str) -> list[str]:
     metavar="SECONDS",
     help="Cut every flight at SECONDS (quick checks; the published table flies the whole families).",
 )
-@click.option(
-    "--workers",
-    type=click.IntRange(min=1),
-    default=None,
-    help="Worker processes of the local dask cluster (default: the number of CPUs).",
-)
-@click.option(
-    "--scheduler",
-    default=None,
-    metavar="ADDRESS",
-    help="Address of a running dask scheduler (tcp://host:port); default: a local cluster.",
-)
-@click.option("--retry-failed", is_flag=True, help="Run again the flights recorded as failed.")
+@workers_option
+@scheduler_option
+@retry_failed_option
 @click.pass_context
 def validate(
     ctx: click.Context,
@@ -126,7 +116,6 @@ def validate(
     """
     from vairdata.cli.montecarlo import _read_config
     from vairdata.montecarlo.aggregate import load_records
-    from vairdata.montecarlo.campaign import run_campaign
     from vairdata.montecarlo.validation import (
         DEFAULT_VEHICLES,
         validation_options,
@@ -134,6 +123,7 @@ def validate(
         write_report,
     )
 
+    check_campaign_inputs(scheduler, t_start, config_path, out_dir)  # before anything is written
     quiet = bool(ctx.obj.get("quiet")) if isinstance(ctx.obj, dict) else False
     veh = _names(vehicles, "--vehicles") if vehicles is not None else list(DEFAULT_VEHICLES)
     fams = _names(families, "--families")
@@ -142,16 +132,7 @@ def validate(
         veh, fams, seeds, smoother=smoother, config=config, t_start=t_start, max_time_s=max_time
     )
     spec = validation_spec(seed_set, options)
-    verbose = int(ctx.obj.get("verbose", 0)) if isinstance(ctx.obj, dict) else 0
-    if verbose < 2:
-        import distributed  # noqa: F401  (creates its loggers, with their own levels)
-
-        for name in list(logging.root.manager.loggerDict):
-            if name == "distributed" or name.startswith("distributed."):
-                logging.getLogger(name).setLevel(logging.WARNING)
-    outcome = run_campaign(
-        spec, out_dir, scheduler=scheduler, workers=workers, retry_failed=retry_failed, progress=not quiet
-    )
+    outcome = run_campaign_quietly(ctx, spec, out_dir, scheduler, workers, retry_failed)
     records = load_records(out_dir, spec.runs)
     title = f"Validation campaign ({seed_set} seeds, {spec.runs} flights)"
     rows, criteria = write_report(out_dir, records, title)

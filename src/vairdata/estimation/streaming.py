@@ -447,16 +447,10 @@ class StreamingVad:
                 self._atm[i] = vals[i]
         if first:
             self._start(sample)
-        const = (
-            self._column is not None, self._col_alt, self._col_vals, self._turb_alt, self._turb_vals,
-            self._turb_fixed, self.config.turbulence_sigma_min, self.area, self.s_over_m,
-            self.config.coriolis, len(self.control_names), self._sigma_t, self._frozen_window_s,
-        )  # fmt: skip
-        if first:
             with compiling():
-                stream_step(sample, first, self.dt, const, self._bufs, self._filt, self.out)
+                stream_step(sample, first, self.dt, self._const, self._bufs, self._filt, self.out)
         else:
-            stream_step(sample, first, self.dt, const, self._bufs, self._filt, self.out)
+            stream_step(sample, first, self.dt, self._const, self._bufs, self._filt, self.out)
         self._k += 1
         return self.out
 
@@ -475,22 +469,13 @@ class StreamingVad:
                 self._forecast, t_utc, float(s[I_LAT]), float(s[I_LON]), lo, hi, step
             )
             self._col_alt, self._col_vals = self._column.alt, self._column.values
-        fill_inputs(
-            s,
-            self._u,
-            self._atm,
-            self._column is not None,
-            self._col_alt,
-            self._col_vals,
-            self._turb_alt,
-            self._turb_vals,
-            self._turb_fixed,
-            self.config.turbulence_sigma_min,
-            self.area,
-            self.s_over_m,
-            self.config.coriolis,
-            len(self.control_names),
-        )
+        # the stream's constants, once per flight (the inputs of fill_inputs, then of stream_step)
+        self._const = (
+            self._column is not None, self._col_alt, self._col_vals, self._turb_alt, self._turb_vals,
+            self._turb_fixed, self.config.turbulence_sigma_min, self.area, self.s_over_m,
+            self.config.coriolis, len(self.control_names), self._sigma_t, self._frozen_window_s,
+        )  # fmt: skip
+        fill_inputs(s, self._u, self._atm, *self._const[:11])
         x0, P0 = self.model.prior(s[I_VN : I_VN + 3], float(self._u[K.U_TURB]))
         self.x[:] = x0
         self.P[:, :] = P0

@@ -19,7 +19,7 @@ import json
 import math
 import os
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from importlib import metadata
 from io import BytesIO
 from pathlib import Path
@@ -580,6 +580,23 @@ def failed_checks(report_path: str | os.PathLike[str]) -> list[str]:
     return [str(c["text"]) for c in data.get("consistency_checks", []) if not c.get("passed", True)]
 
 
+def write_report_files(
+    out: Path, entries: Sequence[FigureEntry], summary: dict[str, Any], html: str
+) -> None:
+    """The figures, the manifest (``report.json``: figures, captions, ``summary``) and the page,
+    each written atomically, the page last (a run's report and a campaign's alike)."""
+    for entry in entries:
+        _atomic_write(out / entry.filename, entry.png)
+    manifest = {
+        "report": REPORT_NAME,
+        "figures": [e.filename for e in entries],
+        "captions": {e.filename: e.caption for e in entries},
+        **summary,
+    }
+    _atomic_write(out / MANIFEST_NAME, (json.dumps(manifest, indent=2, ensure_ascii=False) + "\n").encode())
+    _atomic_write(out / REPORT_NAME, html.encode("utf-8"))
+
+
 def write_report(
     run_dir: str | os.PathLike[str],
     out_dir: str | os.PathLike[str] | None = None,
@@ -643,16 +660,7 @@ def write_report(
             old_figures = [str(f) for f in json.loads(manifest_path.read_text())["figures"]]
         except (ValueError, KeyError, TypeError, OSError):
             old_figures = []
-    for entry in entries:
-        _atomic_write(out / entry.filename, entry.png)
-    manifest = {
-        "report": REPORT_NAME,
-        "figures": [e.filename for e in entries],
-        "captions": {e.filename: e.caption for e in entries},
-        **summary,
-    }
-    _atomic_write(manifest_path, (json.dumps(manifest, indent=2, ensure_ascii=False) + "\n").encode())
-    _atomic_write(report_path, html.encode("utf-8"))
+    write_report_files(out, entries, summary, html)
     new = {e.filename for e in entries}
     for name in old_figures:
         stale = out / Path(name).name

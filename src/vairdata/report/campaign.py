@@ -606,7 +606,7 @@ def write_campaign_report(
     OutputExistsError
         A report exists there and ``force`` is false.
     """
-    from vairdata.report.build import MANIFEST_NAME, REPORT_NAME, _atomic_write
+    from vairdata.report.build import MANIFEST_NAME, REPORT_NAME, write_report_files
 
     folder = Path(folder)
     out = Path(out_dir) if out_dir is not None else folder / "report"
@@ -621,14 +621,5 @@ def write_campaign_report(
     page, entries, summary = build_campaign_page(data, progress)
     html = render_page(page)
     out.mkdir(parents=True, exist_ok=True)
-    for entry in entries:
-        _atomic_write(out / entry.filename, entry.png)
-    manifest = {
-        "report": REPORT_NAME,
-        "figures": [e.filename for e in entries],
-        "captions": {e.filename: e.caption for e in entries},
-        **summary,
-    }
-    _atomic_write(manifest_path, (json.dumps(manifest, indent=2, ensure_ascii=False) + "\n").encode())
-    _atomic_write(report_path, html.encode("utf-8"))
+    write_report_files(out, entries, summary, html)
     return report_path
