@@ -29,6 +29,15 @@ def test_flies_from_80_km_and_mach_5_down_to_mach_0_8(run: SimulationResult) -> 
     assert np.all(np.isfinite(tr["alpha"].values)) and np.all(np.isfinite(tr["mach"].values))
     # the aero tables of the X15 reach Mach 9: the flight stays inside them
     assert mach.max() < 9.0
+    # the log passes the contract's checks (the pressure transducers read nothing below their
+    # floor: a fraction of a pascal at 80 km is less than their bias)
+    from vairdata.io.flight_log import validate_flight_log
+    from vairdata.simulation.sensors import TRANSDUCER_FLOOR_PA
+
+    validate_flight_log(run.flight)
+    ps = run.flight["ps_meas"].values
+    assert np.isnan(ps[0]) and np.all(ps[np.isfinite(ps)] >= TRANSDUCER_FLOOR_PA)
+    assert np.isfinite(ps[-1])
 
 
 def test_is_deterministic_by_seed(run: SimulationResult) -> None:

@@ -384,17 +384,17 @@ def test_compiled_filter_matches_oracle_on_dtft2(vehicle: Any, representation: s
     _assert_same(fast, ref)
 
 
-@pytest.mark.parametrize("aero_error", [False, True])
+@pytest.mark.parametrize(("aero_error", "density_error"), [(False, False), (True, False), (True, True)])
 def test_compiled_force_jacobian_matches_central_differences(
-    flight: Any, forecast: Any, vehicle: Any, aero_error: bool, rng: np.random.Generator
+    flight: Any, forecast: Any, vehicle: Any, aero_error: bool, density_error: bool, rng: np.random.Generator
 ) -> None:
-    """d f / d x of the compiled specific-force model (Eq. 12-19 with the aero-error and
-    induced-drag terms) against central differences of the compiled force itself, on the
-    X15's smooth surrogates, at random states along the flight."""
+    """d f / d x of the compiled specific-force model (Eq. 12-19 with the aero-error,
+    induced-drag and density-error terms) against central differences of the compiled force
+    itself, on the X15's smooth surrogates, at random states along the flight."""
     from vairdata.estimation import state as st
     from vairdata.estimation.measurements.specific_force import specific_force
 
-    cfg = FilterConfig(representation="surrogate", aero_error=aero_error)
+    cfg = FilterConfig(representation="surrogate", aero_error=aero_error, density_error=density_error)
     inp = _inputs(flight, forecast, vehicle, cfg)
     model = CompiledModel(vehicle, cfg, inp.wind_sigma, inp.wind_scale_m)
     U = input_matrix(inp, model.control_names)
@@ -408,15 +408,26 @@ def test_compiled_force_jacobian_matches_central_differences(
         x[st.TURB] = rng.normal(0.0, 1.0, 5)
         if aero_error:
             x[st.AERO] = rng.normal(0.0, 0.08, 3)
-        specific_force(x, U[k], model.settings.n_aero, cfg.tas_min, model.prog, aw, f, H)
+        ir = model.settings.i_rho
+        assert (ir == n - 1) if density_error else (ir == -1)
+        if density_error:
+            x[ir] = rng.normal(0.0, 0.1)
+        args = (model.settings.n_aero, cfg.tas_min, model.prog, aw)
+        specific_force(x, U[k], *args, f, H, True, ir)
         num = np.empty((3, n))
         for j in range(n):
             h = 1e-5 * max(1.0, abs(x[j]))
             xp, xm = x.copy(), x.copy()
             xp[j] += h
             xm[j] -= h
-            specific_force(xp, U[k], model.settings.n_aero, cfg.tas_min, model.prog, aw, fp, H.copy(), False)
-            specific_force(xm, U[k], model.settings.n_aero, cfg.tas_min, model.prog, aw, fm, H.copy(), False)
+            specific_force(xp, U[k], *args, fp, H.copy(), False, ir)
+            specific_force(xm, U[k], *args, fm, H.copy(), False, ir)
             num[:, j] = (fp - fm) / (2 * h)
-        specific_force(x, U[k], model.settings.n_aero, cfg.tas_min, model.prog, aw, f, H)
+        specific_force(x, U[k], *args, f, H, True, ir)
         np.testing.assert_allclose(H, num, rtol=1e-5, atol=1e-6 * np.max(np.abs(num)))
+        if density_error:  # the force is the exact one times 1 + e_rho
+            f0 = np.zeros(3)
+            x0 = x.copy()
+            x0[ir] = 0.0
+            specific_force(x0, U[k], *args, f0, H.copy(), False, ir)
+            np.testing.assert_allclose(f, f0 * (1.0 + x[ir]), rtol=1e-12)

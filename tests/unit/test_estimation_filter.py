@@ -298,6 +298,83 @@ def test_wind_error_inflation_scales_the_filters_gauss_markov_model(
         FilterConfig(wind_error_inflation=0.0)
 
 
+def test_wind_error_rms_growing_with_altitude_stays_the_gauss_markov_variance(
+    drop: tuple[xr.Dataset, xr.Dataset],
+) -> None:
+    """Above a forecast's top the wind error's RMS grows with height (``wind_sigma_scale``
+    ``s(alt)``, inputs ``U_WSCALE``/``U_WGROW``): the filter's wind error is then ``s z``
+    with ``z`` a unit Gauss-Markov process, so, predicting only, its variance must follow
+    ``(s sigma)^2`` along the descent exactly (here ``ln s`` linear in height, for which the
+    growth step is exact), and the prior starts at it; the density error ``e_rho`` the same
+    with its own 1-sigma (``U_RSIG``/``U_RGROW``)."""
+    from vairdata.estimation.layout import U_ALT, U_RGROW, U_RSIG, U_VD, U_WGROW, U_WSCALE
+    from vairdata.estimation.process import predict
+
+    flight, _ = drop
+    sigma = np.array([2.5, 2.0])
+    cfg = FilterConfig(**BASE, density_error=True)
+    inp = prepare_inputs(flight, SyntheticForecast(), TOY, cfg)
+    model = CompiledModel(TOY, cfg, sigma, np.array([3000.0, 3000.0]))
+    U = input_matrix(inp, model.control_names)
+    np.testing.assert_array_equal(U[:, U_WSCALE], 1.0)  # within a forecast: the forecast's RMS
+    np.testing.assert_array_equal(U[:, U_WGROW], 0.0)
+    c = 2e-3  # 1/m: the RMS halves every 350 m of the descent
+    n_steps = 600
+    # the filter's own height along the prediction: h_{k+1} = h_k - v_down dt
+    dh = -U[:n_steps, U_VD] * np.diff(inp.time[: n_steps + 1])
+    h = U[0, U_ALT] + np.concatenate([[0.0], np.cumsum(dh)])
+    s = np.exp(c * (h - h[0])) * 1.5
+    U[: n_steps + 1, U_WSCALE], U[:, U_WGROW] = s, c
+    np.testing.assert_array_equal(U[:, U_RSIG], cfg.density_sigma)  # the density error's, likewise
+    U[: n_steps + 1, U_RSIG], U[:, U_RGROW] = 0.03 * s, c
+    x, P = model.prior(inp.v_meas[0], U[0])
+    d = [st.DELTA_E, st.DELTA_N]
+    ir = model.n - 1
+    np.testing.assert_allclose(np.diag(P)[d], (s[0] * sigma) ** 2, rtol=1e-12)
+    np.testing.assert_allclose(P[ir, ir], (0.03 * s[0]) ** 2, rtol=1e-12)
+    x[d] = (3.0, -2.0)
+    mem, aw, wk = model.scratch()
+    rate = np.abs(U[:n_steps, U_VD]) * np.diff(inp.time[: n_steps + 1])
+    for k in range(n_steps):
+        predict(float(inp.time[k + 1] - inp.time[k]), U[k], x, P, model.settings, mem, model.prog, aw, wk)
+    assert s[-1] / s[0] < 0.6  # the test spans a real change (a descent: the RMS shrinks)
+    np.testing.assert_allclose(np.diag(P)[d], (s[-1] * sigma) ** 2, rtol=1e-9)
+    np.testing.assert_allclose(P[ir, ir], (0.03 * s[-1]) ** 2, rtol=1e-9)
+    # the mean: the unit process decays, the RMS scales it (s_end / s_0 exp(-sum rate / H))
+    np.testing.assert_allclose(x[d], np.array([3.0, -2.0]) * s[-1] / s[0] * np.exp(-rate.sum() / 3000.0),
+                               rtol=1e-9)
+
+
+def test_temperature_sigma_per_sample_reaches_the_mach_bound(
+    drop: tuple[xr.Dataset, xr.Dataset], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The static temperature's 1-sigma is an input per sample (``temperature_sigma``, grown
+    above a forecast's top): Mach's bound is ``(sigma_M/M)^2 = (sigma_TAS/TAS)^2 +
+    (sigma_T/2T)^2`` with it, on the EKF's and the basic VAD's outputs alike."""
+    from vairdata.estimation import inputs as inputs_mod
+
+    flight, _ = drop
+    cfg = FilterConfig(**BASE)
+    real = inputs_mod.atmosphere_sigmas
+    grown = 1.0 + 9.0 * np.linspace(0.0, 1.0, flight.sizes["time"])
+
+    def fake(*args: object, **kwargs: object) -> tuple[np.ndarray, ...]:
+        scale, growth, t_sigma, rho_sigma, rho_growth = real(*args, **kwargs)  # type: ignore[arg-type]
+        return scale, growth, t_sigma * grown, rho_sigma, rho_growth
+
+    for method in ("ekf", "basic"):
+        est = estimate(flight, SyntheticForecast(), TOY, method, cfg)
+        with monkeypatch.context() as mp:
+            mp.setattr(inputs_mod, "atmosphere_sigmas", fake)
+            est_t = estimate(flight, SyntheticForecast(), TOY, method, cfg)
+        np.testing.assert_allclose(est_t["temperature_std"].values, cfg.sigma_temperature * grown)
+        m, T = est["mach"].values, est["temperature"].values
+        rel_tas = est["tas_std"].values / est["tas"].values
+        expect = m * np.sqrt(rel_tas**2 + (cfg.sigma_temperature * grown / (2 * T)) ** 2)
+        np.testing.assert_allclose(est_t["mach_std"].values, expect, rtol=1e-9)
+        np.testing.assert_array_equal(est_t["alpha_std"].values, est["alpha_std"].values)
+
+
 def test_unknown_method_is_bad_input(drop: tuple[xr.Dataset, xr.Dataset]) -> None:
     with pytest.raises(InputError):
         estimate(drop[0], SyntheticForecast(), TOY, "kalman")

@@ -212,6 +212,57 @@ def test_uncertainty_grows_from_the_forecast_to_the_model(field: GridForecastFie
     assert 0.10 <= msis_density_rel_sigma(100e3) <= 0.20
 
 
+def test_filter_sigmas_are_the_forecasts_up_to_its_top_and_grow_above(field: GridForecastField) -> None:
+    """``inputs.atmosphere_sigmas``: within the forecast the filter's own 1-sigmas (wind scale
+    1 and no growth, ``sigma_temperature``, ``density_sigma``); above, each variance gains
+    what the blend's gains over its value at the top (so continuous there), and the growth
+    inputs are the log-derivatives of the scales with height."""
+    from vairdata.estimation.config import FilterConfig
+    from vairdata.estimation.inputs import atmosphere_sigmas
+
+    up = UpperAtmosphereField(field)
+    z_top = float(up.top_height_m(_at(1), 40.2, 9.1)[0])
+    z = np.concatenate([[z_top - 5e3, z_top, z_top + 1e-6], z_top + np.linspace(100.0, 50e3, 40)])
+    t = _at(z.size)
+    lat, lon = np.full(z.size, 40.2), np.full(z.size, 9.1)
+    temperature = np.asarray(up.sample(t, 40.2, 9.1, z).temperature, dtype=float)
+    cfg = FilterConfig(sigma_temperature=1.5, density_sigma=0.01)
+    wind_sigma = np.array([3.0, 2.0])  # the filter's (east, north): 2.55 m/s per component
+    sig_w = np.hypot(3.0, 2.0) / np.sqrt(2.0)
+    scale, growth, t_sigma, rho_sigma, rho_growth = atmosphere_sigmas(
+        up, t, lat, lon, z, temperature, cfg, wind_sigma
+    )
+    for a, below in ((scale, 1.0), (growth, 0.0), (t_sigma, 1.5), (rho_sigma, 0.01), (rho_growth, 0.0)):
+        np.testing.assert_array_equal(a[:2], below)
+    np.testing.assert_allclose([scale[2], t_sigma[2], rho_sigma[2]], [1.0, 1.5, 0.01], rtol=1e-6)
+
+    def wind(alt: np.ndarray) -> np.ndarray:  # s^2 = 1 + (w^2 - w_top^2) / sig_w^2
+        w = up.uncertainty(_at(alt.size), 40.2, 9.1, alt).wind_sigma
+        return np.sqrt(1.0 + (w**2 - up.forecast_wind_sigma**2) / sig_w**2)
+
+    def density(alt: np.ndarray) -> np.ndarray:
+        r = up.uncertainty(_at(alt.size), 40.2, 9.1, alt).density_rel_sigma
+        return np.sqrt(0.01**2 + r**2 - up.forecast_density_rel_sigma**2)
+
+    above = z > z_top
+    np.testing.assert_allclose(scale[above], wind(z[above]), rtol=1e-12)
+    np.testing.assert_allclose(rho_sigma[above], density(z[above]), rtol=1e-12)
+    r_t = up.uncertainty(t, 40.2, 9.1, z).temperature_rel_sigma
+    expect = np.sqrt(1.5**2 + temperature**2 * (r_t**2 - up.forecast_temperature_rel_sigma**2))
+    np.testing.assert_allclose(t_sigma[above], expect[above], rtol=1e-12)
+    assert scale[-1] > 10.0 and rho_sigma[-1] > 0.05 and t_sigma[-1] > 5.0
+    # the growth inputs: d ln / d alt against a central difference on a wider step
+    h = 50.0
+    far = z > z_top + 1000.0  # the kink and the strong curvature just above the top left out
+    for g, f in ((growth, wind), (rho_growth, density)):
+        ref = (np.log(f(z[far] + h)) - np.log(f(z[far] - h))) / (2 * h)
+        np.testing.assert_allclose(g[far], ref, rtol=2e-3, atol=1e-9)
+    # a plain forecast (no uncertainty model): the filter's own everywhere
+    plain = atmosphere_sigmas(field, t, lat, lon, z, temperature, cfg, wind_sigma)
+    for a, value in zip(plain, (1.0, 0.0, 1.5, 0.01, 0.0), strict=True):
+        assert np.all(a == value)
+
+
 def test_without_forecast_it_is_msis_everywhere() -> None:
     up = UpperAtmosphereField(None)
     z = np.array([1e3, 40e3, 100e3])

@@ -395,6 +395,17 @@ class UpperAtmosphereField(ForecastField):
             "dpressure_dalt": p * (dlnr + dlnt),
         }
 
+    @property
+    def forecast_wind_sigma(self) -> float:
+        """The wind-error RMS per component within the forecast, m/s: its wind-error model's
+        (the no-forecast 10 m/s without one); :meth:`uncertainty` grows from it above the top."""
+        from vairdata.atmosphere.forecast_field import NO_FORECAST_WIND_SIGMA_M_S
+
+        model = self.wind_error_model
+        if model is None:
+            return float(NO_FORECAST_WIND_SIGMA_M_S)
+        return float(np.hypot(model.sigma_east, model.sigma_north) / np.sqrt(2.0))
+
     def uncertainty(
         self, time_utc: ArrayLike, lat_deg: ArrayLike, lon_deg: ArrayLike, alt_m: ArrayLike
     ) -> AtmosphereUncertainty:
@@ -404,15 +415,11 @@ class UpperAtmosphereField(ForecastField):
         no-forecast 10 m/s when it has none) and ``forecast_*_rel_sigma``; above, growing
         with ``1 - exp(-2 s / H)`` to the empirical model's sigma.
         """
-        from vairdata.atmosphere.forecast_field import NO_FORECAST_WIND_SIGMA_M_S
-
         t, lat, lon, alt, shape = _as_inputs(time_utc, lat_deg, lon_deg, alt_m)
         z_top = self.top_height_m(t, lat, lon).ravel()
         above = alt > z_top
         s = np.where(above, alt - z_top, 0.0)
-        model = self.wind_error_model
-        sig_w_f = (NO_FORECAST_WIND_SIGMA_M_S if model is None
-                   else float(np.hypot(model.sigma_east, model.sigma_north) / np.sqrt(2.0)))
+        sig_w_f = self.forecast_wind_sigma
         w_t = np.exp(-s / self.blend_scale_m) if self.base is not None else np.zeros(alt.size)
         w_w = np.exp(-s / self.wind_blend_scale_m) if self.base is not None else np.zeros(alt.size)
 

@@ -91,6 +91,8 @@ def estimate(
                           member=member_arg)
     if upper:
         field = _upper_atmosphere(field, space_weather)
+        if not _sets(config_path, "density_error"):  # a reentry: carry the density error
+            config = config.replace(density_error=True)
     veh = load_vehicle(vehicle)
     log_ds = _assumed_controls(log_ds, assume, veh, flight)
     # p, q, r where the vehicle's model reads them; the force model's controls for the filters
@@ -108,6 +110,18 @@ def estimate(
     write_netcdf_atomic(ds, out_path, force=force)
     n_flag = int((ds["quality"].values != 0).sum()) if "quality" in ds else 0
     click.echo(f"{method}: {ds.sizes['time']} samples -> {out_path} ({n_flag} flagged in 'quality')")
+
+
+def _sets(config_path: Path | None, key: str) -> bool:
+    """Whether the ``--config`` file sets ``key`` itself (already read and checked)."""
+    if config_path is None:
+        return False
+    import tomllib
+
+    with open(config_path, "rb") as fh:
+        data = tomllib.load(fh)
+    table = data.get("estimation", data)
+    return isinstance(table, dict) and key in table
 
 
 def _upper_atmosphere(field: Any, text: str) -> Any:

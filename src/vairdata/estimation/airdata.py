@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 
 from vairdata.constants import GAMMA_AIR, R_AIR
 from vairdata.estimation import state as st
-from vairdata.estimation.layout import U_PS, U_T, U_WE, U_WN
+from vairdata.estimation.layout import U_PS, U_T, U_TSIG, U_WE, U_WN
 
 FloatArray = NDArray[np.float64]
 
@@ -97,12 +97,12 @@ def air_data_row(
 
 @njit(cache=True)
 def air_data_rows(
-    tas_b: FloatArray, P_tas: FloatArray, T: FloatArray, p: FloatArray, sigma_t: float
+    tas_b: FloatArray, P_tas: FloatArray, T: FloatArray, p: FloatArray, sigma_t: FloatArray
 ) -> FloatArray:
     """:func:`air_data_row` along a flight: (N, 9)."""
     out = np.empty((tas_b.shape[0], len(AIR_COLUMNS)))
     for k in range(tas_b.shape[0]):
-        air_data_row(tas_b[k], P_tas[k], T[k], p[k], sigma_t, out[k])
+        air_data_row(tas_b[k], P_tas[k], T[k], p[k], sigma_t[k], out[k])
     return out
 
 
@@ -151,13 +151,14 @@ def tas_from_states(X: FloatArray, P: FloatArray, U: FloatArray) -> tuple[FloatA
 
 @njit(cache=True)
 def state_air_data(
-    x: FloatArray, P: FloatArray, u: FloatArray, sigma_t: float, quality: int, out: FloatArray, wk: Any
+    x: FloatArray, P: FloatArray, u: FloatArray, quality: int, out: FloatArray, wk: Any
 ) -> None:
     """The compact row :data:`OUTPUTS` of a state and its covariance (scratch ``wk``:
-    :class:`~vairdata.estimation.layout.Work`; allocation-free)."""
+    :class:`~vairdata.estimation.layout.Work`; allocation-free; the temperature's 1-sigma
+    from the inputs' ``temperature_sigma``)."""
     tas_from_state(x, P, u, wk.tas_vec, wk.tas_cov, wk.tas_jac)
     row = wk.air_row
-    air_data_row(wk.tas_vec, wk.tas_cov, u[U_T], u[U_PS], sigma_t, row)
+    air_data_row(wk.tas_vec, wk.tas_cov, u[U_T], u[U_PS], u[U_TSIG], row)
     for c in range(row.shape[0]):
         out[_ROW_TO_OUT[c]] = row[c]
     out[4] = u[U_WN] + x[st.DELTA_N]
@@ -205,7 +206,7 @@ def air_data_dataset(
     wind_e_std: FloatArray,
     temperature: FloatArray,
     pressure: FloatArray,
-    sigma_temperature: float,
+    sigma_temperature: FloatArray | float,
     method: str,
     attrs: dict[str, Any] | None = None,
     extra: dict[str, Any] | None = None,
@@ -226,7 +227,7 @@ def air_data_dataset(
     temperature, pressure
         Forecast static temperature (K) and pressure (Pa).
     sigma_temperature
-        1-sigma of the forecast temperature, K (Mach 1-sigma).
+        1-sigma of the static temperature, K (Mach 1-sigma): per sample (N,) or one value.
     method
         ``attrs['method']``.
     attrs
@@ -239,13 +240,16 @@ def air_data_dataset(
     """
     from vairdata.estimation.run import compiling
 
+    sigma_t = np.ascontiguousarray(
+        np.broadcast_to(np.asarray(sigma_temperature, dtype=float), np.shape(time))
+    )
     if rows is None:
         assert P_tas is not None, "P_tas is needed without rows"
         with compiling():
             rows = air_data_rows(
                 np.ascontiguousarray(tas_body, dtype=float), np.ascontiguousarray(P_tas, dtype=float),
                 np.ascontiguousarray(temperature, dtype=float), np.ascontiguousarray(pressure, dtype=float),
-                float(sigma_temperature),
+                sigma_t,
             )  # fmt: skip
     alpha, beta, mach, tas, alpha_std, beta_std, mach_std, tas_std, qbar = rows.T
     p0 = total_pressure(pressure, mach)
@@ -267,8 +271,8 @@ def air_data_dataset(
         "wind_e": var_(wind_e, "m/s", "east wind (towards), forecast + estimated error"),
         "wind_e_std": var_(wind_e_std, "m/s", "1-sigma of wind_e"),
         "temperature": var_(temperature, "K", "static temperature (forecast)"),
-        "temperature_std": var_(np.full(np.shape(temperature), float(sigma_temperature)), "K",
-                                "1-sigma of the forecast static temperature (sigma_temperature)"),
+        "temperature_std": var_(sigma_t, "K", "1-sigma of the static temperature (sigma_temperature; "
+                                "growing above the forecast's top)"),
         "qbar_std": var_(qbar * 2.0 * mach_std / np.where(mach > 0, mach, np.inf), "Pa",
                          "1-sigma of qbar from Mach's (the forecast pressure's error not included)"),
         "pressure": var_(pressure, "Pa", "static pressure (forecast)"),

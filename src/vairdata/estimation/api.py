@@ -26,7 +26,7 @@ from vairdata.estimation.basic import algebraic_tas
 from vairdata.estimation.config import FilterConfig
 from vairdata.estimation.health import screen
 from vairdata.estimation.inputs import MAX_FRAME_RATE, FlightInputs, prepare_inputs
-from vairdata.estimation.layout import Q_GAP, Q_LOW_TAS, Q_MISSING, U_ALT, U_TURB
+from vairdata.estimation.layout import Q_GAP, Q_LOW_TAS, Q_MISSING, U_ALT, U_TSIG, U_TURB
 from vairdata.estimation.run import CompiledModel, EkfRun, compiling, input_matrix, run_filter
 from vairdata.estimation.smoother import rts_smooth
 
@@ -81,7 +81,7 @@ def _filter_dataset(
     extra = _filter_extra(run.quality, run.nis, run.innovation, run.innovation_std, x, std, config)
     ds = air_data_dataset(
         inp.time, tas_b, P_tas, wind_n, wind_e, std[:, st.DELTA_N], std[:, st.DELTA_E], inp.temperature,
-        inp.pressure, config.sigma_temperature, method, attrs=dict(inp.attrs), extra=extra,
+        inp.pressure, inp.temperature_sigma, method, attrs=dict(inp.attrs), extra=extra,
     )
     ds = ds.assign_coords(measurement=("measurement", list(st.MEAS_NAMES)))
     return _turn_back(ds, inp.wander)
@@ -106,7 +106,7 @@ def _filter_extra(
         "innovation_std": (("time", "measurement"), innovation_std, {"units": "m/s; m/s^2",
                            "long_name": "predicted 1-sigma of the innovations, sqrt diag(H P H^T + R)"}),
     }
-    names = st.StateLayout(config.aero_error).names
+    names = st.StateLayout.of(config).names
     for i, name in enumerate(names):
         if name.startswith(("delta_", "k_", "e_", "b_")):
             units = {"k": "1", "b": "m/s^2"}.get(name[0], "m/s")
@@ -164,10 +164,10 @@ def estimate(
     f_screened, health_bits = screen(inp.time, inp.f_meas, config.frozen_window_s)
     if method in ("basic", "zero-wind"):
         use = method == "basic"
-        sig = (
-            (float(inp.wind_sigma[1]), float(inp.wind_sigma[0]))
+        sig = (  # the forecast's wind-error RMS (grown above its top), else the climatology's
+            (inp.wind_sigma[1] * inp.wind_sigma_scale, inp.wind_sigma[0] * inp.wind_sigma_scale)
             if use
-            else (config.climatological_wind_sigma, config.climatological_wind_sigma)
+            else (np.full(inp.time.shape, config.climatological_wind_sigma),) * 2
         )
         tas_b, P_tas, wn, we = algebraic_tas(inp, use, sig, config.sigma_v_meas)
         quality = np.where(np.linalg.norm(tas_b, axis=1) < config.tas_min, Q_LOW_TAS, 0).astype(np.int32)
@@ -178,8 +178,8 @@ def estimate(
         flags = "bit flags: 4 low TAS, 8 INS velocity missing (estimate NaN), 32 after a data gap"
         extra = {"quality": (("time",), quality, {"units": "1", "long_name": flags})}
         return _turn_back(air_data_dataset(
-            inp.time, tas_b, P_tas, wn, we, np.full(wn.shape, sig[0]), np.full(we.shape, sig[1]),
-            inp.temperature, inp.pressure, config.sigma_temperature, method, attrs=dict(inp.attrs),
+            inp.time, tas_b, P_tas, wn, we, sig[0], sig[1],
+            inp.temperature, inp.pressure, inp.temperature_sigma, method, attrs=dict(inp.attrs),
             extra=extra,
         ), inp.wander)
     inp.f_meas = f_screened
@@ -298,6 +298,7 @@ def _estimate_compact(
     del passes
     # the inputs are not needed any more: free them before the output is assembled (its peak)
     nu = run.U.shape[1]
+    sigma_temperature = run.U[:, U_TSIG].copy()
     run.U, run.v_meas, run.f_meas = np.empty((0, nu)), np.empty((0, 3)), np.empty((0, 3))
     col = {name: i for i, name in enumerate(OUTPUTS)}
     quality = (out.air[:, col["quality"]].astype(np.int32) | health_bits).astype(np.int32)
@@ -308,7 +309,7 @@ def _estimate_compact(
     ds = air_data_dataset(
         run.time, out.tas_body, None, air[:, col["wind_n"]], air[:, col["wind_e"]], air[:, col["wind_n_std"]],
         air[:, col["wind_e_std"]], air[:, col["temperature"]], air[:, col["pressure"]],
-        config.sigma_temperature, "ekf", attrs=attrs, extra=extra, rows=rows,
+        sigma_temperature, "ekf", attrs=attrs, extra=extra, rows=rows,
     )  # fmt: skip
     return _turn_back(ds.assign_coords(measurement=("measurement", list(st.MEAS_NAMES))), run.wander)
 

@@ -22,9 +22,10 @@ FloatArray = NDArray[np.float64]
 
 
 def algebraic_tas(
-    inp: FlightInputs, use_forecast: bool, wind_sigma_ne: tuple[float, float], sigma_v: float
+    inp: FlightInputs, use_forecast: bool, wind_sigma_ne: tuple[FloatArray, FloatArray], sigma_v: float
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Body TAS vector and covariance of the zero-wind or basic estimate.
+    """Body TAS vector and covariance of the zero-wind or basic estimate (``wind_sigma_ne``:
+    the wind error's 1-sigma north and east, per sample (N,) or one value).
 
     Returns
     -------
@@ -41,8 +42,8 @@ def algebraic_tas(
     tas_ned[:, 1] -= wind_e
     tas_b = np.einsum("kij,kj->ki", inp.C_bn, tas_ned)
     P_ned = np.zeros((N, 3, 3))
-    P_ned[:, 0, 0] = wind_sigma_ne[0] ** 2 + sigma_v**2
-    P_ned[:, 1, 1] = wind_sigma_ne[1] ** 2 + sigma_v**2
+    P_ned[:, 0, 0] = np.asarray(wind_sigma_ne[0]) ** 2 + sigma_v**2
+    P_ned[:, 1, 1] = np.asarray(wind_sigma_ne[1]) ** 2 + sigma_v**2
     P_ned[:, 2, 2] = sigma_v**2
     P_tas = np.einsum("kij,kjl,kml->kim", inp.C_bn, P_ned, inp.C_bn)
     P_tas += np.eye(3)[None] * (inp.turb_sigma**2)[:, None, None]

@@ -40,7 +40,6 @@ class RunInput:
     f_meas: FloatArray  # (N, 3)
     wind_sigma: FloatArray  # (2,)
     wind_scale_m: FloatArray  # (2,)
-    sigma_temperature: float = 1.0
     wander: FloatArray | None = None  # (N,) the filter frame's azimuth near a pole (inputs.wander_angle)
 
 
@@ -52,8 +51,7 @@ def prepare_run(flight: Any, forecast: Any, vehicle: Any, config: FilterConfig |
     inp = prepare_inputs(flight, forecast, vehicle, config)
     U = input_matrix(inp, tuple(vehicle.control_names))
     return RunInput(
-        inp.time, U, inp.v_meas, inp.f_meas, inp.wind_sigma, inp.wind_scale_m, config.sigma_temperature,
-        inp.wander,
+        inp.time, U, inp.v_meas, inp.f_meas, inp.wind_sigma, inp.wind_scale_m, inp.wander,
     )
 
 
@@ -62,7 +60,7 @@ def run_long(run: RunInput, vehicle: Any, config: FilterConfig | None = None) ->
     config = config or FilterConfig()
     model = CompiledModel(vehicle, config, run.wind_sigma, run.wind_scale_m)
     dt_nom = float(np.median(np.diff(run.time))) if run.time.size > 1 else 0.01
-    return CompactFilter(model, run.sigma_temperature, dt_nom).run(run.time, run.U, run.v_meas, run.f_meas)
+    return CompactFilter(model, dt_nom).run(run.time, run.U, run.v_meas, run.f_meas)
 
 
 def estimate_long(
@@ -95,7 +93,7 @@ def estimate_long(
         U = input_matrix(inp, names)
         if filt is None:
             model = CompiledModel(vehicle, config, inp.wind_sigma, inp.wind_scale_m)
-            filt = CompactFilter(model, config.sigma_temperature, dt_nom)
+            filt = CompactFilter(model, dt_nom)
             out = (np.empty((N, model.n)), np.empty((N, model.n)), np.empty((N, N_OUT)))
         assert out is not None
         skip = a - start
@@ -166,7 +164,7 @@ def prepare_run_chunked(
             wind, attrs = (inp.wind_sigma, inp.wind_scale_m), dict(inp.attrs)
     assert wind is not None
     alpha = None if frame is None else frame[0]
-    return RunInput(time, U, v_meas, f_meas, wind[0], wind[1], config.sigma_temperature, alpha), attrs
+    return RunInput(time, U, v_meas, f_meas, wind[0], wind[1], alpha), attrs
 
 
 class CompactPasses:
@@ -198,14 +196,14 @@ def filter_output(model: CompiledModel, run: RunInput, buffers: FilterOutput | N
 
     N, n = run.time.shape[0], model.n
     out = buffers or FilterOutput.empty(N, n)
-    x, P = model.prior(run.v_meas[0], float(run.U[0, U_TURB]))
+    x, P = model.prior(run.v_meas[0], run.U[0])
     mem, aw, wk = model.scratch()
     dt_nom = float(np.median(np.diff(run.time))) if N > 1 else 0.01
     c = np.ascontiguousarray
     with compiling():
         run_compact(
             c(run.time, dtype=float), c(run.U), c(run.v_meas, dtype=float), c(run.f_meas, dtype=float), x, P,
-            dt_nom, model.settings, mem, model.prog, aw, wk, float(run.sigma_temperature), np.zeros(2),
+            dt_nom, model.settings, mem, model.prog, aw, wk, np.zeros(2),
             np.zeros(run.U.shape[1]), out.x, out.P_diag, out.air, out.tas_body, out.nis, out.innovation,
             out.innovation_std,
         )  # fmt: skip

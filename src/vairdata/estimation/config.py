@@ -188,6 +188,17 @@ class FilterConfig:
         combined 1-sigma for ``basic_guard_s`` seconds, the estimated aero-error states'
         covariance is re-opened to its prior and the sample flagged (``quality`` 128).
         ``basic_guard_s = 0`` turns it off.
+    density_error, density_sigma, density_scale_m
+        Carry a relative density error ``e_rho`` (``qbar = rho/2 (1 + e_rho) TAS^2`` in the
+        force model; state after the aero-error states): Gauss-Markov in altitude with the
+        vertical scale ``density_scale_m`` (the density waves of the middle atmosphere have
+        vertical wavelengths of 5-25 km) and the 1-sigma ``density_sigma`` within the
+        forecast (default 0.005: a forecast's density is ``p / R T``, 1 K in 200-290 K is
+        0.35-0.5 %, its pressure 0.1-0.3 %), growing above its top to NRLMSIS's
+        (:meth:`~vairdata.atmosphere.upper.UpperAtmosphereField.uncertainty`). Observable
+        through the drag once it is above the accelerometer's noise; it carries what the drag
+        says about the density over to the lift, i.e. alpha. ``estimate --upper-atmosphere``
+        turns it on (a reentry); off by default.
     representation
         Aerodynamic model representation the filter compiles (``table``: the ADB's own
         tables, clamped multilinear, with analytic derivatives, default; ``surrogate``: the
@@ -229,6 +240,9 @@ class FilterConfig:
     jacobian_lowpass_s: float = 0.2
     basic_guard_s: float = 3.0
     basic_guard_sigma: float = 2.0
+    density_error: bool = False
+    density_sigma: float = 0.005
+    density_scale_m: float = 5000.0
     coriolis: bool = True
     representation: str = field(default="table")
 

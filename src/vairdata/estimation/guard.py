@@ -30,7 +30,7 @@ from typing import Any
 from numba import njit
 
 from vairdata.estimation import state as st
-from vairdata.estimation.layout import Q_GUARD, U_TURB, U_WE, U_WN
+from vairdata.estimation.layout import Q_GUARD, U_TURB, U_WE, U_WN, U_WSCALE
 
 
 @njit(cache=True, inline="always")
@@ -73,7 +73,9 @@ def check(dt: float, u: Any, v_meas: Any, x: Any, P: Any, cfg: Any, mem: Any, wk
             for j in range(n):
                 var_ekf += g[i] * P[i, j] * g[j]
     var_basic = (
-        e0 * e0 * cfg.wind_sigma_n**2 + e1 * e1 * cfg.wind_sigma_e**2 + cfg.sigma_v**2 + u[U_TURB] ** 2
+        (e0 * e0 * cfg.wind_sigma_n**2 + e1 * e1 * cfg.wind_sigma_e**2) * u[U_WSCALE] ** 2
+        + cfg.sigma_v**2
+        + u[U_TURB] ** 2
     )
     if abs(d) <= cfg.guard_sigma * math.sqrt(max(var_ekf, 0.0) + var_basic):
         mem.guard[0] = 0.0

@@ -49,6 +49,11 @@ class FlightInputs:
     turb_sigma: FloatArray
     wind_sigma: FloatArray  # (2,) east, north
     wind_scale_m: FloatArray  # (2,)
+    wind_sigma_scale: FloatArray  # (N,) the wind-error RMS as a multiple of wind_sigma (1 in a forecast)
+    dln_wind_sigma_dalt: FloatArray  # (N,) d ln(wind_sigma_scale) / d alt, 1/m
+    temperature_sigma: FloatArray  # (N,) 1-sigma of the static temperature, K
+    density_sigma: FloatArray  # (N,) relative 1-sigma of the density (the e_rho state's)
+    dln_density_sigma_dalt: FloatArray  # (N,) its d ln / d alt, 1/m
     wander: FloatArray | None = None  # (N,) azimuth of the filter's frame from north, rad (near a pole)
 
 
@@ -234,6 +239,8 @@ def prepare_inputs(
     turb = np.maximum(turb, config.turbulence_sigma_min)
 
     wind_sigma, wind_scale = wind_error_parameters(config, getattr(forecast, "wind_error_model", None))
+    sigmas = atmosphere_sigmas(forecast, utc_times(time, flight.attrs), lat, lon, alt, temperature, config,
+                               wind_sigma)  # fmt: skip
     attrs = {k: v for k, v in flight.attrs.items() if k in ("time_origin", "scenario", "seed")}
     frame = wander_angle(time, lat, lon) if wander is True else (wander or None)
     alpha = None
@@ -253,8 +260,74 @@ def prepare_inputs(
         time=time, attrs=attrs, C_bn=C_bn, v_meas=v_meas, f_meas=f_meas, wind_n=wind_n, wind_e=wind_e,
         temperature=temperature, pressure=pressure, g=g, alt=alt, rates=rates, controls=controls,
         s_over_m=s_over_m, omega_c=omega_c, turb_sigma=turb, wind_sigma=wind_sigma, wind_scale_m=wind_scale,
-        wander=alpha,
+        wind_sigma_scale=sigmas[0], dln_wind_sigma_dalt=sigmas[1], temperature_sigma=sigmas[2],
+        density_sigma=sigmas[3], dln_density_sigma_dalt=sigmas[4], wander=alpha,
     )
+
+
+#: Altitude step of the numerical ``d ln s / d alt`` of :func:`atmosphere_sigmas`, m.
+SIGMA_STEP_M = 10.0
+
+
+def atmosphere_sigmas(
+    forecast: Any, time_utc: NDArray[np.datetime64], lat: FloatArray, lon: FloatArray, alt: FloatArray,
+    temperature: FloatArray, config: FilterConfig, wind_sigma: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The atmosphere's uncertainty along the flight, for the filter's inputs.
+
+    Within a forecast (and for any field without ``uncertainty``, such as a plain forecast):
+    the wind-error RMS is the forecast's (scale ``s = 1``, ``d ln s / d alt = 0``), the
+    temperature's 1-sigma ``config.sigma_temperature`` and the density's relative 1-sigma
+    ``config.density_sigma``. Above the top of an
+    :class:`~vairdata.atmosphere.upper.UpperAtmosphereField` they grow to the empirical
+    model's (:meth:`~vairdata.atmosphere.upper.UpperAtmosphereField.uncertainty`): each
+    variance gains what the model's gains above the top, so that all are continuous there:
+    the wind error's ``w^2 - w_top^2`` over the filter's ``sigma_w^2`` (the mean of
+    ``wind_sigma``'s two components; ``s^2 = 1 + (w^2 - w_top^2) / sigma_w^2``), the
+    temperature's ``T^2 (r^2 - r_top^2)`` with ``r`` its relative sigma, the relative
+    density's ``r^2 - r_top^2``.
+
+    Returns
+    -------
+    wind_sigma_scale, dln_wind_sigma_dalt, temperature_sigma, density_sigma, dln_density_sigma_dalt
+        (N,) each: 1, 1/m, K, 1, 1/m.
+    """
+    n = alt.shape[0]
+    scale, growth = np.ones(n), np.zeros(n)
+    t_sigma = np.full(n, float(config.sigma_temperature))
+    rho_sigma, rho_growth = np.full(n, float(config.density_sigma)), np.zeros(n)
+    unc = getattr(forecast, "uncertainty", None)
+    if unc is None:
+        return scale, growth, t_sigma, rho_sigma, rho_growth
+    u0 = unc(time_utc, lat, lon, alt)
+    above = np.asarray(u0.above_top, dtype=bool)
+    if not np.any(above):
+        return scale, growth, t_sigma, rho_sigma, rho_growth
+    h = SIGMA_STEP_M
+    hi, lo = unc(time_utc, lat, lon, alt + h), unc(time_utc, lat, lon, alt - h)
+
+    def grown(base: float, rel: Any, rel_top: float) -> FloatArray:
+        """``sqrt(base^2 + rel^2 - rel_top^2)`` above the top, ``base`` below."""
+        r = np.asarray(rel, dtype=float)
+        return np.where(above, np.sqrt(base**2 + np.maximum(r**2 - rel_top**2, 0.0)), base)
+
+    def dln(a: FloatArray, b: FloatArray) -> FloatArray:
+        return np.where(above, (np.log(a) - np.log(b)) / (2.0 * h), 0.0)
+
+    sig_w = float(np.hypot(*np.asarray(wind_sigma, dtype=float)) / np.sqrt(2.0))
+    w_top = float(forecast.forecast_wind_sigma) / sig_w
+    scale = grown(1.0, np.asarray(u0.wind_sigma, dtype=float) / sig_w, w_top)
+    growth = dln(grown(1.0, np.asarray(hi.wind_sigma, dtype=float) / sig_w, w_top),
+                 grown(1.0, np.asarray(lo.wind_sigma, dtype=float) / sig_w, w_top))  # fmt: skip
+    t_top = float(forecast.forecast_temperature_rel_sigma)
+    t_rel = np.asarray(u0.temperature_rel_sigma, dtype=float)
+    t_extra = temperature**2 * np.maximum(t_rel**2 - t_top**2, 0.0)
+    t_sigma = np.where(above, np.sqrt(t_sigma**2 + t_extra), t_sigma)
+    d_top = float(forecast.forecast_density_rel_sigma)
+    base = float(config.density_sigma)  # the filter's own within the forecast
+    rho_sigma = grown(base, u0.density_rel_sigma, d_top)
+    rho_growth = dln(grown(base, hi.density_rel_sigma, d_top), grown(base, lo.density_rel_sigma, d_top))
+    return scale, growth, t_sigma, rho_sigma, rho_growth
 
 
 def wind_error_parameters(config: FilterConfig, model: Any) -> tuple[FloatArray, FloatArray]:

@@ -54,13 +54,20 @@ U_COLUMNS: tuple[str, ...] = (
     *(f"C_bn_{i}{j}" for i in range(3) for j in range(3)),
     "wind_n", "wind_e", "temperature", "pressure", "g", "altitude", "p", "q", "r", "s_over_m",
     "omega_n", "omega_e", "omega_d", "v_down_meas", "a_sound", "rho_half", "turb_sigma",
+    "wind_sigma_scale", "dln_wind_sigma_dalt", "temperature_sigma", "density_sigma", "dln_density_sigma_dalt",
 )  # fmt: skip
 """Columns of the input matrix: ``C_body_from_ned`` row by row, the forecast, gravity,
 altitude, body rates, S/m, the Coriolis/transport rate, the measured V_down (Gauss-Markov
-rate), speed of sound, rho/2 and the Dryden intensity; then the vehicle's controls."""
+rate), speed of sound, rho/2 and the Dryden intensity; the atmosphere's uncertainty at the
+sample (the wind-error RMS as a multiple ``s`` of the forecast's, ``d ln s / d alt`` in 1/m,
+the static temperature's 1-sigma in K, the density's relative 1-sigma and its ``d ln / d alt``:
+1, 0, ``sigma_temperature``, ``density_sigma`` and 0 within a forecast, growing above its top,
+:meth:`~vairdata.atmosphere.upper.UpperAtmosphereField.uncertainty`); then the vehicle's
+controls."""
 U_WN, U_WE, U_T, U_PS, U_G, U_ALT, U_P, U_Q, U_R, U_SM = range(9, 19)
 U_OM, U_VD, U_A, U_RHO, U_TURB = 19, 22, 23, 24, 25
-U_CTRL = 26
+U_WSCALE, U_WGROW, U_TSIG, U_RSIG, U_RGROW = 26, 27, 28, 29, 30
+U_CTRL = 31
 
 
 # --------------------------------------------------------------------------------------
@@ -91,6 +98,8 @@ class Settings(NamedTuple):
     aero_sigma: FloatArray  # (3,): prior 1-sigma of k_x, k_y, k_z
     guard_s: float  # s of disagreement with the basic VAD before the guard acts (0: off)
     guard_sigma: float  # the disagreement's threshold, in combined sigmas
+    i_rho: int  # index of the density error e_rho (-1: not carried)
+    rho_scale: float  # its Gauss-Markov altitude scale, m
 
 
 def chi2_quantile(p_false: float, dof: int) -> float:
@@ -132,6 +141,8 @@ def settings_from_config(config: Any, wind_sigma: Any, wind_scale_m: Any) -> Set
         aero_sigma=np.asarray(config.sigma_aero_scale, dtype=float),
         guard_s=float(config.basic_guard_s),
         guard_sigma=float(config.basic_guard_sigma),
+        i_rho=st.StateLayout.of(config).i_rho,
+        rho_scale=float(config.density_scale_m),
     )
 
 

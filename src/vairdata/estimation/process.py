@@ -4,9 +4,12 @@ In continuous time::
 
     dV_NED/dt = C_ned_from_body f_body(x) + (0, 0, g) - (2 w_ie + w_en) x V_NED + w_a
     d delta/dt = -delta / tau_delta + w_delta,        tau_delta = H / |V_z|  (Eq. 29)
+                 (+ delta d ln s/dt where the wind-error RMS s grows above a forecast's top)
     Dryden shaping filters of Eq. 30-31                tau = L / TAS
     de/dt = C_ned_from_body b,  db/dt = w_b            (INS velocity error, accelerometer bias)
     dk/dt = w_k                                        (aero-error scale factors)
+    d e_rho/dt = -e_rho |V_z| / H_rho + w_rho          (density error, optional; its RMS
+                                                        grows above a forecast's top as delta's)
 
 The velocity, INS and aero-error blocks take the first-order ``Phi = I + A T_c``,
 ``Q_k = Q' T_c`` of Eq. 23; the Gauss-Markov and Dryden blocks their exact transition
@@ -37,7 +40,7 @@ from typing import Any
 from numba import njit
 
 from vairdata.estimation import state as st
-from vairdata.estimation.layout import M_CACHE, U_G, U_OM, U_TURB, U_VD
+from vairdata.estimation.layout import M_CACHE, U_G, U_OM, U_RGROW, U_RSIG, U_TURB, U_VD, U_WGROW, U_WSCALE
 from vairdata.estimation.measurements.specific_force import linearise, tas_body
 
 SQRT3 = math.sqrt(3.0)
@@ -123,14 +126,26 @@ def predict(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, prog: Any, aw
     F[1, 2] += dt * om0
     F[2, 0] += dt * om1
     F[2, 1] -= dt * om0
-    # Gauss-Markov wind error (exact, Eq. 1-3, 29)
+    # Gauss-Markov wind error (exact, Eq. 1-3, 29), its RMS s(alt) times the forecast's
+    # (above a forecast's top): delta = s z with z unit Gauss-Markov, so the transition
+    # gains the growth s_next / s = exp(d ln s/d alt * dalt) and the noise is s_next's
     rate_e = abs(u[U_VD]) * dt / cfg.wind_scale_e
     rate_n = abs(u[U_VD]) * dt / cfg.wind_scale_n
-    phi_e, phi_n = math.exp(-rate_e), math.exp(-rate_n)
-    q_e = cfg.wind_sigma_e**2 * -math.expm1(-2.0 * rate_e)
-    q_n = cfg.wind_sigma_n**2 * -math.expm1(-2.0 * rate_n)
+    growth = -u[U_WGROW] * u[U_VD] * dt
+    phi_e, phi_n = math.exp(-rate_e + growth), math.exp(-rate_n + growth)
+    s2 = (u[U_WSCALE] * math.exp(growth)) ** 2
+    q_e = cfg.wind_sigma_e**2 * s2 * -math.expm1(-2.0 * rate_e)
+    q_n = cfg.wind_sigma_n**2 * s2 * -math.expm1(-2.0 * rate_n)
     F[st.DELTA_E, st.DELTA_E] = phi_e
     F[st.DELTA_N, st.DELTA_N] = phi_n
+    ir = cfg.i_rho
+    phi_r = q_r = 0.0
+    if ir >= 0:  # density error: Gauss-Markov in altitude, its 1-sigma u[U_RSIG] growing as delta's
+        rate_r = abs(u[U_VD]) * dt / cfg.rho_scale
+        growth_r = -u[U_RGROW] * u[U_VD] * dt
+        phi_r = math.exp(-rate_r + growth_r)
+        q_r = (u[U_RSIG] * math.exp(growth_r)) ** 2 * -math.expm1(-2.0 * rate_r)
+        F[ir, ir] = phi_r
     tas_body(x, u, wk.uvw)
     V = math.sqrt(wk.uvw[0] ** 2 + wk.uvw[1] ** 2 + wk.uvw[2] ** 2)
     Phi_t, Q_t = wk.Phi_t, wk.Q_t
@@ -158,6 +173,8 @@ def predict(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, prog: Any, aw
         x[st.E_N + i] = xo[st.E_N + i] + dt * (
             u[i] * xo[st.B_X] + u[3 + i] * xo[st.B_Y] + u[6 + i] * xo[st.B_Z]
         )
+    if ir >= 0:
+        x[ir] = phi_r * xo[ir]
     # P = F P F^T + Q (the zeros of F skipped; upper triangle, mirrored)
     FP = wk.FP
     FP[:, :] = 0.0
@@ -190,3 +207,5 @@ def predict(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, prog: Any, aw
     if cfg.n_aero:
         for i in range(3):
             P[st.K_X + i, st.K_X + i] += cfg.aero_rw**2 * dt
+    if ir >= 0:
+        P[ir, ir] += q_r

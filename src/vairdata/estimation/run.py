@@ -31,13 +31,18 @@ from vairdata.estimation.layout import (
     U_OM,
     U_P,
     U_PS,
+    U_RGROW,
     U_RHO,
+    U_RSIG,
     U_SM,
     U_T,
+    U_TSIG,
     U_TURB,
     U_VD,
     U_WE,
+    U_WGROW,
     U_WN,
+    U_WSCALE,
     Memory,
     Settings,
     Work,
@@ -65,14 +70,21 @@ class EkfRun:
     quality: NDArray[np.int32]  # (N,)
 
 
-def prior(config: Any, wind_sigma: Any, v_ned: Any, turb_sigma: float) -> tuple[FloatArray, FloatArray]:
+def prior(
+    config: Any, wind_sigma: Any, v_ned: Any, turb_sigma: float, wind_scale: float = 1.0,
+    density_sigma: float | None = None,
+) -> tuple[FloatArray, FloatArray]:
     """Initial state and covariance: V from the INS, zero errors, stationary priors.
 
     ``wind_sigma``: the forecast's wind-error RMS (east, north); the filter carries it times
-    ``wind_error_inflation`` (:meth:`~vairdata.estimation.config.FilterConfig.carried_wind_sigma`).
+    ``wind_error_inflation`` (:meth:`~vairdata.estimation.config.FilterConfig.carried_wind_sigma`),
+    and times ``wind_scale`` (the first sample's ``wind_sigma_scale``: above a forecast's top);
+    ``density_sigma``: the first sample's of ``e_rho`` (default ``config.density_sigma``).
     """
-    n = st.StateLayout(config.aero_error).n
-    sig_e, sig_n = config.carried_wind_sigma(wind_sigma)
+    density_sigma = config.density_sigma if density_sigma is None else density_sigma
+    layout = st.StateLayout.of(config)
+    n = layout.n
+    sig_e, sig_n = (wind_scale * s for s in config.carried_wind_sigma(wind_sigma))
     v = np.asarray(v_ned, dtype=float)
     x = np.zeros(n)
     x[st.VEL] = np.where(np.isfinite(v), v, 0.0)
@@ -86,6 +98,8 @@ def prior(config: Any, wind_sigma: Any, v_ned: Any, turb_sigma: float) -> tuple[
     P[st.ACC_BIAS, st.ACC_BIAS] = np.eye(3) * config.sigma_accel_bias**2
     if config.aero_error:
         P[st.AERO, st.AERO] = np.diag(np.asarray(config.sigma_aero_scale) ** 2)
+    if layout.density_error:
+        P[layout.i_rho, layout.i_rho] = density_sigma**2
     return x, P
 
 
@@ -127,12 +141,13 @@ class CompiledModel:
             ) from None
         self.prog = self.program.compiled()
         self.settings: Settings = settings_from_config(config, self.wind_sigma, self.wind_scale_m)
-        self.n = st.StateLayout(config.aero_error).n
+        self.n = st.StateLayout.of(config).n
         self.control_names = self.program.control_names
 
-    def prior(self, v_ned: Any, turb_sigma: float) -> tuple[FloatArray, FloatArray]:
-        """:func:`prior` of this model."""
-        return prior(self.config, self.wind_sigma, v_ned, turb_sigma)
+    def prior(self, v_ned: Any, u0: Any) -> tuple[FloatArray, FloatArray]:
+        """:func:`prior` of this model at the first sample (``u0``: its input row)."""
+        return prior(self.config, self.wind_sigma, v_ned, float(u0[U_TURB]), float(u0[U_WSCALE]),
+                     float(u0[U_RSIG]))  # fmt: skip
 
     def scratch(self) -> tuple[Memory, Any, Work]:
         """Fresh filter memory, ADB scratch and filter scratch."""
@@ -140,7 +155,7 @@ class CompiledModel:
 
 
 def input_matrix(inp: Any, control_names: tuple[str, ...]) -> FloatArray:
-    """The (N, 26 + n_controls) input matrix (:data:`~vairdata.estimation.layout.U_COLUMNS`) of a
+    """The (N, U_CTRL + n_controls) input matrix (:data:`~vairdata.estimation.layout.U_COLUMNS`) of a
     :class:`~vairdata.estimation.inputs.FlightInputs`."""
     N = inp.time.shape[0]
     U = np.zeros((N, U_CTRL + len(control_names)))
@@ -155,6 +170,9 @@ def input_matrix(inp: Any, control_names: tuple[str, ...]) -> FloatArray:
     U[:, U_A] = np.sqrt(GAMMA_AIR * R_AIR * U[:, U_T])
     U[:, U_RHO] = 0.5 * U[:, U_PS] / (R_AIR * U[:, U_T])
     U[:, U_TURB] = inp.turb_sigma
+    U[:, U_WSCALE], U[:, U_WGROW] = inp.wind_sigma_scale, inp.dln_wind_sigma_dalt
+    U[:, U_TSIG] = inp.temperature_sigma
+    U[:, U_RSIG], U[:, U_RGROW] = inp.density_sigma, inp.dln_density_sigma_dalt
     for j, name in enumerate(control_names):
         if name in inp.controls:
             U[:, U_CTRL + j] = inp.controls[name]
@@ -214,7 +232,7 @@ def run_filter(
     F_out = np.empty((N, n, n)) if keep else np.empty((0, n, n))
     nis, innov, innov_std = np.full((N, 2), np.nan), np.full((N, 6), np.nan), np.full((N, 6), np.nan)
     quality = np.zeros(N, dtype=np.int32)
-    x, P = model.prior(v_meas[0], float(U[0, U_TURB]))
+    x, P = model.prior(v_meas[0], U[0])
     dt_nominal = float(np.median(np.diff(time))) if N > 1 else 0.01
     mem, aw, wk = model.scratch()
     t0 = _time.perf_counter()
@@ -252,9 +270,8 @@ _NONE2, _NONE3, _NONE6 = np.empty((0, 2)), np.empty((0, 3)), np.empty((0, 6))
 class CompactFilter:
     """The forward pass of :func:`~vairdata.estimation.step.run_compact`, resumable chunk by chunk."""
 
-    def __init__(self, model: CompiledModel, sigma_temperature: float, dt_nominal: float) -> None:
+    def __init__(self, model: CompiledModel, dt_nominal: float) -> None:
         self.model = model
-        self.sigma_t = float(sigma_temperature)
         self.dt_nominal = float(dt_nominal)
         self.mem, self.aw, self.wk = model.scratch()
         self.carry = np.zeros(2)
@@ -271,14 +288,14 @@ class CompactFilter:
 
         m = self.model
         if self.x is None or self.P is None:
-            self.x, self.P = m.prior(v_meas[0], float(U[0, U_TURB]))
+            self.x, self.P = m.prior(v_meas[0], U[0])
         N, n = time.shape[0], m.n
         x_out, Pd_out, air_out = out or (np.empty((N, n)), np.empty((N, n)), np.empty((N, N_OUT)))
         c = np.ascontiguousarray
         with compiling():
             run_compact(
                 c(time, dtype=float), c(U), c(v_meas, dtype=float), c(f_meas, dtype=float), self.x, self.P,
-                self.dt_nominal, m.settings, self.mem, m.prog, self.aw, self.wk, self.sigma_t, self.carry,
+                self.dt_nominal, m.settings, self.mem, m.prog, self.aw, self.wk, self.carry,
                 self.u_prev, x_out, Pd_out, air_out, _NONE3, _NONE2, _NONE6, _NONE6,
             )  # fmt: skip
         return CompactRun(np.asarray(time, dtype=float), x_out, Pd_out, air_out)

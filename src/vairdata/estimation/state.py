@@ -15,6 +15,8 @@ idx   name         meaning
 16    k_x          relative error of the stability-axis x force coefficient (drag side)
 17    k_y          relative error of the side-force coefficient
 18    k_z          relative error of the stability-axis z force coefficient (lift side)
+next  e_rho        optional: relative error of the atmosphere's density (a reentry, above
+                   the forecast's top): ``qbar = rho/2 (1 + e_rho) TAS^2``
 ====  ===========  =====================================================================
 
 States 10-18 are beyond the paper. The INS states carry the velocity drift of an INS
@@ -31,7 +33,7 @@ Everything else (filter, smoother, output) indexes the state through these names
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Final
+from typing import Any, Final
 
 V_N: Final = 0
 V_E: Final = 1
@@ -65,6 +67,7 @@ AERO: Final = slice(16, 19)
 BASE_NAMES: Final = ("v_n", "v_e", "v_d", "delta_e", "delta_n", "du", "dv", "dw", "dv1", "dw1")
 INS_NAMES: Final = ("e_n", "e_e", "e_d", "b_x", "b_y", "b_z")
 AERO_NAMES: Final = ("k_x", "k_y", "k_z")
+ATMO_NAMES: Final = ("e_rho",)
 N_BASE: Final = len(BASE_NAMES)
 """The 10 states of Eq. 8."""
 N_CORE: Final = N_BASE + len(INS_NAMES)
@@ -84,18 +87,34 @@ class StateLayout:
     ----------
     aero_error
         Whether the three aerodynamic scale-factor states are carried.
+    density_error
+        Whether the relative density error ``e_rho`` is carried (after them).
     """
 
     aero_error: bool = True
+    density_error: bool = False
+
+    @classmethod
+    def of(cls, config: Any) -> StateLayout:
+        """The layout of a :class:`~vairdata.estimation.config.FilterConfig`."""
+        return cls(bool(config.aero_error), bool(getattr(config, "density_error", False)))
 
     @property
     def names(self) -> tuple[str, ...]:
         """State names in order."""
-        return BASE_NAMES + INS_NAMES + (AERO_NAMES if self.aero_error else ())
+        return (
+            BASE_NAMES + INS_NAMES + (AERO_NAMES if self.aero_error else ())
+            + (ATMO_NAMES if self.density_error else ())
+        )  # fmt: skip
+
+    @property
+    def i_rho(self) -> int:
+        """Index of ``e_rho`` (-1 without it)."""
+        return self.index("e_rho") if self.density_error else -1
 
     @property
     def n(self) -> int:
-        """Number of states (16 or 19)."""
+        """Number of states (16 or 19, one more with ``e_rho``)."""
         return len(self.names)
 
     def index(self, name: str) -> int:

@@ -126,7 +126,7 @@ def run_log(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nomi
 
 @njit(cache=True)
 def run_compact(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nominal: float, cfg: Any,
-                mem: Any, prog: Any, aw: Any, wk: Any, sigma_t: float, carry: Any, u_prev: Any, x_out: Any,
+                mem: Any, prog: Any, aw: Any, wk: Any, carry: Any, u_prev: Any, x_out: Any,
                 Pd_out: Any, air_out: Any, tas_out: Any, nis: Any, innov: Any,
                 innov_std: Any) -> None:  # fmt: skip
     """The forward pass storing x, diag(P) and the air-data row (:data:`~vairdata.estimation.
@@ -153,7 +153,7 @@ def run_compact(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_
         for i in range(n):
             x_out[k, i] = x[i]
             Pd_out[k, i] = P[i, i]
-        state_air_data(x, P, U[k], sigma_t, q, air_out[k], wk)
+        state_air_data(x, P, U[k], q, air_out[k], wk)
         if extras:
             for i in range(3):
                 tas_out[k, i] = wk.tas_vec[i]

@@ -181,8 +181,12 @@ def fill_inputs(
     s_over_m: float,
     coriolis: bool,
     n_ctrl: int,
+    sigma_t: float,
+    rho_sigma: float,
 ) -> None:
-    """One row of the filter's input matrix from a raw sample (as ``prepare_inputs``)."""
+    """One row of the filter's input matrix from a raw sample (as ``prepare_inputs``; within
+    the forecast: the wind-error RMS the forecast's, the temperature's and the density's
+    1-sigma ``sigma_t`` and ``rho_sigma``)."""
     phi, th, psi = sample[I_ROLL], sample[I_PITCH], sample[I_YAW]
     cf, sf, ct, s_t, cp, sp = (
         math.cos(phi),
@@ -232,6 +236,8 @@ def fill_inputs(
     u[K.U_RHO] = 0.5 * u[K.U_PS] / (R_AIR * u[K.U_T])
     ts = turb_fixed if turb_fixed >= 0.0 else _interp(alt, turb_alt, turb_vals)
     u[K.U_TURB] = max(ts, turb_min)
+    u[K.U_WSCALE], u[K.U_WGROW], u[K.U_TSIG] = 1.0, 0.0, sigma_t
+    u[K.U_RSIG], u[K.U_RGROW] = rho_sigma, 0.0
     for j in range(n_ctrl):
         c_j = sample[N_FIELDS + j]
         u[K.U_CTRL + j] = c_j if math.isfinite(c_j) else 0.0
@@ -290,7 +296,7 @@ def stream_step(
     scratch as plain tuples (named again here: a named tuple costs twice as much to pass in).
     """
     use_column, col_alt, col_vals, turb_alt, turb_vals, turb_fixed, turb_min, area, s_over_m = const[:9]
-    coriolis, n_ctrl, sigma_t, window_s = const[9:]
+    coriolis, n_ctrl, sigma_t, rho_sigma, window_s = const[9:]
     t_prev, u_prev, u, atm, hold_value, hold_start, work = bufs
     x, P, cfg_t, mem_t, prog_t, aw_t, wk_t = filt
     cfg, mem, prog, aw, wk = Settings(*cfg_t), Memory(*mem_t), Program(*prog_t), AeroWork(*aw_t), Work(*wk_t)
@@ -299,13 +305,13 @@ def stream_step(
         for i in range(u.shape[0]):
             u_prev[i] = u[i]
     fill_inputs(work, u, atm, use_column, col_alt, col_vals, turb_alt, turb_vals, turb_fixed, turb_min,
-                area, s_over_m, coriolis, n_ctrl)  # fmt: skip
+                area, s_over_m, coriolis, n_ctrl, sigma_t, rho_sigma)  # fmt: skip
     dt = dt0 if first else work[I_TIME] - t_prev[0]
     t_prev[0] = work[I_TIME]
     q = filter_step(first, dt, u_prev, u, work[I_VN : I_VN + 3], work[I_FX : I_FX + 3], x, P, cfg, mem,
                     prog, aw, wk)  # fmt: skip
     q |= bits
-    state_air_data(x, P, u, sigma_t, q, out, wk)
+    state_air_data(x, P, u, q, out, wk)
     return q
 
 
@@ -473,10 +479,11 @@ class StreamingVad:
         self._const = (
             self._column is not None, self._col_alt, self._col_vals, self._turb_alt, self._turb_vals,
             self._turb_fixed, self.config.turbulence_sigma_min, self.area, self.s_over_m,
-            self.config.coriolis, len(self.control_names), self._sigma_t, self._frozen_window_s,
+            self.config.coriolis, len(self.control_names), self._sigma_t, float(self.config.density_sigma),
+            self._frozen_window_s,
         )  # fmt: skip
-        fill_inputs(s, self._u, self._atm, *self._const[:11])
-        x0, P0 = self.model.prior(s[I_VN : I_VN + 3], float(self._u[K.U_TURB]))
+        fill_inputs(s, self._u, self._atm, *self._const[:13])
+        x0, P0 = self.model.prior(s[I_VN : I_VN + 3], self._u)
         self.x[:] = x0
         self.P[:, :] = P0
         K.reset_memory(self._mem)

@@ -38,6 +38,9 @@
   position_error_sigma)``, ``k_t ~ N(0, transonic_error_sigma)``; lagged, plus a bias and
   noise. The pitot and static-port draws come after every other draw, so that adding them
   left the other columns of a seed unchanged.
+- Both pressure transducers read nothing below :data:`TRANSDUCER_FLOOR_PA` (``NaN``: the
+  contract's "no reading on that row"): high on a reentry the pressure is a fraction of a
+  pascal, smaller than the transducer's bias.
 """
 
 from __future__ import annotations
@@ -254,6 +257,10 @@ def measure(
     return out, realised
 
 
+#: Lowest pressure the simulated pitot and static transducers read, Pa (below: ``NaN``).
+TRANSDUCER_FLOOR_PA = 50.0
+
+
 def _air_data_system(
     truth: dict[str, FloatArray],
     sensors: dict[str, Any],
@@ -291,3 +298,5 @@ def _air_data_system(
     )
     realised["static_position_error"] = [k0, kt]
     realised["static_bias_pa"] = ps_bias
+    for name in ("pt_meas", "ps_meas"):
+        out[name] = np.where(out[name] >= TRANSDUCER_FLOOR_PA, out[name], np.nan)

@@ -6,7 +6,8 @@ Model::
     f_aero = qbar S / m * C_body_from_stab(alpha) diag(1 + k) C_stab_from_body(alpha) c_body
 
 with ``c_body`` the ADB's body-axis force coefficient (``F_body = qbar S c_body``),
-``qbar = rho/2 TAS^2`` from the forecast ``p_s, T_s`` (Eq. 13) and
+``qbar = rho/2 TAS^2`` from the forecast ``p_s, T_s`` (Eq. 13), times ``1 + e_rho`` where the
+density error is carried (:mod:`vairdata.estimation.state`), and
 ``TAS_body = C_body_from_ned (V_NED - W_forecast - delta) + Delta`` (Eq. 15-16). ``k`` are
 the relative errors of the stability-axis coefficients (drag, side force, lift side;
 :mod:`vairdata.estimation.state`). Where the ADB's drag reads ``aero/cl-squared`` the lift
@@ -64,11 +65,13 @@ def tas_body(x: Any, u: Any, out: Any) -> None:
 
 @njit(cache=True)
 def specific_force(
-    x: Any, u: Any, n_aero: int, v_min: float, prog: Any, aw: Any, f: Any, H: Any, jacobian: bool = True
-) -> None:
+    x: Any, u: Any, n_aero: int, v_min: float, prog: Any, aw: Any, f: Any, H: Any, jacobian: bool = True,
+    i_rho: int = -1,
+) -> None:  # fmt: skip
     """Predicted aerodynamic specific force into f (3,) and, with ``jacobian``, d f / d x into H (3, n).
 
-    Denominators of the air-data Jacobian are held at ``v_min`` (finite at release).
+    Denominators of the air-data Jacobian are held at ``v_min`` (finite at release);
+    ``i_rho``: the index of the density error ``e_rho`` (-1: not carried).
     """
     uvw, J, ao, sc = aw.uvw, aw.J, aw.coef, aw.scratch
     tas_body(x, u, uvw)
@@ -91,7 +94,8 @@ def specific_force(
         prog.uses_clsq, alpha, beta, V / a_s, V, u[U_ALT], u[U_P], u[U_Q], u[U_R], u[U_CTRL:],
         prog.others, aw.regs, aw.grads, aw.vars, sc, aw.iscratch, ao, 4 if jacobian else 0,
     )  # fmt: skip
-    qbar = u[U_RHO] * V * V
+    rho_half = u[U_RHO] * (1.0 + x[i_rho]) if i_rho >= 0 else u[U_RHO]
+    qbar = rho_half * V * V
     sm = u[U_SM]
     ca, sa = math.cos(alpha), math.sin(alpha)
     c0, c1, c2 = ao[0, 0], ao[0, 1], ao[0, 2]
@@ -152,7 +156,7 @@ def specific_force(
     f[0], f[1], f[2] = sq * ce0, sq * ce1, sq * ce2
     if not jacobian:
         return
-    dq = 2.0 * u[U_RHO] * V
+    dq = 2.0 * rho_half * V
     H[:, :] = 0.0
     ce = (ce0, ce1, ce2)
     dcv = (dcv0, dcv1, dcv2)
@@ -180,6 +184,9 @@ def specific_force(
         H[0, st.K_Z] -= kz * ca * cbt
         H[1, st.K_Z] -= kz * sbt
         H[2, st.K_Z] -= kz * sa * cbt
+    if i_rho >= 0:  # f is proportional to 1 + e_rho
+        for i in range(3):
+            H[i, i_rho] = sq * ce[i] / (1.0 + x[i_rho])
 
 
 @njit(cache=True, inline="always")
@@ -220,6 +227,8 @@ def _lowpass_terms(
         if cfg.n_aero:
             for c in range(3):
                 H[i, st.K_X + c] = sq * low[3 + 3 * i + c]
+        if cfg.i_rho >= 0:  # the density column is the force over (1 + e_rho)
+            H[i, cfg.i_rho] = sq * low[i] / (1.0 + x_j[cfg.i_rho])
     if update:
         a = math.exp(-dt / cfg.lowpass_s)
         for m in range(12):
@@ -239,10 +248,10 @@ def linearise(
         xm[i] = x[i]
     for i in range(5):
         xm[st.DU + i] = 0.0
-    specific_force(xm, u, cfg.n_aero, cfg.tas_min, prog, aw, fm, H)
+    specific_force(xm, u, cfg.n_aero, cfg.tas_min, prog, aw, fm, H, True, cfg.i_rho)
     if cfg.lowpass_s > 0.0:
         _lowpass_terms(xm, u, fm, H, dt, cfg, mem, update_lowpass, aw, wk.terms)
-    specific_force(x, u, cfg.n_aero, cfg.tas_min, prog, aw, f, H, False)
+    specific_force(x, u, cfg.n_aero, cfg.tas_min, prog, aw, f, H, False, cfg.i_rho)
 
 
 @njit(cache=True, inline="always")

@@ -1,0 +1,156 @@
+"""Monte Carlo campaign of the ``x15-reentry`` mission: EKF and basic VAD per altitude band.
+
+Each run simulates the reentry on JSBSim (82 km, Mach 5.2 down to Mach 0.8; its truth
+atmosphere NRLMSIS with density waves, temperature and wind errors above the forecast) and
+estimates it as ``vairdata estimate --upper-atmosphere`` does: the issued forecast blended
+into NRLMSIS with the scenario's space weather, the EKF with the density-error state
+(``density_error = true``) and the basic VAD. Per run and altitude band (above 60 km, 40-60
+km, below 40 km) it keeps the sums of squared errors and sigmas and the count inside
+2 sigma of alpha, beta, Mach and TAS, and the part of the Mach error the forecast/model
+temperature error alone makes (``-M dT / 2T``: a floor no wind or airspeed knowledge
+removes). Results are cached per seed in ``--out`` (a campaign resumes).
+
+Usage::
+
+    python benchmarks/reentry_campaign.py --seeds 101-150 --out /tmp/reentry_campaign [--workers 2]
+
+Seeds 1-3 are the ones the reentry's filter settings were looked at on; report on others.
+Prints the campaign table (pooled over runs) and the share of runs meeting each criterion.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+BANDS = (("above 60 km", 60e3, np.inf), ("40-60 km", 40e3, 60e3), ("below 40 km", -np.inf, 40e3))
+VARS = (("alpha", float(np.degrees(1.0))), ("beta", float(np.degrees(1.0))), ("mach", 1.0), ("tas", 1.0))
+METHODS = ("ekf", "basic")
+T_START_S = 15.0
+"""Samples before this time (s from the first) are left out, as in the DTFT campaigns."""
+
+
+def parse_seeds(text: str) -> list[int]:
+    out: list[int] = []
+    for part in text.split(","):
+        a, _, b = part.partition("-")
+        out.extend(range(int(a), int(b) + 1) if b else [int(a)])
+    return out
+
+
+def one_run(seed: int) -> dict[str, Any]:
+    """Simulate and estimate one seed; per method and band the error statistics."""
+    from vairdata.aero import load_vehicle
+    from vairdata.atmosphere.forecast_field import GridForecastField
+    from vairdata.atmosphere.upper import SpaceWeather, UpperAtmosphereField
+    from vairdata.estimation import FilterConfig
+    from vairdata.estimation.api import estimate
+    from vairdata.simulation.simulate import simulate
+
+    t0 = time.perf_counter()
+    run = simulate("x15-reentry", seed)
+    ua = run.scenario["weather.upper_atmosphere"]
+    field = UpperAtmosphereField(
+        GridForecastField.from_grid(run.forecast_grid),
+        SpaceWeather(f107=ua["f107"], f107a=ua["f107a"], ap=ua["ap"]),
+    )
+    vehicle = load_vehicle("X15")
+    tr = run.truth
+    t = np.asarray(tr["time"].values, dtype=float)
+    alt = np.asarray(tr["alt"].values, dtype=float)
+    late = t - t[0] >= T_START_S
+    out: dict[str, Any] = {"seed": seed, "bands": {}}
+    ests = {
+        "ekf": estimate(run.flight, field, vehicle, "ekf", FilterConfig(density_error=True)),
+        "basic": estimate(run.flight, field, vehicle, "basic", FilterConfig()),
+    }
+    for band, lo, hi in BANDS:
+        m = late & (alt >= lo) & (alt < hi)
+        stats: dict[str, Any] = {"n": int(m.sum())}
+        for method, est in ests.items():
+            for var, scale in VARS:
+                err = (est[var].values[m] - tr[var].values[m]) * scale
+                sig = est[f"{var}_std"].values[m] * scale
+                stats[f"{method}.{var}"] = {
+                    "sse": float(np.sum(err**2)), "sss": float(np.sum(sig**2)),
+                    "in2": int(np.sum(np.abs(err) <= 2.0 * sig)), "nan": int(np.sum(~np.isfinite(err + sig))),
+                }  # fmt: skip
+        dT = ests["ekf"]["temperature"].values[m] - tr["temperature"].values[m]
+        floor = -tr["mach"].values[m] * dT / (2.0 * tr["temperature"].values[m])
+        stats["mach_floor_sse"] = float(np.sum(floor**2))
+        out["bands"][band] = stats
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def _rms(s: dict[str, Any], n: int, key: str = "sse") -> float:
+    return float(np.sqrt(s[key] / n)) if n else float("nan")
+
+
+def report(results: list[dict[str, Any]]) -> None:
+    print(f"{len(results)} runs, seeds {min(r['seed'] for r in results)}-{max(r['seed'] for r in results)}, "
+          f"after {T_START_S:.0f} s; alpha, beta in deg, TAS in m/s\n")  # fmt: skip
+    print("| band | estimator | alpha RMS / ratio / in 2 sigma | beta | Mach | TAS | Mach from T alone |")
+    print("|---|---|---|---|---|---|---|")
+    for band, _lo, _hi in BANDS:
+        n = sum(r["bands"][band]["n"] for r in results)
+        floor = float(np.sqrt(sum(r["bands"][band]["mach_floor_sse"] for r in results) / n))
+        for method in METHODS:
+            cells = []
+            for var, _ in VARS:
+                key = f"{method}.{var}"
+                tot = {k: sum(r["bands"][band][key][k] for r in results) for k in ("sse", "sss", "in2")}
+                rms, sig = _rms(tot, n), _rms(tot, n, "sss")
+                fmt = ".4f" if var == "mach" else (".2f" if var == "tas" else ".3f")
+                cells.append(f"{rms:{fmt}} / {rms / sig:.2f} / {100 * tot['in2'] / n:.1f} %")
+            print(f"| {band} | {method} | " + " | ".join(cells) + f" | {floor:.4f} |")
+    print("\nShare of runs (per band) meeting each criterion, EKF:")
+    for band, _lo, _hi in BANDS:
+        rows = [r["bands"][band] for r in results if r["bands"][band]["n"]]
+        share: dict[str, float] = {}
+        for var in ("alpha", "beta", "mach"):
+            e, b_ = f"ekf.{var}", f"basic.{var}"
+            share[f"{var} in 2 sigma >= 85 %"] = float(np.mean([b[e]["in2"] / b["n"] >= 0.85 for b in rows]))
+            share[f"{var} ratio >= 0.3"] = float(np.mean([b[e]["sse"] >= 0.09 * b[e]["sss"] for b in rows]))
+            share[f"{var} <= basic"] = float(np.mean([b[e]["sse"] <= b[b_]["sse"] for b in rows]))
+        print(f"  {band}: " + "; ".join(f"{k} {100 * v:.0f} %" for k, v in share.items()))
+    print(f"\nmean time per run {np.mean([r['seconds'] for r in results]):.1f} s")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", default="101-150")
+    ap.add_argument("--out", type=Path, default=Path("/tmp/reentry_campaign"))
+    ap.add_argument("--workers", type=int, default=1, help="dask.distributed local workers (1: in process)")
+    args = ap.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    seeds = parse_seeds(args.seeds)
+    todo = [s for s in seeds if not (args.out / f"seed_{s}.json").exists()]
+
+    def keep(res: dict[str, Any]) -> None:
+        path = args.out / f"seed_{res['seed']}.json"
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(res))
+        tmp.replace(path)
+        print(f"seed {res['seed']}: {res['seconds']:.0f} s", flush=True)
+
+    if args.workers > 1 and todo:
+        from dask.distributed import Client, LocalCluster, as_completed
+
+        with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True) as cluster, \
+                Client(cluster) as client:  # fmt: skip
+            for fut in as_completed(client.map(one_run, todo)):
+                keep(fut.result())
+    else:
+        for s in todo:
+            keep(one_run(s))
+    report([json.loads((args.out / f"seed_{s}.json").read_text()) for s in seeds])
+
+
+if __name__ == "__main__":
+    main()
