@@ -33,6 +33,8 @@ VARS = (("alpha", float(np.degrees(1.0))), ("beta", float(np.degrees(1.0))), ("m
 METHODS = ("ekf", "basic")
 T_START_S = 15.0
 """Samples before this time (s from the first) are left out, as in the DTFT campaigns."""
+BIN_M = 2000.0
+"""Altitude bins of the figure, m."""
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -84,6 +86,18 @@ def one_run(seed: int) -> dict[str, Any]:
         floor = -tr["mach"].values[m] * dT / (2.0 * tr["temperature"].values[m])
         stats["mach_floor_sse"] = float(np.sum(floor**2))
         out["bands"][band] = stats
+    idx = np.floor(alt / BIN_M).astype(int)
+    bins: dict[str, Any] = {}
+    for b in np.unique(idx[late]):
+        m = late & (idx == b)
+        row: dict[str, Any] = {"n": int(m.sum())}
+        for method, est in ests.items():
+            for var, scale in VARS[:3]:
+                err = (est[var].values[m] - tr[var].values[m]) * scale
+                sig = est[f"{var}_std"].values[m] * scale
+                row[f"{method}.{var}"] = [float(np.sum(err**2)), float(np.sum(sig**2))]
+        bins[str(int(b))] = row
+    out["bins"] = bins
     out["seconds"] = time.perf_counter() - t0
     return out
 
@@ -122,11 +136,46 @@ def report(results: list[dict[str, Any]]) -> None:
     print(f"\nmean time per run {np.mean([r['seconds'] for r in results]):.1f} s")
 
 
+def figure(results: list[dict[str, Any]], path: Path) -> None:
+    """RMS error and RMS 1-sigma against altitude (pooled over the runs), EKF and basic VAD."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = sorted({int(k) for r in results for k in r["bins"]})
+    z = (np.array(keys) + 0.5) * BIN_M / 1000.0
+    fig, axes = plt.subplots(1, 3, figsize=(11, 4.8), sharey=True)
+    for ax, (var, unit) in zip(axes, (("alpha", "deg"), ("beta", "deg"), ("mach", "1")), strict=True):
+        for method, color in (("ekf", "C0"), ("basic", "C1")):
+            key = f"{method}.{var}"
+
+            def pooled(i: int, key: str = key) -> np.ndarray:
+                return np.array([sum(r["bins"].get(str(k), {}).get(key, [0.0, 0.0])[i] for r in results)
+                                 for k in keys])  # fmt: skip
+
+            sse, sss = pooled(0), pooled(1)
+            n = np.array([sum(r["bins"].get(str(k), {}).get("n", 0) for r in results) for k in keys])
+            ok = n > 0
+            ax.plot(np.sqrt(sse[ok] / n[ok]), z[ok], color=color, label=f"{method} RMS error")
+            ax.plot(np.sqrt(sss[ok] / n[ok]), z[ok], color=color, ls="--", label=f"{method} RMS 1-sigma")
+        ax.set_xscale("log")
+        ax.set_xlabel(f"{var} ({unit})")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("altitude (km)")
+    axes[0].legend(fontsize="small")
+    fig.suptitle(f"x15-reentry, {len(results)} runs: error and bound against altitude")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="101-150")
     ap.add_argument("--out", type=Path, default=Path("/tmp/reentry_campaign"))
     ap.add_argument("--workers", type=int, default=1, help="dask.distributed local workers (1: in process)")
+    ap.add_argument("--figure", type=Path, default=None, help="PNG of error and bound against altitude")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     seeds = parse_seeds(args.seeds)
@@ -149,7 +198,10 @@ def main() -> None:
     else:
         for s in todo:
             keep(one_run(s))
-    report([json.loads((args.out / f"seed_{s}.json").read_text()) for s in seeds])
+    results = [json.loads((args.out / f"seed_{s}.json").read_text()) for s in seeds]
+    report(results)
+    if args.figure is not None:
+        figure(results, args.figure)
 
 
 if __name__ == "__main__":

@@ -70,6 +70,14 @@ def test_jsbsim_flies_through_the_truth_atmosphere(run: SimulationResult) -> Non
 
     rho_std = standard_atmosphere(np.minimum(alt[high], 80e3)).density
     assert np.sqrt(np.mean((rho_std / rho_true[high] - 1.0) ** 2)) > 0.02
+    # the truth's "forecast" columns are what was issued (the forecast continued by NRLMSIS,
+    # unperturbed), not the perturbed atmosphere JSBSim flew
+    sampler = weather.sampler
+    issued = type(sampler)(sampler.field.upper, launch, sampler.path)  # type: ignore[attr-defined]
+    fc = issued.along(t, tr["lat"].values, tr["lon"].values, alt)
+    np.testing.assert_allclose(tr["wind_forecast_n"].values, fc.wind_n, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(tr["temperature_forecast"].values, fc.temperature, rtol=1e-9)
+    assert np.sqrt(np.mean((tr["wind_forecast_e"].values[high] - s.wind_e[high]) ** 2)) > 5.0
 
 
 def test_estimators_run_through_the_whole_entry(run: SimulationResult) -> None:

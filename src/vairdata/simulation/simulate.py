@@ -155,11 +155,21 @@ def simulate(scenario: Scenario | str, seed: int | None = None) -> SimulationRes
     tas_body = np.einsum("kij,kj->ki", C, v_ned - w_ned)
     tas, alpha, beta, mach = air_data_from_tas_body(tas_body, d["temperature"])
     turb_body = -np.einsum("kij,kj->ki", C, d["turbulence_ned"])
+    truth_vals = dict(d)
     if weather.follows_file:  # the file's 4-D field along the trajectory
-        t_forecast = weather.sampler.along(d["t"], d["lat"], d["lon"], d["alt"]).temperature  # type: ignore[attr-defined]
+        sampler: Any = weather.sampler
+        issued = getattr(sampler.field, "upper", None)
+        if issued is not None:
+            # a reentry: JSBSim flew the perturbed truth atmosphere; what was issued is the
+            # forecast continued by NRLMSIS, unperturbed (what estimate --upper-atmosphere gets)
+            sampler = type(sampler)(issued, launch_time, sampler.path)
+        fc = sampler.along(d["t"], d["lat"], d["lon"], d["alt"])
+        t_forecast = np.asarray(fc.temperature, dtype=float)
+        if issued is not None:
+            truth_vals["wind_forecast_n"] = np.asarray(fc.wind_n, dtype=float)
+            truth_vals["wind_forecast_e"] = np.asarray(fc.wind_e, dtype=float)
     else:
         t_forecast = weather.sampler.temperature(d["alt"])
-    truth_vals = dict(d)
     truth_vals.update(
         {
             "alpha": alpha,
