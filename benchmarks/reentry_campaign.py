@@ -160,6 +160,7 @@ def figure(results: list[dict[str, Any]], path: Path) -> None:
             ax.plot(np.sqrt(sse[ok] / n[ok]), z[ok], color=color, label=f"{method} RMS error")
             ax.plot(np.sqrt(sss[ok] / n[ok]), z[ok], color=color, ls="--", label=f"{method} RMS 1-sigma")
         ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel(f"{var} ({unit})")
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("altitude (km)")
