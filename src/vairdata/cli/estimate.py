@@ -33,7 +33,8 @@ log = logging.getLogger(__name__)
                    "(e.g. --assume delta_left_aileron=0); repeatable.")
 @click.option("--upper-atmosphere", "upper", is_flag=True,
               help="Continue the forecast above its top into NRLMSIS 2.1 and a zero-mean wind "
-                   "climatology (a reentry; docs/upper_atmosphere.md).")
+                   "climatology, with their growing sigmas and a density-error state (a reentry; "
+                   "docs/upper_atmosphere.md).")
 @click.option("--space-weather", "space_weather", default="150,150,4", show_default=True,
               metavar="F107,F107A,AP", help="NRLMSIS indices with --upper-atmosphere (never looked up).")
 @click.option("--air-data", "air_data", type=click.Choice(["off", "monitor"]), default="off",
