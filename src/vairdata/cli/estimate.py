@@ -67,6 +67,11 @@ def estimate(
       vairdata estimate run1/flight.nc --forecast run1/forecast.grib2 \\
           --vehicle X15 --method ekf --out run1/ekf.nc
     """
+    from vairdata.io.grib_check import start_grib_check
+
+    # the GRIB decoder pre-check (a child process, issue 22) runs while the libraries are
+    # imported and the log is read; the read waits for its verdict
+    start_grib_check(None if forecast_path in (None, "none", "") else forecast_path)
     from vairdata.aero import load_vehicle
     from vairdata.cli import _checks
     from vairdata.estimation.api import estimate as run_estimate

@@ -98,9 +98,9 @@ def chi2_quantile(p_false: float, dof: int) -> float:
     (``inf`` for 0: no gate)."""
     if p_false <= 0.0:
         return math.inf
-    from scipy.stats import chi2
+    from scipy.special import chdtri  # what scipy.stats.chi2.isf calls, without 0.7 s of import
 
-    return float(chi2.isf(p_false, dof))
+    return float(chdtri(dof, p_false))
 
 
 def settings_from_config(config: Any, wind_sigma: Any, wind_scale_m: Any) -> Settings:

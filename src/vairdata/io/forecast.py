@@ -52,6 +52,7 @@ from vairdata.atmosphere.forecast_field import (
 )
 from vairdata.constants import G0, R_AIR
 from vairdata.errors import InputError
+from vairdata.io.grib_check import GRIB_PARAM_IDS, grib_check_messages, sniff_format
 
 __all__ = [
     "COORDINATE_ALIASES",
@@ -97,8 +98,7 @@ VARIABLE_ALIASES: dict[str, tuple[str, ...]] = {
     "z": ("z", "geopotential", "phi"),
     "gh": ("gh", "geopotential_height", "hgt", "zg", "gph"),
 }
-#: ECMWF paramId -> canonical variable (GRIB attribute ``GRIB_paramId``).
-GRIB_PARAM_IDS: dict[int, str] = {131: "u", 132: "v", 130: "t", 129: "z", 156: "gh"}
+#: ECMWF paramId -> canonical variable: ``GRIB_PARAM_IDS`` (from :mod:`vairdata.io.grib_check`).
 #: CF standard_name -> canonical variable.
 STANDARD_NAMES: dict[str, str] = {
     "eastward_wind": "u",
@@ -151,10 +151,9 @@ def detect_format(path: PathType) -> str:
         raise InputError(f"cannot read: {exc.strerror}", p) from None
     if not head:
         raise InputError("is empty", p)
-    if head.startswith(b"\x89HDF\r\n\x1a\n") or head[:4] in (b"CDF\x01", b"CDF\x02", b"CDF\x05"):
-        return "netcdf"
-    if b"GRIB" in head[:1024]:
-        return "grib"
+    kind = sniff_format(head)
+    if kind is not None:
+        return kind
     try:
         head.decode("utf-8")
     except UnicodeDecodeError:
@@ -366,88 +365,6 @@ def canonical_grid(ds: xr.Dataset, path: PathType | None = None) -> xr.Dataset:
     out.attrs = {"source": None if path is None else str(path), "geopotential_variable": found[geo]}
     out.attrs["variables"] = ", ".join(f"{c}={found[c]}" for c in ("u", "v", "t", geo))
     return out
-
-
-_GRIB_CHECK = """
-import sys
-import eccodes
-
-wanted = {int(p) for p in sys.argv[2].split(",")}
-keys = ("edition", "paramId", "typeOfLevel", "totalLength")
-level_keys = ("level", "dataDate", "dataTime", "endStep", "gridType")
-grid_keys = ("Ni", "Nj", "jPointsAreConsecutive")
-k = 0
-with open(sys.argv[1], "rb") as handle:
-    while True:
-        try:
-            h = eccodes.codes_grib_new_from_file(handle)
-        except Exception as exc:
-            print(f"{k + 1}\\t{type(exc).__name__}: {exc}".splitlines()[0])
-            sys.exit(3)
-        if h is None:
-            break
-        k += 1
-        try:
-            for key in keys:
-                eccodes.codes_get(h, key)
-            level_type, param = eccodes.codes_get(h, "typeOfLevel"), eccodes.codes_get(h, "paramId")
-            if level_type in ("isobaricInhPa", "isobaricInPa") and param in wanted:
-                grid_type = eccodes.codes_get(h, "gridType")
-                for key in level_keys:
-                    eccodes.codes_get(h, key)
-                values = eccodes.codes_get_double_array(h, "values")
-                if grid_type in ("regular_ll", "regular_gg", "reduced_gg"):
-                    n = int(eccodes.codes_get(h, "numberOfDataPoints"))
-                    if grid_type != "reduced_gg":
-                        for key in grid_keys:
-                            eccodes.codes_get(h, key)
-                        if int(eccodes.codes_get(h, "Ni")) * int(eccodes.codes_get(h, "Nj")) != n:
-                            raise ValueError(f"{n} points for a Ni x Nj grid")
-                    else:
-                        if int(sum(eccodes.codes_get_array(h, "pl"))) != n:
-                            raise ValueError(f"{n} points for the rows' pl")
-                    for key, size in (("values", values.size), ("latitudes", None), ("longitudes", None)):
-                        if size is None:
-                            size = eccodes.codes_get_double_array(h, key).size
-                        if size != n:
-                            raise ValueError(f"{size} {key} for a {n}-point grid")
-        except Exception as exc:
-            print(f"{k}\\t{type(exc).__name__}: {exc}".splitlines()[0])
-            sys.exit(3)
-        finally:
-            eccodes.codes_release(h)
-"""
-
-
-def _grib_check_messages(path: PathType) -> None:
-    """Refuse a GRIB file with a corrupted message before cfgrib (or ecCodes here) sees it.
-
-    On some corrupted messages ecCodes crashes the interpreter (a segmentation fault in
-    the decoder, or a double free when cfgrib releases a handle it failed to set up),
-    which no ``except`` can catch; found by fuzzing (tests/unit/test_fuzz_readers.py).
-    So every message is first decoded in a child process: its identification keys and,
-    for the isobaric u, v, t, z, gh messages, the grid and the values. A message that
-    fails, or a decoder that dies, is an InputError naming the file. Costs one extra
-    decode of the fields read (a child process and the values once more).
-    """
-    import subprocess
-    import sys
-
-    ids = ",".join(str(p) for p in sorted(GRIB_PARAM_IDS))
-    try:
-        child = subprocess.run(
-            [sys.executable, "-c", _GRIB_CHECK, str(path), ids], capture_output=True, text=True, check=False
-        )
-    except OSError as exc:  # cannot start a child: fall back to cfgrib's own checks
-        log.debug("GRIB pre-check skipped (%s)", exc)
-        return
-    if child.returncode == 0:
-        return
-    if child.returncode == 3 and "\t" in child.stdout:
-        number, detail = child.stdout.strip().split("\t", 1)
-        raise InputError(f"corrupted GRIB message {number} ({detail})", path)
-    how = f"signal {-child.returncode}" if child.returncode < 0 else f"status {child.returncode}"
-    raise InputError(f"corrupted GRIB: the ecCodes decoder crashed on it ({how})", path)
 
 
 Region = tuple[float, float, float, float]
@@ -797,7 +714,7 @@ def _read_grib(
     """
     import eccodes
 
-    _grib_check_messages(path)
+    grib_check_messages(path)
     try:
         headers = _grib_headers(path)
     except InputError:
@@ -931,7 +848,9 @@ def _read_netcdf(
     time_window: tuple[np.datetime64, np.datetime64] | None = None,
 ) -> tuple[xr.Dataset, str]:
     try:
-        with xr.open_dataset(path, decode_timedelta=False) as d:
+        from vairdata.io.netcdf import open_netcdf
+
+        with open_netcdf(path, decode_timedelta=False) as d:
             d = _crop(d, region, path)
             tname = _find_coord(d, "valid_time")
             if time_window is not None and tname is not None and tname in d.dims and d[tname].ndim == 1:

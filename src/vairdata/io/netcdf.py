@@ -84,6 +84,19 @@ def absolute_time(ds: xr.Dataset) -> np.ndarray:
     return origin + np.round(np.asarray(ds["time"].values, dtype=float) * 1e9).astype("timedelta64[ns]")
 
 
+def open_netcdf(path: str | os.PathLike[str], **kwargs: Any) -> xr.Dataset:
+    """``xr.open_dataset`` with the netCDF4 engine first, then xarray's own guess.
+
+    Guessing the engine loads every installed xarray backend, cfgrib and ecCodes among
+    them (0.7 s of import for a NetCDF file); a file netCDF4 cannot open still goes
+    through the guess, as before.
+    """
+    try:
+        return xr.open_dataset(path, engine="netcdf4", **kwargs)
+    except Exception:  # netCDF4/HDF5 raise many kinds: let the guess decide and report
+        return xr.open_dataset(path, **kwargs)
+
+
 def open_time_series(path: str | os.PathLike[str]) -> xr.Dataset:
     """Open a NetCDF time series into memory with ``time`` in seconds since its origin.
 
@@ -96,7 +109,7 @@ def open_time_series(path: str | os.PathLike[str]) -> xr.Dataset:
     if not path.is_file():
         raise InputError("no such file", path)
     try:
-        with xr.open_dataset(path, decode_times=False) as ds:
+        with open_netcdf(path, decode_times=False) as ds:
             ds = ds.load()
     except Exception as exc:  # netCDF4/HDF5 raise many kinds; all mean "not a readable NetCDF"
         raise InputError(f"not a readable NetCDF file ({type(exc).__name__})", path) from exc
