@@ -194,14 +194,14 @@ class CompactPasses:
 def filter_output(model: CompiledModel, run: RunInput, buffers: FilterOutput | None = None) -> FilterOutput:
     """The forward pass ``estimate`` writes (:class:`FilterOutput`) of a prepared run, from the
     prior; ``buffers``: a :class:`FilterOutput` of the run's shape to fill (reused)."""
-    from vairdata.estimation.run import compiling
+    from vairdata.estimation.run import compiling, driver_array
 
     N, n = run.time.shape[0], model.n
     out = buffers or FilterOutput.empty(N, n)
     x, P = model.prior(run.v_meas[0], float(run.U[0, U_TURB]))
     mem, aw, wk = model.scratch()
     dt_nom = float(np.median(np.diff(run.time))) if N > 1 else 0.01
-    c = np.ascontiguousarray
+    c = driver_array
     with compiling():
         run_compact(
             c(run.time, dtype=float), c(run.U), c(run.v_meas, dtype=float), c(run.f_meas, dtype=float), x, P,

@@ -199,6 +199,15 @@ def _cache_present(dispatcher: Any) -> bool:
         return True
 
 
+def driver_array(a: Any, dtype: Any = float) -> FloatArray:
+    """``a`` as a C-contiguous, writable array for the compiled drivers (a copy only if needed).
+
+    A read-only array (a NetCDF variable's values) is another numba type than a writable
+    one: passed as is, it would compile the driver a second time in a process that also
+    runs it on arrays of its own (the Monte Carlo runs, ``bench``)."""
+    return np.require(a, dtype=dtype, requirements=["C", "W"])
+
+
 def run_filter(
     model: CompiledModel, time: FloatArray, U: FloatArray, v_meas: FloatArray, f_meas: FloatArray,
     keep: bool = False,
@@ -218,7 +227,7 @@ def run_filter(
     dt_nominal = float(np.median(np.diff(time))) if N > 1 else 0.01
     mem, aw, wk = model.scratch()
     t0 = _time.perf_counter()
-    c = np.ascontiguousarray
+    c = driver_array
     with compiling():
         run_log(
             c(time, dtype=float), c(U), c(v_meas, dtype=float), c(f_meas, dtype=float), x, P, dt_nominal,
@@ -274,7 +283,7 @@ class CompactFilter:
             self.x, self.P = m.prior(v_meas[0], float(U[0, U_TURB]))
         N, n = time.shape[0], m.n
         x_out, Pd_out, air_out = out or (np.empty((N, n)), np.empty((N, n)), np.empty((N, N_OUT)))
-        c = np.ascontiguousarray
+        c = driver_array
         with compiling():
             run_compact(
                 c(time, dtype=float), c(U), c(v_meas, dtype=float), c(f_meas, dtype=float), self.x, self.P,

@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
 from numba import njit
 
 from vairdata.estimation import guard
@@ -38,6 +39,9 @@ from vairdata.estimation.layout import M_CACHE, M_QUALITY, Q_LOW_TAS, Q_MISSING
 from vairdata.estimation.measurements import specific_force, velocity
 from vairdata.estimation.process import predict
 from vairdata.estimation.update import apply_group
+
+#: ``np.int64`` in compiled code: a plain (never literal) int64 of its argument.
+_int64: Any = np.int64
 
 
 @njit(cache=True)
@@ -52,16 +56,19 @@ def update(dt: float, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any
         mem.innovation[i] = math.nan
         mem.innovation_std[i] = math.nan
     mem.status[M_CACHE] = 0  # the cached linearisation belongs to this sample's force update
-    m = velocity.measure(x, v_meas, cfg, mem, wk)
+    # _int64(...): the group and the row count reach apply_group as plain int64, never as
+    # literals (numba compiles a call once per literal argument, and types the inlined
+    # measure's ``m = 0`` first as the literal 0: four apply_group compilations, not one)
+    m = _int64(velocity.measure(x, v_meas, cfg, mem, wk))
     if m < 3:
         bits |= Q_MISSING
     if m > 0:
-        bits |= apply_group(0, m, dt, x, P, cfg, mem, wk)[1]
-    m = specific_force.measure(x, u, f_meas, dt, cfg, mem, prog, aw, wk)
+        bits |= apply_group(_int64(0), m, dt, x, P, cfg, mem, wk)[1]
+    m = _int64(specific_force.measure(x, u, f_meas, dt, cfg, mem, prog, aw, wk))
     if m < 3:
         bits |= Q_MISSING
     if m > 0:
-        applied, b = apply_group(1, m, dt, x, P, cfg, mem, wk)
+        applied, b = apply_group(_int64(1), m, dt, x, P, cfg, mem, wk)
         bits |= b
         if applied:  # first-order force at the posterior, reused by the next prediction
             for i in range(3):
@@ -142,14 +149,16 @@ def run_compact(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_
     N, n = time.shape[0], x.shape[0]
     extras = nis.shape[0] == N
     for k in range(N):
+        # one call of step with a run-time ``first``: a literal True or False would compile
+        # step once for each
         if k > 0:
-            q = step(False, time[k] - time[k - 1], U[k - 1], U[k], v_meas[k], f_meas[k], x, P, cfg, mem,
-                     prog, aw, wk)  # fmt: skip
+            dt, up = time[k] - time[k - 1], U[k - 1]
         elif carry[0] != 0.0:
-            q = step(False, time[0] - carry[1], u_prev, U[0], v_meas[0], f_meas[0], x, P, cfg, mem, prog,
-                     aw, wk)  # fmt: skip
+            dt, up = time[0] - carry[1], u_prev
         else:
-            q = step(True, dt_nominal, u_prev, U[0], v_meas[0], f_meas[0], x, P, cfg, mem, prog, aw, wk)
+            dt, up = dt_nominal, u_prev
+        first = k == 0 and carry[0] == 0.0
+        q = step(first, dt, up, U[k], v_meas[k], f_meas[k], x, P, cfg, mem, prog, aw, wk)
         for i in range(n):
             x_out[k, i] = x[i]
             Pd_out[k, i] = P[i, i]
