@@ -202,7 +202,7 @@ def filter_output(model: CompiledModel, run: RunInput, buffers: FilterOutput | N
     mem, aw, wk = model.scratch()
     dt_nom = float(np.median(np.diff(run.time))) if N > 1 else 0.01
     c = driver_array
-    with compiling():
+    with compiling(run_compact):
         run_compact(
             c(run.time, dtype=float), c(run.U), c(run.v_meas, dtype=float), c(run.f_meas, dtype=float), x, P,
             dt_nom, model.settings, mem, model.prog, aw, wk, float(run.sigma_temperature), np.zeros(2),

@@ -165,20 +165,25 @@ _COMPILED = False
 
 
 @contextmanager
-def compiling() -> Iterator[None]:
+def compiling(driver: Any = None) -> Iterator[None]:
     """Around a call into the compiled filter: say so (once per process, on the ``vairdata``
     logger) when the filter is about to be compiled rather than loaded from numba's cache,
     and compile it at LLVM -O1 (``numba.config.OPT``, unless the user set ``NUMBA_OPT``):
     measured the same step time as numba's default -O3, and a quarter of the time for the
     filter's pieces compiled one by one (the whole first pass: 47-56 s, docs/performance.md).
-    Other numba code of the process is unaffected once it returns."""
+    Other numba code of the process is unaffected once it returns.
+
+    ``driver``: the compiled driver about to be called (default :func:`~vairdata.estimation.
+    step.run_log`), whose cache decides the message: ``estimate``'s EKF runs
+    :func:`~vairdata.estimation.step.run_compact` only, so run_log's cache says nothing of it."""
     global _COMPILED
     fresh = not _COMPILED
     _COMPILED = True
     if fresh:
         from vairdata.estimation import step
 
-        if not step.run_log.signatures and not _cache_present(step.run_log):
+        d = step.run_log if driver is None else driver
+        if not d.signatures and not _cache_present(d):
             log.warning("compiling the filter (once, about a minute; later runs load it from the cache)")
     from numba.core import config as numba_config
 
@@ -284,7 +289,7 @@ class CompactFilter:
         N, n = time.shape[0], m.n
         x_out, Pd_out, air_out = out or (np.empty((N, n)), np.empty((N, n)), np.empty((N, N_OUT)))
         c = driver_array
-        with compiling():
+        with compiling(run_compact):
             run_compact(
                 c(time, dtype=float), c(U), c(v_meas, dtype=float), c(f_meas, dtype=float), self.x, self.P,
                 self.dt_nominal, m.settings, self.mem, m.prog, self.aw, self.wk, self.sigma_t, self.carry,
