@@ -46,3 +46,4 @@ def test_bench_cold_and_warm_start() -> None:
 
     res = _start_figures()
     assert res["cold_start_s"] > res["warm_estimate_s"] > 0
+    assert res["cold_start_s_cpu"] > res["warm_estimate_s_cpu"] > 0

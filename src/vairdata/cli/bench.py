@@ -13,7 +13,8 @@ Figures (JSON keys with ``--json``):
 - ``stream_p99_us``: latency of one :class:`~vairdata.estimation.streaming.StreamingVad` step;
 - ``cold_start_s``, ``warm_estimate_s``: ``vairdata estimate`` of the demo flight (dtft1
   seed 1, its GRIB2 forecast) in a fresh process, with an empty numba cache (the filter is
-  compiled) and then with that cache (loaded);
+  compiled) and then with that cache (loaded); wall clock, and (``_cpu``) the process's CPU
+  time with its children (user + system), which other jobs of a loaded host do not enter;
 - ``hour_peak_memory_gb``, ``hour_time_ratio``: a one-hour 100 Hz log (360,000 samples)
   estimated in a fresh process (peak resident memory), and its time over 6x the time of
   the first ten minutes;
@@ -298,15 +299,21 @@ def _start_figures() -> dict[str, Any]:
         env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
         script = Path(sys.executable).parent / "vairdata"
         exe = [str(script)] if script.exists() else [sys.executable, "-m", "vairdata.cli.main"]
-        times = []
+        import resource
+
+        times, cpu = [], []
         for k in range(2):
             out = Path(tmp) / f"est{k}.nc"
             cmd = [*exe, "-q", "estimate", str(run / "flight.nc"), "--forecast", str(run / "forecast.grib2"),
                    "--vehicle", "X15", "--out", str(out)]  # fmt: skip
+            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
             w0 = time.perf_counter()
             subprocess.run(cmd, capture_output=True, check=True, env=env)
             times.append(time.perf_counter() - w0)
-    return {"cold_start_s": times[0], "warm_estimate_s": times[1]}
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
+    return {"cold_start_s": times[0], "warm_estimate_s": times[1], "cold_start_s_cpu": cpu[0],
+            "warm_estimate_s_cpu": cpu[1]}  # fmt: skip
 
 
 def _best_child(minutes: int, repeat: int) -> dict[str, Any]:
@@ -406,7 +413,8 @@ def _report(res: dict[str, Any]) -> str:
     for key in ("ekf_step_us_cpu", "ekf_step_vs_naive_c", "filterpy_step_us_cpu",
                 "kernel_baseline_step_us_cpu",
                 "filterpy_max_rel_error_x", "filterpy_max_rel_error_P", "stream_p50_us", "stream_max_us",
-                "hour_time_s_cpu", "ten_min_time_s_cpu"):  # fmt: skip
+                "hour_time_s_cpu", "ten_min_time_s_cpu",
+                "cold_start_s_cpu", "warm_estimate_s_cpu"):  # fmt: skip
         if key in res:
             lines.append(f"  {key:26s} {res[key]:14.4g}")
     return "\n".join(lines)
