@@ -183,20 +183,25 @@ _COMPILED = False
 
 
 @contextmanager
-def compiling() -> Iterator[None]:
+def compiling(driver: Any = None) -> Iterator[None]:
     """Around a call into the compiled filter: say so (once per process, on the ``vairdata``
     logger) when the filter is about to be compiled rather than loaded from numba's cache,
     and compile it at LLVM -O1 (``numba.config.OPT``, unless the user set ``NUMBA_OPT``):
     measured the same step time as numba's default -O3, and a quarter of the time for the
     filter's pieces compiled one by one (the whole first pass: 47-56 s, docs/performance.md).
-    Other numba code of the process is unaffected once it returns."""
+    Other numba code of the process is unaffected once it returns.
+
+    ``driver``: the compiled driver about to be called (default :func:`~vairdata.estimation.
+    step.run_log`), whose cache decides the message: ``estimate``'s EKF runs
+    :func:`~vairdata.estimation.step.run_compact` only, so run_log's cache says nothing of it."""
     global _COMPILED
     fresh = not _COMPILED
     _COMPILED = True
     if fresh:
         from vairdata.estimation import step
 
-        if not step.run_log.signatures and not _cache_present(step.run_log):
+        d = step.run_log if driver is None else driver
+        if not d.signatures and not _cache_present(d):
             log.warning("compiling the filter (once, about a minute; later runs load it from the cache)")
     from numba.core import config as numba_config
 
@@ -215,6 +220,15 @@ def _cache_present(dispatcher: Any) -> bool:
         return bool(dispatcher._cache._cache_file._load_index())
     except Exception:  # pragma: no cover - numba internals changed: say nothing
         return True
+
+
+def driver_array(a: Any, dtype: Any = float) -> FloatArray:
+    """``a`` as a C-contiguous, writable array for the compiled drivers (a copy only if needed).
+
+    A read-only array (a NetCDF variable's values) is another numba type than a writable
+    one: passed as is, it would compile the driver a second time in a process that also
+    runs it on arrays of its own (the Monte Carlo runs, ``bench``)."""
+    return np.require(a, dtype=dtype, requirements=["C", "W"])
 
 
 def run_filter(
@@ -236,7 +250,7 @@ def run_filter(
     dt_nominal = float(np.median(np.diff(time))) if N > 1 else 0.01
     mem, aw, wk = model.scratch()
     t0 = _time.perf_counter()
-    c = np.ascontiguousarray
+    c = driver_array
     with compiling():
         run_log(
             c(time, dtype=float), c(U), c(v_meas, dtype=float), c(f_meas, dtype=float), x, P, dt_nominal,
@@ -291,8 +305,8 @@ class CompactFilter:
             self.x, self.P = m.prior(v_meas[0], U[0])
         N, n = time.shape[0], m.n
         x_out, Pd_out, air_out = out or (np.empty((N, n)), np.empty((N, n)), np.empty((N, N_OUT)))
-        c = np.ascontiguousarray
-        with compiling():
+        c = driver_array
+        with compiling(run_compact):
             run_compact(
                 c(time, dtype=float), c(U), c(v_meas, dtype=float), c(f_meas, dtype=float), self.x, self.P,
                 self.dt_nominal, m.settings, self.mem, m.prog, self.aw, self.wk, self.carry,
