@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
 from numba import njit
 
 from vairdata.estimation import state as st
@@ -248,10 +249,12 @@ def linearise(
         xm[i] = x[i]
     for i in range(5):
         xm[st.DU + i] = 0.0
-    specific_force(xm, u, cfg.n_aero, cfg.tas_min, prog, aw, fm, H, True, cfg.i_rho)
+    # np.bool_: a run-time flag, so that both calls share one compilation (a literal True and
+    # a literal False would compile specific_force twice)
+    specific_force(xm, u, cfg.n_aero, cfg.tas_min, prog, aw, fm, H, np.bool_(True), cfg.i_rho)
     if cfg.lowpass_s > 0.0:
         _lowpass_terms(xm, u, fm, H, dt, cfg, mem, update_lowpass, aw, wk.terms)
-    specific_force(x, u, cfg.n_aero, cfg.tas_min, prog, aw, f, H, False, cfg.i_rho)
+    specific_force(x, u, cfg.n_aero, cfg.tas_min, prog, aw, f, H, np.bool_(False), cfg.i_rho)
 
 
 @njit(cache=True, inline="always")
