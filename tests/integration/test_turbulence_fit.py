@@ -8,6 +8,7 @@ independent reference: JSBSim's turbulence, not the filter's) and give honest al
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -79,3 +80,42 @@ def test_the_configured_class_is_kept_near_it(vehicle: Any) -> None:
     assert est.attrs["turbulence_class"] == "moderate"
     fixed = estimate(flight, forecast, vehicle, "ekf", FilterConfig(turbulence_fit=False))
     np.testing.assert_array_equal(est["alpha"].values, fixed["alpha"].values)
+
+
+@pytest.mark.parametrize("severity", ["moderate", "severe"])
+def test_fit_on_20_hz_block_means_matches_the_full_rate_fit(
+    vehicle: Any, severity: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The fit's passes filter 20 Hz block means with the noise of a mean (issue 25: its cost
+    linear in the log's length); the factors match those of passes at the log's own 100 Hz
+    (the reference: the fit as it was) to within the fit's own resolution, here 10 %
+    (measured on dtft1/dtft2/f16-glide, seeds 1-4: -10 % to +1 %; 0.3 % and 2 % here)."""
+    from vairdata.estimation import api
+    from vairdata.estimation import turbulence_fit as tf
+    from vairdata.estimation.health import screen
+    from vairdata.estimation.inputs import prepare_inputs
+    from vairdata.estimation.run import CompiledModel, input_matrix
+
+    res, forecast = _run(severity)
+    cfg = FilterConfig()
+    inp = prepare_inputs(res.flight, forecast, vehicle, cfg)
+    inp.f_meas, _ = screen(inp.time, inp.f_meas, cfg.frozen_window_s)
+    model = CompiledModel(vehicle, cfg, inp.wind_sigma, inp.wind_scale_m)
+    U = input_matrix(inp, model.control_names)
+
+    def fit() -> tuple[Any, dict[str, Any], int]:
+        return api._fitted_sigma(model, inp.time, U.copy(), inp.v_meas, inp.f_meas, inp.turb_sigma.copy(),
+                                 inp.alt, cfg)  # fmt: skip
+
+    sigma, attrs, _ = fit()
+    with monkeypatch.context() as m:
+        m.setattr(tf, "fit_decimation", lambda t, rate_hz=tf.FIT_RATE_HZ: 1)
+        sigma_full, attrs_full, _ = fit()
+    for key in ("turbulence_scale_fitted", "turbulence_scale_heavier_fitted"):
+        assert (key in attrs) == (key in attrs_full), key
+        if key in attrs:
+            assert abs(math.log(attrs[key] / attrs_full[key])) < math.log(1.1), (key, attrs, attrs_full)
+    assert attrs["turbulence_class"] == attrs_full["turbulence_class"] == ("severe" if severity == "severe"
+                                                                           else "moderate")  # fmt: skip
+    assert sigma.shape == sigma_full.shape == inp.time.shape
+    np.testing.assert_allclose(sigma, sigma_full, rtol=0.1)

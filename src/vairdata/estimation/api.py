@@ -42,17 +42,6 @@ def _states_to_tas(x: FloatArray, P: FloatArray, U: FloatArray) -> tuple[FloatAr
         return tas_from_states(np.ascontiguousarray(x), np.ascontiguousarray(P), np.ascontiguousarray(U))
 
 
-class _Passes:
-    """Forward passes of one log for a given Dryden intensity (the turbulence fit's)."""
-
-    def __init__(self, model: CompiledModel, inp: FlightInputs, U: FloatArray, keep: bool) -> None:
-        self.model, self.inp, self.U, self.keep = model, inp, U, keep
-
-    def __call__(self, turb_sigma: FloatArray) -> EkfRun:
-        self.U[:, U_TURB] = turb_sigma
-        return run_filter(self.model, self.inp.time, self.U, self.inp.v_meas, self.inp.f_meas, self.keep)
-
-
 def _filter_dataset(
     inp: FlightInputs,
     U: FloatArray,
@@ -225,30 +214,40 @@ def _warn_below_documented_rate(flight: xr.Dataset) -> None:
 def _fit_turbulence(inp: FlightInputs, U: FloatArray, model: CompiledModel, config: FilterConfig) -> None:
     """The Dryden intensity fitted to the log (covariance matching, docs/estimation.md): sets
     ``inp.turb_sigma`` and the fit's attributes in ``inp.attrs``."""
-    passes = _Passes(model, inp, U, keep=False)
-    inp.turb_sigma, fit_attrs = _fitted_sigma(passes, inp.turb_sigma, inp.alt, config)
+    inp.turb_sigma, fit_attrs, _ = _fitted_sigma(
+        model, inp.time, U, inp.v_meas, inp.f_meas, inp.turb_sigma, inp.alt, config
+    )
     inp.attrs = {**inp.attrs, **fit_attrs}
 
 
 def _fitted_sigma(
-    passes: Any, turb_sigma: FloatArray, alt: FloatArray, config: FilterConfig
-) -> tuple[FloatArray, dict[str, object]]:
-    """The fitted Dryden intensity per sample and the fit's attributes (``passes``: one forward
-    pass for an intensity per sample, returning ``x`` and ``P`` or ``P_diag``)."""
+    model: CompiledModel, time: FloatArray, U: FloatArray, v_meas: FloatArray, f_meas: FloatArray,
+    turb_sigma: FloatArray, alt: FloatArray, config: FilterConfig,
+) -> tuple[FloatArray, dict[str, object], int]:  # fmt: skip
+    """The fitted Dryden intensity per sample, the fit's attributes and its number of filter
+    passes. The passes filter the log at ``turbulence_fit.FIT_RATE_HZ`` (its docstring says
+    why), the intensity returned is per sample of the whole log."""
+    from vairdata.estimation.batch import FitPasses
     from vairdata.estimation.turbulence_fit import (
         applied_scale,
         bounded_sigma,
+        class_sigma,
+        fit_decimation,
         fit_turbulence_scale,
         heavier_class_sigma,
     )
 
-    fitted, _ = fit_turbulence_scale(passes, turb_sigma, config.turbulence_sigma_min)
+    passes = FitPasses(model, time, U, v_meas, f_meas, config.sigma_temperature, fit_decimation(time))
+    sel = passes.sel
+    fitted, _ = fit_turbulence_scale(passes, turb_sigma[sel], config.turbulence_sigma_min)
     turbulence_scale = applied_scale(fitted)
     fit_attrs: dict[str, object] = {"turbulence_scale_fitted": float(fitted)}
     # A log far above the configured class may hold the next heavier class's shape.
-    switched = heavier_class_sigma(passes, alt, config, fitted)
+    switched = heavier_class_sigma(passes, alt[sel], config, fitted)
     if switched is not None:
-        turb_sigma, turbulence_class, fitted_heavier = switched
+        _, heavier, fitted_heavier = switched
+        turb_sigma = class_sigma(alt, heavier, fitted_heavier, config.turbulence_sigma_min)
+        turbulence_class: str = heavier
         turbulence_scale = applied_scale(fitted_heavier)
         fit_attrs["turbulence_scale_heavier_fitted"] = fitted_heavier
     else:
@@ -256,7 +255,7 @@ def _fitted_sigma(
         if turbulence_scale != 1.0:
             turb_sigma = bounded_sigma(turb_sigma * turbulence_scale, config.turbulence_sigma_min)
     fit_attrs.update(turbulence_class=turbulence_class, turbulence_scale=float(turbulence_scale))
-    return turb_sigma, fit_attrs
+    return turb_sigma, fit_attrs, passes.count
 
 
 #: Samples of the log whose model inputs are computed at a time by the ``ekf`` method.
@@ -270,7 +269,8 @@ def _estimate_compact(
 
     The same filter, screening and turbulence fit as the smoother's forward pass, but the
     model inputs are computed ``chunk`` samples at a time into one compact input matrix, and
-    every pass stores only the state, the diagonal of its covariance and the per-sample rows
+    every pass (the turbulence fit's on a fifth of the samples, :class:`~vairdata.estimation.batch.
+    FitPasses`) stores only the state, the diagonal of its covariance and the per-sample rows
     of the output (:func:`vairdata.estimation.batch.filter_output`), never the (N, n, n)
     covariances: about 1 kB per sample in all (a 3-hour 100 Hz log: about 1 GB), against
     3 kB per sample for the covariances alone before.
@@ -285,17 +285,19 @@ def _estimate_compact(
     run, attrs = batch.prepare_run_chunked(flight, forecast, vehicle, config, chunk)
     run.f_meas, health_bits = screen(run.time, run.f_meas, config.frozen_window_s)
     model = CompiledModel(vehicle, config, run.wind_sigma, run.wind_scale_m)
-    passes = batch.CompactPasses(model, run)
     w1 = _time.perf_counter()
+    n_passes = 0
     if config.turbulence_fit and config.turbulence_sigma is None:
-        turb, fit_attrs = _fitted_sigma(passes, run.U[:, U_TURB].copy(), run.U[:, U_ALT].copy(), config)
+        turb, fit_attrs, n_passes = _fitted_sigma(
+            model, run.time, run.U, run.v_meas, run.f_meas, run.U[:, U_TURB].copy(), run.U[:, U_ALT].copy(),
+            config,
+        )  # fmt: skip
         run.U[:, U_TURB] = turb
-        attrs.update(fit_attrs, turbulence_fit_passes=passes.count)
+        attrs.update(fit_attrs, turbulence_fit_passes=n_passes)
     w2 = _time.perf_counter()
-    out = batch.filter_output(model, run, passes.buffers)
+    out = batch.filter_output(model, run)
     log.debug("ekf of %d samples: inputs %.2f s, turbulence fit %d passes %.2f s, final pass %.2f s",
-              run.time.size, w1 - w0, passes.count, w2 - w1, _time.perf_counter() - w2)  # fmt: skip
-    del passes
+              run.time.size, w1 - w0, n_passes, w2 - w1, _time.perf_counter() - w2)  # fmt: skip
     # the inputs are not needed any more: free them before the output is assembled (its peak)
     nu = run.U.shape[1]
     run.U, run.v_meas, run.f_meas = np.empty((0, nu)), np.empty((0, 3)), np.empty((0, 3))

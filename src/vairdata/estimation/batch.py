@@ -169,26 +169,57 @@ def prepare_run_chunked(
     return RunInput(time, U, v_meas, f_meas, wind[0], wind[1], config.sigma_temperature, alpha), attrs
 
 
-class CompactPasses:
-    """Forward passes of one prepared run for a given Dryden intensity per sample (the
-    turbulence fit's, :func:`vairdata.estimation.turbulence_fit.fit_turbulence_scale`): each
-    returns a :class:`CompactRun` (x and the diagonal of P). Every pass, and then the final
-    one (:func:`filter_output` with :attr:`buffers`), runs the one compiled driver
-    :func:`~vairdata.estimation.step.run_compact` into the same buffers: one driver to
-    compile, no memory per pass."""
+class FitPasses:
+    """The turbulence fit's forward passes (:func:`vairdata.estimation.turbulence_fit.
+    fit_turbulence_scale`) on the log averaged over blocks of ``k`` samples
+    (:func:`~vairdata.estimation.turbulence_fit.fit_decimation`: 20 Hz).
 
-    def __init__(self, model: CompiledModel, run: RunInput) -> None:
-        self.model, self.run = model, run
-        N, n = run.time.shape[0], model.n
-        self.buffers = FilterOutput.empty(N, n)
+    Block ``j`` is samples ``j k ... j k + k - 1``: its INS velocity and specific force are
+    their means (NaN where one is NaN: withheld), its time and inputs those of its middle
+    sample ``sel[j] = j k + k // 2`` (no lag for odd ``k``), and the pass's measurement noise
+    that of a mean of ``k`` samples (:func:`~vairdata.estimation.turbulence_fit.
+    averaged_noise_config`; the model's ADB program is shared, not compiled again). A last
+    incomplete block is left out. Each pass starts from the prior, takes a Dryden intensity
+    per block and returns a :class:`CompactRun` of the blocks (x, the diagonal of P), in the
+    same buffers every time, through the driver every path runs
+    (:func:`~vairdata.estimation.step.run_compact`)."""
+
+    def __init__(
+        self, model: CompiledModel, time: FloatArray, U: FloatArray, v_meas: FloatArray, f_meas: FloatArray,
+        sigma_temperature: float, k: int = 1,
+    ) -> None:  # fmt: skip
+        import copy
+
+        from vairdata.estimation.layout import settings_from_config
+        from vairdata.estimation.turbulence_fit import averaged_noise_config
+
+        k = max(1, int(k))
+        M = time.shape[0] // k
+        self.k = k
+        self.sel = np.arange(M) * k + k // 2
+        c = np.ascontiguousarray
+        self.time, self.U = c(time[self.sel], dtype=float), c(U[self.sel], dtype=float)
+
+        def block_mean(a: FloatArray) -> FloatArray:
+            return c(np.asarray(a[: M * k], dtype=float).reshape(M, k, a.shape[1]).mean(axis=1))
+
+        self.v_meas, self.f_meas = block_mean(v_meas), block_mean(f_meas)
+        if k > 1:
+            model = copy.copy(model)
+            model.config = averaged_noise_config(model.config, k)
+            model.settings = settings_from_config(model.config, model.wind_sigma, model.wind_scale_m)
+        self.model = model
+        self.sigma_t = float(sigma_temperature)
+        n = model.n
+        self.dt_nominal = float(np.median(np.diff(self.time))) if M > 1 else 0.01
+        self.out = (np.empty((M, n)), np.empty((M, n)), np.empty((M, N_OUT)))
         self.count = 0
 
     def __call__(self, turb_sigma: FloatArray) -> CompactRun:
         self.count += 1
-        r = self.run
-        r.U[:, U_TURB] = turb_sigma
-        out = filter_output(self.model, r, self.buffers)
-        return CompactRun(r.time, out.x, out.P_diag, out.air)
+        self.U[:, U_TURB] = turb_sigma
+        filt = CompactFilter(self.model, self.sigma_t, self.dt_nominal)
+        return filt.run(self.time, self.U, self.v_meas, self.f_meas, self.out)
 
 
 def filter_output(model: CompiledModel, run: RunInput, buffers: FilterOutput | None = None) -> FilterOutput:

@@ -25,6 +25,17 @@ Beyond that band the next heavier class's curve replaces the configured one wher
 log holds that class's turbulence (:func:`heavier_class_sigma`: the classes differ in
 shape, and the moderate curve is zero above 65 kft). The streaming filter and the Monte
 Carlo batch use the curve as configured (they cannot look ahead).
+
+The fit's passes filter the log at :data:`FIT_RATE_HZ` (:func:`fit_samples`), the final
+pass at the log's own rate. What the fit estimates is the power of the Dryden states,
+whose band is ``V / L`` (``tau = L / V``, Eq. 7): below 2 rad/s (0.3 Hz) for any speed
+under 1000 m/s with ``L = 533 m``; samples closer than a few hundredths of ``tau`` add
+measurement noise to average, not gust power, and covariance matching holds at any
+sample rate for a consistent filter. 20 Hz is the lowest rate at which the filter was
+measured as consistent as at 100 Hz (docs/reliability.md, "Sample rates"). So a pass
+costs a fifth of the final one on a 100 Hz log, and the fit's cost, like the filter's,
+is linear in the log's length whatever the number of passes the root search needs
+(a 3-hour glide needed 8, its first ten minutes none; issue 25).
 """
 
 from __future__ import annotations
@@ -55,6 +66,9 @@ TOLERANCE = 0.02
 MAX_PASSES = 8
 #: The configured severity class is kept while the fitted factor is within this factor of 1.
 KEEP_WITHIN = 1.6
+#: Rate (Hz) of the fit's filter passes (module docstring); a log sampled more slowly is
+#: filtered at its own rate.
+FIT_RATE_HZ = 20.0
 #: Samples whose curve intensity is below this (m/s) do not enter the statistic (above
 #: about 65 kft the moderate curve is zero and only the floor remains).
 MIN_CURVE_SIGMA = 0.2
@@ -183,7 +197,7 @@ def applied_scale(fitted: float) -> float:
 
 def heavier_class_sigma(
     run_pass: Callable[[FloatArray], Any], alt_m: FloatArray, config: Any, fitted: float
-) -> tuple[FloatArray, str, float] | None:
+) -> tuple[FloatArray, Severity, float] | None:
     """The next heavier class's curve where the log holds its turbulence, else ``None``.
 
     Called when the configured class's curve needed a factor ``fitted`` above
@@ -206,8 +220,37 @@ def heavier_class_sigma(
     if heavier is None or applied_scale(fitted) <= 1.0:  # inside the kept band, or below it
         return None
     floor = float(config.turbulence_sigma_min)
-    base = np.maximum(dryden_sigma(alt_m, heavier), floor)
-    factor, _ = fit_turbulence_scale(run_pass, base, floor)
+    factor, _ = fit_turbulence_scale(run_pass, np.maximum(dryden_sigma(alt_m, heavier), floor), floor)
     if factor < 1.0 / SWITCH_WITHIN:
         return None
-    return bounded_sigma(base * applied_scale(factor), floor), heavier, float(factor)
+    return class_sigma(alt_m, heavier, factor, floor), heavier, float(factor)
+
+
+def class_sigma(alt_m: FloatArray, severity: Severity, fitted: float, floor: float) -> FloatArray:
+    """The intensity per sample of a class's curve times :func:`applied_scale` of its fitted
+    factor, within ``[floor, MAX_SIGMA]`` (what :func:`heavier_class_sigma` returns)."""
+    return bounded_sigma(np.maximum(dryden_sigma(alt_m, severity), floor) * applied_scale(fitted), floor)
+
+
+def fit_decimation(time: FloatArray, rate_hz: float = FIT_RATE_HZ) -> int:
+    """Samples of the log per sample of the fit's passes: the largest ``k`` with the log's
+    median rate ``/ k >= rate_hz`` (1: the log's own rate; a 100 Hz log: 5)."""
+    t = np.asarray(time, dtype=float)
+    step = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    if not step > 0.0 or not math.isfinite(step):
+        return 1
+    return max(1, math.floor(1.0 / (step * float(rate_hz)) + 1e-6))
+
+
+def averaged_noise_config(config: Any, k: int) -> Any:
+    """The filter settings of a pass on measurements averaged over ``k`` samples: the white
+    measurement noises (``sigma_v_meas``, ``sigma_f_meas`` and the force-model term
+    ``f_model_rel``, white per sample in the filter's model, Eq. 19) divided by ``sqrt(k)``,
+    so the pass gets the information of the ``k`` samples it replaces."""
+    if k <= 1:
+        return config
+    r = 1.0 / math.sqrt(k)
+    return config.replace(
+        sigma_v_meas=config.sigma_v_meas * r, sigma_f_meas=config.sigma_f_meas * r,
+        f_model_rel=config.f_model_rel * r,
+    )  # fmt: skip

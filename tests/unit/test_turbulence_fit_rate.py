@@ -1,0 +1,84 @@
+"""The turbulence fit's passes on 20 Hz block means (``turbulence_fit.fit_decimation``,
+``batch.FitPasses``): the blocks, their inputs and the noise of a mean of ``k`` samples.
+
+The fit's cost must be linear in the log's length whatever the number of passes its root
+search needs (issue 25): each pass filters one block mean per ``k`` samples, and gets the
+information of those ``k`` samples (white noise of variance ``sigma^2 / k``)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from vairdata.estimation.config import FilterConfig
+from vairdata.estimation.turbulence_fit import FIT_RATE_HZ, averaged_noise_config, fit_decimation
+
+
+@pytest.mark.parametrize(("rate", "k"), [(100.0, 5), (50.0, 2), (40.0, 2), (25.0, 1), (20.0, 1), (5.0, 1),
+                                         (200.0, 10), (64.0, 3)])  # fmt: skip
+def test_fit_decimation_keeps_at_least_the_fit_rate(rate: float, k: int) -> None:
+    t = np.arange(2000) / rate
+    assert fit_decimation(t) == k
+    assert rate / k >= FIT_RATE_HZ or k == 1
+    assert rate / (k + 1) < FIT_RATE_HZ  # the largest such k
+
+
+def test_fit_decimation_of_a_jittered_and_a_degenerate_axis() -> None:
+    rng = np.random.default_rng(3)
+    t = np.cumsum(0.01 * (1.0 + 0.1 * rng.uniform(-1.0, 1.0, 5000)))  # 100 Hz +- 10 %
+    assert fit_decimation(t) == 5
+    assert fit_decimation(np.array([0.0])) == 1
+    assert fit_decimation(np.array([0.0, 0.0, 0.0])) == 1
+
+
+def test_noise_of_a_mean_of_k_samples() -> None:
+    cfg = FilterConfig()
+    assert averaged_noise_config(cfg, 1) is cfg
+    avg = averaged_noise_config(cfg, 5)
+    for name in ("sigma_v_meas", "sigma_f_meas", "f_model_rel"):
+        assert math.isclose(getattr(avg, name), getattr(cfg, name) / math.sqrt(5.0), rel_tol=1e-12), name
+    # the sample mean of k white samples has that standard deviation (an independent check)
+    rng = np.random.default_rng(1)
+    draws = rng.normal(0.0, cfg.sigma_f_meas, (200_000, 5)).mean(axis=1)
+    assert abs(np.std(draws) / avg.sigma_f_meas - 1.0) < 0.01
+    unchanged = {f: getattr(cfg, f) for f in ("accel_noise_psd", "turbulence_sigma_min", "gate_probability")}
+    assert all(getattr(avg, f) == v for f, v in unchanged.items())
+
+
+def test_fit_passes_filter_block_means() -> None:
+    from vairdata.aero import load_vehicle
+    from vairdata.estimation.batch import FitPasses
+    from vairdata.estimation.layout import U_CTRL
+    from vairdata.estimation.run import CompiledModel
+
+    vehicle = load_vehicle("X15")
+    cfg = FilterConfig()
+    model = CompiledModel(vehicle, cfg, np.array([2.5, 2.5]), np.array([3000.0, 3000.0]))
+    settings = model.settings
+    N = 1003  # 200 blocks of 5 and 3 samples left out
+    rng = np.random.default_rng(7)
+    time = np.arange(N) * 0.01
+    U = rng.normal(size=(N, U_CTRL + len(model.control_names)))
+    v = rng.normal(size=(N, 3))
+    f = rng.normal(size=(N, 3))
+    f[12, 1] = np.nan  # a withheld axis: withheld in its block only
+    p = FitPasses(model, time, U, v, f, cfg.sigma_temperature, fit_decimation(time))
+    assert p.k == 5 and p.sel.shape == (200,)
+    np.testing.assert_array_equal(p.sel, 5 * np.arange(200) + 2)  # the middle sample of each block
+    np.testing.assert_array_equal(p.time, time[p.sel])
+    np.testing.assert_array_equal(p.U, U[p.sel])
+    for j in (0, 1, 57, 199):
+        np.testing.assert_allclose(p.v_meas[j], v[5 * j : 5 * j + 5].mean(axis=0), rtol=1e-12)
+    assert np.isnan(p.f_meas[2, 1]) and np.all(np.isfinite(np.delete(p.f_meas, 2, axis=0)))
+    assert np.all(np.isfinite(p.f_meas[2, [0, 2]]))
+    # the pass's noise is that of a mean of 5; the model given is untouched, its ADB shared
+    assert math.isclose(p.model.settings.sigma_f, cfg.sigma_f_meas / math.sqrt(5.0))
+    assert math.isclose(p.model.settings.sigma_v, cfg.sigma_v_meas / math.sqrt(5.0))
+    assert model.settings is settings and model.settings.sigma_f == cfg.sigma_f_meas
+    assert p.model.prog is model.prog
+    # k = 1 (a 20 Hz log): the log itself and the model itself
+    one = FitPasses(model, time, U, v, f, cfg.sigma_temperature, 1)
+    assert one.model is model and one.time.shape == (N,)
+    np.testing.assert_array_equal(one.f_meas, f)
