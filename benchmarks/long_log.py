@@ -104,7 +104,8 @@ def run_estimate(flight: Path, forecast: Path, out: Path, config: Path | None) -
 CONFIGS = {"default": None, "fit_off": "turbulence_fit = false\n"}
 """Filter settings measured: the default (the turbulence fit's number of passes depends on the
 log: the first ten minutes, above 20 km, have no turbulence to fit, the 3 hours several
-passes) and the fit off (one pass each: the scaling of the filter itself)."""
+passes, each on 20 Hz block means: a fifth of a 100 Hz pass) and the fit off (one pass each:
+the scaling of the filter itself)."""
 
 
 def main() -> None:
@@ -156,7 +157,8 @@ def main() -> None:
         r["ratio_wall"] = r["long"]["wall_s"] / (scale * r["10min_wall_s_median"])
         lo, sh = r["long"], r["10min"]
         print(f"[{name}] peak RSS: long {lo['peak_rss_gb']:.2f} GB, 10 min {sh['peak_rss_gb']:.2f} GB; "
-              f"filter passes: long {lo['fit_passes'] + 1}, 10 min {sh['fit_passes'] + 1}")
+              f"turbulence-fit passes (20 Hz block means) + final pass: long {lo['fit_passes']} + 1, "
+              f"10 min {sh['fit_passes']} + 1")
         print(f"[{name}] time: long {lo['cpu_s']:.1f} s CPU ({lo['wall_s']:.1f} s wall); "
               f"10 min {sh['cpu_s']:.2f} s CPU ({r['10min_wall_s_median']:.2f} s wall)")
         print(f"[{name}] t_long / ({scale:.2f} t_10min): {r['ratio_cpu']:.3f} (CPU), "

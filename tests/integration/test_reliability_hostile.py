@@ -427,6 +427,25 @@ def test_output_name_with_a_newline_is_one_line(mission: Path, tmp_path: Path) -
     assert os.listdir(tmp_path) == []
 
 
+def test_a_missing_force_control_through_the_command(mission: Path, tmp_path: Path) -> None:
+    """The X15's side force reads delta_left_aileron (issue 25, "Controls"): a log without it
+    is refused by the filter's method in one line naming it and ``--assume``, nothing written;
+    with ``--assume delta_left_aileron=0`` it is estimated."""
+    with xr.open_dataset(mission / "flight.nc", decode_times=False) as ds:
+        bad = ds.load().drop_vars("delta_left_aileron")
+    flight = tmp_path / "no_aileron.nc"
+    bad.to_netcdf(flight)
+    out = tmp_path / "run" / "ekf.nc"
+    args = estimate_args(mission, out, method="ekf")
+    args[1] = str(flight)
+    assert_one_line_error(vairdata_run(*args), "delta_left_aileron", "--assume delta_left_aileron=0")
+    assert sorted(os.listdir(tmp_path)) == ["no_aileron.nc"]
+    r = vairdata_run(*args, "--assume", "delta_left_aileron=0", timeout=300)
+    assert r.returncode == 0, r.stderr
+    with xr.open_dataset(out) as est:
+        assert np.all(np.isfinite(est["alpha"].values))
+
+
 # ------------------------------------------------------------------ other inputs
 @pytest.mark.parametrize("flag", ["--forecast", pytest.param("--config", marks=SLOW)])
 def test_special_files_refused_at_once(mission: Path, tmp_path: Path, flag: str) -> None:

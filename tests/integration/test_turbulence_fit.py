@@ -86,10 +86,10 @@ def test_the_configured_class_is_kept_near_it(vehicle: Any) -> None:
 def test_fit_on_20_hz_block_means_matches_the_full_rate_fit(
     vehicle: Any, severity: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """The fit's passes filter 20 Hz block means with the noise of a mean (issue 25: its cost
-    linear in the log's length); the factors match those of passes at the log's own 100 Hz
-    (the reference: the fit as it was) to within the fit's own resolution, here 10 %
-    (measured on dtft1/dtft2/f16-glide, seeds 1-4: -10 % to +1 %; 0.3 % and 2 % here)."""
+    """The fit's root search filters 20 Hz block means with the noise of a mean, and at most
+    three passes at the log's own 100 Hz refine it (issue 25: its cost linear in the log's
+    length); the factors match those of a search at 100 Hz throughout (the reference: the
+    fit as it was, plus the same refinement) to within the fit's own resolution, 10 %."""
     from vairdata.estimation import api
     from vairdata.estimation import turbulence_fit as tf
     from vairdata.estimation.health import screen

@@ -82,3 +82,35 @@ def test_fit_passes_filter_block_means() -> None:
     one = FitPasses(model, time, U, v, f, cfg.sigma_temperature, 1)
     assert one.model is model and one.time.shape == (N,)
     np.testing.assert_array_equal(one.f_meas, f)
+
+
+def test_refine_at_the_log_rate_finds_a_nearby_root_in_few_passes() -> None:
+    """``_refine``: the block means' root moved to the full-rate statistic's root."""
+    from vairdata.estimation.turbulence_fit import MAX_REFINE_PASSES, SCALE_MAX, SCALE_MIN, TOLERANCE, _refine
+
+    lo, hi = math.log(SCALE_MIN), math.log(SCALE_MAX)
+    calls: list[float] = []
+
+    def ideal(x: float) -> float:  # r = (s_true / s)^2: the matched statistic's shape, root at 1.9
+        calls.append(x)
+        return -2.0 * (x - math.log(1.9))
+
+    x, n = _refine(ideal, math.log(1.28), lo, hi)
+    assert abs(x - math.log(1.9)) < 1e-9 and n == len(calls) == 2  # the fixed-point step is exact here
+    # the glide's measured shape (3-hour sgs126 log at 100 Hz): log r = 0.69 at 1.3, 0.30 at 1.6, -0.006 at 2
+    s_tab, g_tab = np.log([1.0, 1.3, 1.6, 2.0, 2.5]), np.array([1.224, 0.687, 0.299, -0.006, -0.2])
+    x, n = _refine(lambda v: float(np.interp(v, s_tab, g_tab)), math.log(1.284), lo, hi)
+    assert n <= MAX_REFINE_PASSES and abs(float(np.interp(x, s_tab, g_tab))) < 0.1 and 1.8 < math.exp(x) < 2.2
+    # within the tolerance at once: one pass, the point kept
+    x, n = _refine(lambda v: 0.5 * TOLERANCE, 0.3, lo, hi)
+    assert (x, n) == (0.3, 1)
+    # a statistic that rises (no root nearby): never more than the cap, the best point returned
+    seen: list[tuple[float, float]] = []
+
+    def rising(v: float) -> float:
+        seen.append((v, 0.5 + v))
+        return 0.5 + v
+
+    x, n = _refine(rising, 0.0, lo, hi)
+    assert n == len(seen) == MAX_REFINE_PASSES
+    assert x == min(seen, key=lambda p: abs(p[1]))[0]

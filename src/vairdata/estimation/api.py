@@ -225,8 +225,9 @@ def _fitted_sigma(
     turb_sigma: FloatArray, alt: FloatArray, config: FilterConfig,
 ) -> tuple[FloatArray, dict[str, object], int]:  # fmt: skip
     """The fitted Dryden intensity per sample, the fit's attributes and its number of filter
-    passes. The passes filter the log at ``turbulence_fit.FIT_RATE_HZ`` (its docstring says
-    why), the intensity returned is per sample of the whole log."""
+    passes. The root search filters block means at ``turbulence_fit.FIT_RATE_HZ``, a few
+    passes at the log's own rate refine its root (the module's docstring says why); the
+    intensity returned is per sample of the whole log."""
     from vairdata.estimation.batch import FitPasses
     from vairdata.estimation.turbulence_fit import (
         applied_scale,
@@ -238,12 +239,13 @@ def _fitted_sigma(
     )
 
     passes = FitPasses(model, time, U, v_meas, f_meas, config.sigma_temperature, fit_decimation(time))
+    full = FitPasses(model, time, U, v_meas, f_meas, config.sigma_temperature, 1)
     sel = passes.sel
-    fitted, _ = fit_turbulence_scale(passes, turb_sigma[sel], config.turbulence_sigma_min)
+    fitted, _ = fit_turbulence_scale(passes, turb_sigma[sel], config.turbulence_sigma_min, (full, turb_sigma))
     turbulence_scale = applied_scale(fitted)
     fit_attrs: dict[str, object] = {"turbulence_scale_fitted": float(fitted)}
     # A log far above the configured class may hold the next heavier class's shape.
-    switched = heavier_class_sigma(passes, alt[sel], config, fitted)
+    switched = heavier_class_sigma(passes, alt[sel], config, fitted, (full, alt))
     if switched is not None:
         _, heavier, fitted_heavier = switched
         turb_sigma = class_sigma(alt, heavier, fitted_heavier, config.turbulence_sigma_min)
@@ -255,7 +257,9 @@ def _fitted_sigma(
         if turbulence_scale != 1.0:
             turb_sigma = bounded_sigma(turb_sigma * turbulence_scale, config.turbulence_sigma_min)
     fit_attrs.update(turbulence_class=turbulence_class, turbulence_scale=float(turbulence_scale))
-    return turb_sigma, fit_attrs, passes.count
+    log.debug("turbulence fit: %d passes on %d-sample block means, %d at the log's rate",
+              passes.count, passes.k, full.count)  # fmt: skip
+    return turb_sigma, fit_attrs, passes.count + full.count
 
 
 #: Samples of the log whose model inputs are computed at a time by the ``ekf`` method.

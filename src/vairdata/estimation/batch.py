@@ -198,13 +198,15 @@ class FitPasses:
         self.k = k
         self.sel = np.arange(M) * k + k // 2
         c = np.ascontiguousarray
-        self.time, self.U = c(time[self.sel], dtype=float), c(U[self.sel], dtype=float)
+        if k == 1:  # the log itself, not a copy (U's Dryden column is overwritten by each pass)
+            self.time, self.U, self.v_meas, self.f_meas = time, U, v_meas, f_meas
+        else:
+            self.time, self.U = c(time[self.sel], dtype=float), c(U[self.sel], dtype=float)
 
-        def block_mean(a: FloatArray) -> FloatArray:
-            return c(np.asarray(a[: M * k], dtype=float).reshape(M, k, a.shape[1]).mean(axis=1))
+            def block_mean(a: FloatArray) -> FloatArray:
+                return c(np.asarray(a[: M * k], dtype=float).reshape(M, k, a.shape[1]).mean(axis=1))
 
-        self.v_meas, self.f_meas = block_mean(v_meas), block_mean(f_meas)
-        if k > 1:
+            self.v_meas, self.f_meas = block_mean(v_meas), block_mean(f_meas)
             model = copy.copy(model)
             model.config = averaged_noise_config(model.config, k)
             model.settings = settings_from_config(model.config, model.wind_sigma, model.wind_scale_m)

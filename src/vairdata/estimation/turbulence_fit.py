@@ -62,8 +62,10 @@ SCALE_MIN, SCALE_MAX = 0.1, 20.0
 MAX_SIGMA = 15.0
 #: Stop when ``|log r| <`` this (2 % in variance).
 TOLERANCE = 0.02
-#: Most filter passes of the fit.
+#: Most filter passes of the fit's root search (on block means, :data:`FIT_RATE_HZ`).
 MAX_PASSES = 8
+#: Most passes at the log's own rate refining that root (:func:`_refine`).
+MAX_REFINE_PASSES = 3
 #: The configured severity class is kept while the fitted factor is within this factor of 1.
 KEEP_WITHIN = 1.6
 #: Rate (Hz) of the fit's filter passes (module docstring); a log sampled more slowly is
@@ -80,33 +82,55 @@ SWITCH_WITHIN = 1.3
 
 
 def fit_turbulence_scale(
-    run_pass: Callable[[FloatArray], Any], base_sigma: FloatArray, floor: float
-) -> tuple[float, int]:
+    run_pass: Callable[[FloatArray], Any], base_sigma: FloatArray, floor: float,
+    full: tuple[Callable[[FloatArray], Any], FloatArray] | None = None,
+) -> tuple[float, int]:  # fmt: skip
     """Scale of the Dryden intensity curve that matches the log (module docstring).
 
     Parameters
     ----------
     run_pass
         One forward pass over the log (screened measurements) for an intensity per
-        sample: :func:`vairdata.estimation.api.ekf_runner`.
+        sample: :class:`vairdata.estimation.batch.FitPasses` (on block means).
     base_sigma
-        The configured intensity per sample, m/s (N,).
+        The configured intensity per sample of ``run_pass``, m/s (N,).
     floor
         ``FilterConfig.turbulence_sigma_min``.
+    full
+        ``(run_pass, base_sigma)`` at the log's own rate: the root found with ``run_pass``
+        is refined there in at most :data:`MAX_REFINE_PASSES` passes (:func:`_refine`).
 
     Returns
     -------
     scale, passes
         The factor (1.0 when the log has no sample with ``base_sigma > 0.2`` m/s) and
-        the number of filter passes it took.
+        the number of filter passes it took (both rates).
     """
-    mask = base_sigma > MIN_CURVE_SIGMA
-    if not np.any(mask) or base_sigma.shape[0] < 100:
+    if not _fits(base_sigma):
         return 1.0, 0
+    lo, hi = math.log(SCALE_MIN), math.log(SCALE_MAX)
+    g = _statistic(run_pass, base_sigma, floor)
+    scale, passes = _bracketed_root(lambda log_s: g(math.exp(log_s)), lo, hi)
+    if full is None or not _fits(full[1]):
+        return scale, passes
+    g_full = _statistic(full[0], full[1], floor)
+    log_s, more = _refine(lambda log_s: g_full(math.exp(log_s)), math.log(scale), lo, hi)
+    return math.exp(log_s), passes + more
+
+
+def _fits(base_sigma: FloatArray) -> bool:
+    """Whether a log has a statistic to fit: 100 samples, some above :data:`MIN_CURVE_SIGMA`."""
+    return base_sigma.shape[0] >= 100 and bool(np.any(base_sigma > MIN_CURVE_SIGMA))
+
+
+def _statistic(
+    run_pass: Callable[[FloatArray], Any], base_sigma: FloatArray, floor: float
+) -> Callable[[float], float]:
+    """``g(scale) = log r(scale)`` of the module docstring, one filter pass per call."""
+    mask = base_sigma > MIN_CURVE_SIGMA
     cols = np.arange(st.DU, st.DW + 1)
 
     def g(scale: float) -> float:
-        """``log r(scale)``: one pass."""
         sigma = bounded_sigma(base_sigma * scale, floor)
         run = run_pass(sigma)
         x = run.x[:, cols][mask]
@@ -118,8 +142,33 @@ def fit_turbulence_scale(
             raise FloatingPointError("the turbulence fit's filter pass returned non-finite states")
         return math.log(max(r, 1e-12))
 
-    lo, hi = math.log(SCALE_MIN), math.log(SCALE_MAX)
-    return _bracketed_root(lambda log_s: g(math.exp(log_s)), lo, hi)
+    return g
+
+
+def _refine(g: Callable[[float], float], x0: float, lo: float, hi: float) -> tuple[float, int]:
+    """The root of ``g(log s)`` near ``x0`` in at most :data:`MAX_REFINE_PASSES` evaluations.
+
+    ``g`` is the statistic at the log's own rate, ``x0`` the root found on block means (close
+    to it: on the built-in missions within 10 % in ``s``). First the fixed-point update
+    ``s <- s sqrt(r)`` (``g`` falls by 2 per unit of ``log s`` where the states hold the
+    log's power), then the secant while it falls, else the fixed-point update again; at most a
+    factor 2 in ``s`` per step, inside ``[lo, hi]``. Returns the evaluated point with the
+    smallest ``|g|`` and the number of evaluations.
+    """
+    xs, gs = [x0], [g(x0)]
+    while abs(gs[-1]) >= TOLERANCE and len(xs) < MAX_REFINE_PASSES:
+        step = 0.5 * gs[-1]
+        if len(xs) > 1:
+            slope = (gs[-1] - gs[-2]) / (xs[-1] - xs[-2])
+            if slope < 0.0:
+                step = -gs[-1] / slope
+        x = min(max(xs[-1] + min(max(step, -math.log(2.0)), math.log(2.0)), lo), hi)
+        if x == xs[-1]:
+            break
+        xs.append(x)
+        gs.append(g(x))
+    best = min(range(len(xs)), key=lambda i: abs(gs[i]))
+    return xs[best], len(xs)
 
 
 def _bracketed_root(g: Callable[[float], float], lo: float, hi: float) -> tuple[float, int]:
@@ -196,8 +245,9 @@ def applied_scale(fitted: float) -> float:
 
 
 def heavier_class_sigma(
-    run_pass: Callable[[FloatArray], Any], alt_m: FloatArray, config: Any, fitted: float
-) -> tuple[FloatArray, Severity, float] | None:
+    run_pass: Callable[[FloatArray], Any], alt_m: FloatArray, config: Any, fitted: float,
+    full: tuple[Callable[[FloatArray], Any], FloatArray] | None = None,
+) -> tuple[FloatArray, Severity, float] | None:  # fmt: skip
     """The next heavier class's curve where the log holds its turbulence, else ``None``.
 
     Called when the configured class's curve needed a factor ``fitted`` above
@@ -210,17 +260,22 @@ def heavier_class_sigma(
     came from aerodynamic or forecast errors in moderate turbulence (dtft1/dtft2); it
     replaces the configured class when at least ``1 / SWITCH_WITHIN``.
 
+    ``full``: ``(run_pass, alt_m)`` at the log's own rate, to refine the factor there
+    (:func:`fit_turbulence_scale`).
+
     Returns
     -------
     sigma, class, factor
-        The intensity per sample (the heavier curve times :func:`applied_scale` of its
-        factor, floored at ``turbulence_sigma_min``), the class and its fitted factor.
+        The intensity per sample of ``alt_m`` (the heavier curve times :func:`applied_scale`
+        of its factor, floored at ``turbulence_sigma_min``), the class and its fitted factor.
     """
     heavier = HEAVIER_CLASS.get(str(config.turbulence_severity))
     if heavier is None or applied_scale(fitted) <= 1.0:  # inside the kept band, or below it
         return None
     floor = float(config.turbulence_sigma_min)
-    factor, _ = fit_turbulence_scale(run_pass, np.maximum(dryden_sigma(alt_m, heavier), floor), floor)
+    base = np.maximum(dryden_sigma(alt_m, heavier), floor)
+    refine = None if full is None else (full[0], np.maximum(dryden_sigma(full[1], heavier), floor))
+    factor, _ = fit_turbulence_scale(run_pass, base, floor, refine)
     if factor < 1.0 / SWITCH_WITHIN:
         return None
     return class_sigma(alt_m, heavier, factor, floor), heavier, float(factor)
