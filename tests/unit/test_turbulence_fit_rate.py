@@ -114,3 +114,30 @@ def test_refine_at_the_log_rate_finds_a_nearby_root_in_few_passes() -> None:
     x, n = _refine(rising, 0.0, lo, hi)
     assert n == len(seen) == MAX_REFINE_PASSES
     assert x == min(seen, key=lambda p: abs(p[1]))[0]
+
+
+def test_a_diverging_block_pass_falls_back_to_the_log_rate() -> None:
+    """A block-means pass with non-finite states (less robust: longer steps, smaller noise)
+    never becomes the answer or an error: the search runs at the log's rate instead."""
+    from types import SimpleNamespace
+
+    from vairdata.estimation import state as st
+    from vairdata.estimation.turbulence_fit import fit_turbulence_scale
+
+    n = 1000
+    base = np.full(n, 1.0)
+
+    def full_pass(sigma: np.ndarray) -> object:  # states holding 1.5 times the curve's power
+        x = np.zeros((sigma.shape[0], st.DW + 1))
+        x[:, st.DU : st.DW + 1] = 1.5
+        return SimpleNamespace(x=x, P_diag=np.zeros_like(x))
+
+    def diverging(sigma: np.ndarray) -> object:
+        out = full_pass(sigma)
+        out.x[-1, st.DU] = np.nan  # type: ignore[attr-defined]
+        return out
+
+    scale, _ = fit_turbulence_scale(diverging, base[::5], 0.05, (full_pass, base))
+    assert abs(math.log(scale / 1.5)) < 0.02
+    with pytest.raises(FloatingPointError):  # without a pass at the log's rate: an internal error
+        fit_turbulence_scale(diverging, base, 0.05)

@@ -26,16 +26,21 @@ log holds that class's turbulence (:func:`heavier_class_sigma`: the classes diff
 shape, and the moderate curve is zero above 65 kft). The streaming filter and the Monte
 Carlo batch use the curve as configured (they cannot look ahead).
 
-The fit's passes filter the log at :data:`FIT_RATE_HZ` (:func:`fit_samples`), the final
-pass at the log's own rate. What the fit estimates is the power of the Dryden states,
-whose band is ``V / L`` (``tau = L / V``, Eq. 7): below 2 rad/s (0.3 Hz) for any speed
-under 1000 m/s with ``L = 533 m``; samples closer than a few hundredths of ``tau`` add
-measurement noise to average, not gust power, and covariance matching holds at any
-sample rate for a consistent filter. 20 Hz is the lowest rate at which the filter was
-measured as consistent as at 100 Hz (docs/reliability.md, "Sample rates"). So a pass
-costs a fifth of the final one on a 100 Hz log, and the fit's cost, like the filter's,
-is linear in the log's length whatever the number of passes the root search needs
-(a 3-hour glide needed 8, its first ten minutes none; issue 25).
+The fit's root search filters the log's means over blocks of ``k`` samples, about
+:data:`FIT_RATE_HZ` (:func:`fit_decimation`, :class:`vairdata.estimation.batch.FitPasses`),
+with the white measurement noise of a mean (:func:`averaged_noise_config`); at most
+:data:`MAX_REFINE_PASSES` passes at the log's own rate then refine its root
+(:func:`_refine`), and the final pass filters every sample. What the fit estimates is the
+power of the Dryden states, whose band is ``V / L`` (``tau = L / V``, Eq. 7): below 2 rad/s
+(0.3 Hz) for any speed under 1000 m/s with ``L = 533 m``; a block of 0.05 s carries the
+same gust information as its samples. On the built-in missions the block means' root is
+within 10 % of the full-rate one; on the 3-hour sgs126 glide it was 1.65 against 2.0 (the
+filter on block means, with 5 times longer steps and a noise sqrt(5) smaller, is not the
+same filter), hence the refinement, and where a block pass diverges the search runs at the
+log's rate (:func:`fit_turbulence_scale`). So the fit costs a fifth of a final pass per
+search pass on a 100 Hz log and at most three full passes per factor (eight where a block
+pass diverged): linear in the log's length whatever the number of passes the search needs
+(issue 25: docs/notes/2026-12-22-turbulence-fit-rate.md).
 """
 
 from __future__ import annotations
@@ -110,8 +115,18 @@ def fit_turbulence_scale(
         return 1.0, 0
     lo, hi = math.log(SCALE_MIN), math.log(SCALE_MAX)
     g = _statistic(run_pass, base_sigma, floor)
-    scale, passes = _bracketed_root(lambda log_s: g(math.exp(log_s)), lo, hi)
-    if full is None or not _fits(full[1]):
+    use_full = full is not None and _fits(full[1])
+    try:
+        scale, passes = _bracketed_root(lambda log_s: g(math.exp(log_s)), lo, hi)
+    except FloatingPointError:
+        if full is None or not use_full:
+            raise
+        # The block means' filter diverged: its prediction steps are k times longer and its
+        # noise sqrt(k) smaller, so it is less robust than the log's (measured: the 3-hour
+        # glide on the severe curve). The search then runs at the log's own rate.
+        g_full = _statistic(full[0], full[1], floor)
+        return _bracketed_root(lambda log_s: g_full(math.exp(log_s)), lo, hi)
+    if full is None or not use_full:
         return scale, passes
     g_full = _statistic(full[0], full[1], floor)
     log_s, more = _refine(lambda log_s: g_full(math.exp(log_s)), math.log(scale), lo, hi)
