@@ -273,8 +273,9 @@ def _estimate_compact(
 
     The same filter, screening and turbulence fit as the smoother's forward pass, but the
     model inputs are computed ``chunk`` samples at a time into one compact input matrix, and
-    every pass (the turbulence fit's on a fifth of the samples, :class:`~vairdata.estimation.batch.
-    FitPasses`) stores only the state, the diagonal of its covariance and the per-sample rows
+    every pass (the turbulence fit's search on 20 Hz block means and its refinement at the
+    log's rate, :class:`~vairdata.estimation.batch.FitPasses`; the final one) stores only the
+    state, the diagonal of its covariance and the per-sample rows
     of the output (:func:`vairdata.estimation.batch.filter_output`), never the (N, n, n)
     covariances: about 1 kB per sample in all (a 3-hour 100 Hz log: about 1 GB), against
     3 kB per sample for the covariances alone before.
