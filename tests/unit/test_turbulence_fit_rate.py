@@ -64,7 +64,7 @@ def test_fit_passes_filter_block_means() -> None:
     v = rng.normal(size=(N, 3))
     f = rng.normal(size=(N, 3))
     f[12, 1] = np.nan  # a withheld axis: withheld in its block only
-    p = FitPasses(model, time, U, v, f, cfg.sigma_temperature, fit_decimation(time))
+    p = FitPasses(model, time, U, v, f, fit_decimation(time))
     assert p.k == 5 and p.sel.shape == (200,)
     np.testing.assert_array_equal(p.sel, 5 * np.arange(200) + 2)  # the middle sample of each block
     np.testing.assert_array_equal(p.time, time[p.sel])
@@ -79,7 +79,7 @@ def test_fit_passes_filter_block_means() -> None:
     assert model.settings is settings and model.settings.sigma_f == cfg.sigma_f_meas
     assert p.model.prog is model.prog
     # k = 1 (a 20 Hz log): the log itself and the model itself
-    one = FitPasses(model, time, U, v, f, cfg.sigma_temperature, 1)
+    one = FitPasses(model, time, U, v, f, 1)
     assert one.model is model and one.time.shape == (N,)
     np.testing.assert_array_equal(one.f_meas, f)
 

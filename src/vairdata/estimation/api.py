@@ -238,8 +238,8 @@ def _fitted_sigma(
         heavier_class_sigma,
     )
 
-    passes = FitPasses(model, time, U, v_meas, f_meas, config.sigma_temperature, fit_decimation(time))
-    full = FitPasses(model, time, U, v_meas, f_meas, config.sigma_temperature, 1)
+    passes = FitPasses(model, time, U, v_meas, f_meas, fit_decimation(time))
+    full = FitPasses(model, time, U, v_meas, f_meas, 1)
     sel = passes.sel
     fitted, _ = fit_turbulence_scale(passes, turb_sigma[sel], config.turbulence_sigma_min, (full, turb_sigma))
     turbulence_scale = applied_scale(fitted)

@@ -184,7 +184,7 @@ class FitPasses:
 
     def __init__(
         self, model: CompiledModel, time: FloatArray, U: FloatArray, v_meas: FloatArray, f_meas: FloatArray,
-        sigma_temperature: float, k: int = 1,
+        k: int = 1,
     ) -> None:  # fmt: skip
         import copy
 
@@ -209,7 +209,6 @@ class FitPasses:
             model.config = averaged_noise_config(model.config, k)
             model.settings = settings_from_config(model.config, model.wind_sigma, model.wind_scale_m)
         self.model = model
-        self.sigma_t = float(sigma_temperature)
         n = model.n
         self.dt_nominal = float(np.median(np.diff(self.time))) if M > 1 else 0.01
         self.out = (np.empty((M, n)), np.empty((M, n)), np.empty((M, N_OUT)))
@@ -218,7 +217,7 @@ class FitPasses:
     def __call__(self, turb_sigma: FloatArray) -> CompactRun:
         self.count += 1
         self.U[:, U_TURB] = turb_sigma
-        filt = CompactFilter(self.model, self.sigma_t, self.dt_nominal)
+        filt = CompactFilter(self.model, self.dt_nominal)
         return filt.run(self.time, self.U, self.v_meas, self.f_meas, self.out)
 
 

@@ -66,8 +66,8 @@ def tas_body(x: Any, u: Any, out: Any) -> None:
 
 @njit(cache=True)
 def specific_force(
-    x: Any, u: Any, n_aero: int, v_min: float, prog: Any, aw: Any, f: Any, H: Any, jacobian: bool = True,
-    i_rho: int = -1,
+    x: Any, u: Any, n_aero: int, v_min: float, prog: Any, aw: Any, f: Any, H: Any,
+    jacobian: bool | np.bool_ = True, i_rho: int = -1,
 ) -> None:  # fmt: skip
     """Predicted aerodynamic specific force into f (3,) and, with ``jacobian``, d f / d x into H (3, n).
 
