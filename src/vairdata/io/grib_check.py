@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import os
+import stat
 from typing import Any
 
 from vairdata.errors import InputError
@@ -118,6 +119,11 @@ def start_grib_check(path: PathType | None) -> None:
     (the read reports it) or that was already checked.
     """
     if path is None or not isinstance(path, (str, os.PathLike)):
+        return
+    try:  # only a regular file: opening a named pipe would block here (the read refuses it)
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            return
+    except OSError:
         return
     key = _grib_identity(path)
     if key is None or key in _GRIB_CHECKED or key in _GRIB_PENDING:
