@@ -78,3 +78,30 @@ def test_monitor_without_ads_columns_is_bad_input(
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert len(err) == 1 and "bare.nc" in err[0] and "alpha_meas" in err[0]
     assert not out.exists()
+
+
+def test_fuse_names_and_excludes_the_pitot_and_beats_the_pure_vad(mission: Path) -> None:
+    """`--air-data fuse` on the same flight (issue 21): the blocked pitot is excluded soon after
+    the frozen reading departs, nothing else is flagged, and while the ADS is healthy the fused
+    filter is more accurate than the pure VAD and honest (2-sigma coverage)."""
+    fused = open_time_series(_estimate(mission, "fuse.nc", "--air-data", "fuse", "--vane-arm", "8"))
+    assert fused.attrs["air_data"] == "fuse"
+    t_fault = fused.attrs["ads_fault_time_pt_meas"]
+    assert 40.0 < t_fault < 44.0
+    for other in ("alpha_meas", "beta_meas", "ps_meas"):
+        assert f"ads_fault_time_{other}" not in fused.attrs
+    t = fused["time"].values
+    assert np.all(fused["ads_quality"].values[t >= t_fault] == 4)
+    assert not fused["ads_quality"].values[t < t_fault - 1e-6].any()
+    assert np.all(np.isnan(fused["nis_pt_meas"].values[t > t_fault + 0.01]))  # never fused again
+    truth = open_time_series(mission / "truth.nc")
+    vad = open_time_series(mission / "plain.nc") if (mission / "plain.nc").exists() else open_time_series(
+        _estimate(mission, "plain.nc"))  # fmt: skip
+    healthy = (t >= 20.0) & (t < 40.0)
+    for name, scale in (("alpha", np.degrees(1.0)), ("mach", 1.0)):
+        e_f = (fused[name].values - truth[name].values)[healthy]
+        e_v = (vad[name].values - truth[name].values)[healthy]
+        assert np.sqrt(np.mean(e_f**2)) < 0.8 * np.sqrt(np.mean(e_v**2)), name
+        inside = np.mean(np.abs(e_f) <= 2 * fused[f"{name}_std"].values[healthy])
+        assert inside > 0.8, (name, inside, scale)
+    assert "state_ads_b_alpha" in fused and "state_ads_b_alpha" not in vad

@@ -36,13 +36,15 @@ log = logging.getLogger(__name__)
                    "climatology (a reentry; docs/upper_atmosphere.md).")
 @click.option("--space-weather", "space_weather", default="150,150,4", show_default=True,
               metavar="F107,F107A,AP", help="NRLMSIS indices with --upper-atmosphere (never looked up).")
-@click.option("--air-data", "air_data", type=click.Choice(["off", "monitor"]), default="off",
+@click.option("--air-data", "air_data", type=click.Choice(["off", "monitor", "fuse"]), default="off",
               show_default=True,
               help="off: the pure VAD. monitor: the pure VAD, then each air-data-system column of the log "
               "(alpha_meas, beta_meas, pt_meas, ps_meas) checked against it: ads_quality and "
-              "ads_fault_time_<column> (docs/estimation.md).")
-@click.option("--vane-arm", "vane_arm", type=float, default=0.0, show_default=True,
-              help="With --air-data monitor: distance of the vanes ahead of the CG, m.")
+              "ads_fault_time_<column>. fuse: the ADS fused in the filter while healthy, a faulty "
+              "sensor excluded (method ekf; docs/air_data_system.md).")
+@click.option("--vane-arm", "vane_arm", type=float, default=None,
+              help="With --air-data monitor or fuse: distance of the vanes ahead of the CG, m (default 0, or "
+              "the settings' ads_vane_arm_m with fuse).")
 @click.option("--force", is_flag=True, help="Replace an existing output file.")
 def estimate(
     flight: Path,
@@ -58,7 +60,7 @@ def estimate(
     upper: bool = False,
     space_weather: str = "150,150,4",
     air_data: str = "off",
-    vane_arm: float = 0.0,
+    vane_arm: float | None = None,
 ) -> None:
     """Estimate alpha, beta, Mach, TAS (with 1-sigma) and the other air data of FLIGHT.
 
@@ -95,13 +97,20 @@ def estimate(
     log_ds = _assumed_controls(log_ds, assume, veh, flight)
     # p, q, r where the vehicle's model reads them; the force model's controls for the filters
     check_vehicle_columns(log_ds, veh, flight, controls=method in ("ekf", "smoother"))
-    if air_data == "monitor":
-        _check_ads_columns(log_ds, flight, vane_arm)
+    if air_data in ("monitor", "fuse"):
+        _check_ads_columns(log_ds, flight, 0.0 if vane_arm is None else vane_arm, air_data)
+    if air_data == "fuse":
+        if method != "ekf":
+            from vairdata.errors import InputError
+
+            raise InputError(f"--air-data fuse needs --method ekf, got {method!r}", None, "--air-data")
+        arm = config.ads_vane_arm_m if vane_arm is None else vane_arm
+        config = config.replace(ads_fuse=True, ads_vane_arm_m=arm)
     ds = run_estimate(log_ds, field, veh, method=method, config=config)
     if air_data == "monitor":
         from vairdata.estimation.ads_monitor import MonitorConfig, add_monitor
 
-        ds = add_monitor(log_ds, ds, MonitorConfig(vane_arm_m=vane_arm))
+        ds = add_monitor(log_ds, ds, MonitorConfig(vane_arm_m=0.0 if vane_arm is None else vane_arm))
     ds.attrs["source_flight"] = str(flight)
     ds.attrs["source_forecast"] = str(forecast_path or "none")
     ds.attrs["vehicle"] = str(vehicle)
@@ -160,13 +169,15 @@ def _assumed_controls(log_ds: Any, assume: tuple[str, ...], vehicle: Any, flight
     return log_ds
 
 
-def _check_ads_columns(log_ds: Any, flight: Path, vane_arm: float) -> None:
+def _check_ads_columns(log_ds: Any, flight: Path, vane_arm: float, mode: str = "monitor") -> None:
     from vairdata.errors import InputError
     from vairdata.io.variables import ADS_COLUMNS
 
     if not any(c in log_ds for c in ADS_COLUMNS):
-        raise InputError(f"--air-data monitor needs at least one of {', '.join(ADS_COLUMNS)}", flight,
+        raise InputError(f"--air-data {mode} needs at least one of {', '.join(ADS_COLUMNS)}", flight,
                          "alpha_meas")  # fmt: skip
+    if mode == "fuse" and vane_arm < 0:
+        raise InputError(f"must be >= 0 with --air-data fuse, got {vane_arm:g}", None, "--vane-arm")
     if not (abs(vane_arm) <= 100.0):
         raise InputError(f"must be within [-100, 100] m, got {vane_arm:g}", None, "--vane-arm")
 

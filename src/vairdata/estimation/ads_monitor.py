@@ -361,16 +361,31 @@ def add_monitor(flight: xr.Dataset, est: xr.Dataset, cfg: MonitorConfig | None =
     cfg = cfg or MonitorConfig()
     quality, results = monitor(flight, est, cfg)
     out = est.copy()
+    faults = {c: (r.fault_time_s, r.test) for c, r in results.items() if r.fault_time_s is not None}
+    checked = {c: r.checked_blocks for c, r in results.items()}
+    return write_ads_results(out, quality, faults, checked, "monitor")
+
+
+def write_ads_results(
+    est: xr.Dataset, quality: NDArray[np.int64], faults: dict[str, tuple[float, str | None]],
+    checked: dict[str, int], mode: str,
+) -> xr.Dataset:  # fmt: skip
+    """``ads_quality``, ``ads_fault_time_<column>``, ``ads_fault_test_<column>``,
+    ``ads_checked_<column>`` and ``air_data`` (``monitor`` or ``fuse``) into ``est`` (in place).
+
+    ``faults``: column -> (time of the alarm in s since the first sample, test); ``checked``:
+    column -> blocks (monitor) or samples (fuse) tested.
+    """
     flagged = ", ".join(f"{c} {b}" for c, b in ADS_BITS.items())
-    out["ads_quality"] = (
+    est["ads_quality"] = (
         "time",
-        quality.astype(np.int32),
+        np.asarray(quality).astype(np.int32),
         {"units": "1", "long_name": f"air-data-system sensors found faulty (bits: {flagged})"},
     )
-    for column, r in results.items():
-        out.attrs[f"ads_checked_{column}"] = np.int32(r.checked_blocks)
-        if r.fault_time_s is not None:
-            out.attrs[f"ads_fault_time_{column}"] = float(r.fault_time_s)
-            out.attrs[f"ads_fault_test_{column}"] = str(r.test)
-    out.attrs["air_data"] = "monitor"
-    return out
+    for column, n in checked.items():
+        est.attrs[f"ads_checked_{column}"] = np.int32(n)
+    for column, (t, test) in faults.items():
+        est.attrs[f"ads_fault_time_{column}"] = float(t)
+        est.attrs[f"ads_fault_test_{column}"] = str(test)
+    est.attrs["air_data"] = mode
+    return est

@@ -106,10 +106,12 @@ def _filter_extra(
         "innovation_std": (("time", "measurement"), innovation_std, {"units": "m/s; m/s^2",
                            "long_name": "predicted 1-sigma of the innovations, sqrt diag(H P H^T + R)"}),
     }
-    names = st.StateLayout(config.aero_error).names
+    names = st.StateLayout(config.aero_error, config.ads_fuse).names
+    ads_units = {"ads_b_alpha": "rad", "ads_b_beta": "rad", "ads_b_pt": "Pa"}
     for i, name in enumerate(names):
-        if name.startswith(("delta_", "k_", "e_", "b_")):
-            units = {"k": "1", "b": "m/s^2"}.get(name[0], "m/s")
+        if name.startswith(("delta_", "k_", "e_", "b_", "ads_")):
+            units = ads_units.get(name, "1") if name.startswith("ads_") else {"k": "1", "b": "m/s^2"}.get(
+                name[0], "m/s")  # fmt: skip
             extra[f"state_{name}"] = (("time",), x[:, i], {"units": units, "long_name": f"state {name}"})
             extra[f"state_{name}_std"] = (
                 ("time",), std[:, i], {"units": units, "long_name": f"1-sigma {name}"}
@@ -157,6 +159,8 @@ def estimate(
         vehicle = load_vehicle(vehicle)
     if method in ("ekf", "smoother"):
         _warn_below_documented_rate(flight)
+    if config.ads_fuse and method != "ekf":
+        raise InputError(f"the ADS is fused by the ekf method only, not {method!r}", field="ads_fuse")
     if method == "ekf":
         return _estimate_compact(flight, forecast, vehicle, config)
     inp = prepare_inputs(flight, forecast, vehicle, config)
@@ -304,13 +308,56 @@ def _estimate_compact(
     air = out.air
     rows = np.ascontiguousarray(air[:, [col[c] for c in AIR_COLUMNS]])
     std = np.sqrt(np.clip(out.P_diag, 0.0, None, out=out.P_diag), out=out.P_diag)  # in place
-    extra = _filter_extra(quality, out.nis, out.innovation, out.innovation_std, out.x, std, config)
+    fused = out.ads_quality is not None
+    extra = _filter_extra(quality, out.nis[:, :2], out.innovation[:, :6], out.innovation_std[:, :6], out.x,
+                          std, config)  # fmt: skip
+    if fused:
+        extra.update(_ads_extra(out, run.ads))
     ds = air_data_dataset(
         run.time, out.tas_body, None, air[:, col["wind_n"]], air[:, col["wind_e"]], air[:, col["wind_n_std"]],
         air[:, col["wind_e_std"]], air[:, col["temperature"]], air[:, col["pressure"]],
         config.sigma_temperature, "ekf", attrs=attrs, extra=extra, rows=rows,
     )  # fmt: skip
+    if fused:
+        _ads_results(ds, out, run.ads)
     return _turn_back(ds.assign_coords(measurement=("measurement", list(st.MEAS_NAMES))), run.wander)
+
+
+def _ads_extra(out: Any, ads: Any) -> dict[str, Any]:
+    """The fused ADS units' NIS and innovations (``--air-data fuse``)."""
+    from vairdata.io.variables import ADS_COLUMNS
+
+    units = {"alpha_meas": "rad", "beta_meas": "rad", "pt_meas": "Pa", "ps_meas": "Pa"}
+    extra: dict[str, Any] = {}
+    for i, c in enumerate(ADS_COLUMNS):
+        if not np.any(np.isfinite(ads[:, i])):
+            continue
+        extra[f"nis_{c}"] = (("time",), out.nis[:, 2 + i], {"units": "1", "dof": 1, "long_name":
+                             f"NIS of {c} (NaN: not fused at that sample)"})  # fmt: skip
+        extra[f"innovation_{c}"] = (("time",), out.innovation[:, 6 + i], {"units": units[c],
+                                    "long_name": f"innovation of {c}, measured - predicted"})  # fmt: skip
+        extra[f"innovation_std_{c}"] = (("time",), out.innovation_std[:, 6 + i], {
+            "units": units[c], "long_name": f"predicted 1-sigma of the innovation of {c}"})  # fmt: skip
+    return extra
+
+
+def _ads_results(ds: xr.Dataset, out: Any, ads: Any) -> None:
+    """``ads_quality`` and ``ads_fault_time_<column>`` of the fused filter (ads_monitor's outputs)."""
+    from vairdata.estimation.ads_monitor import ADS_BITS, write_ads_results
+    from vairdata.io.variables import ADS_COLUMNS
+
+    t = np.asarray(ds["time"].values, dtype=float)
+    q = out.ads_quality
+    faults: dict[str, tuple[float, str | None]] = {}
+    checked: dict[str, int] = {}
+    for i, c in enumerate(ADS_COLUMNS):
+        if not np.any(np.isfinite(ads[:, i])):
+            continue
+        checked[c] = int(np.isfinite(out.nis[:, 2 + i]).sum())
+        hit = np.flatnonzero(q & ADS_BITS[c])
+        if hit.size:
+            faults[c] = (float(t[hit[0]] - t[0]), "innovation")
+    write_ads_results(ds, q, faults, checked, "fuse")
 
 
 def _turn_back(ds: xr.Dataset, alpha: FloatArray | None) -> xr.Dataset:

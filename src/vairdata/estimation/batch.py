@@ -42,6 +42,7 @@ class RunInput:
     wind_scale_m: FloatArray  # (2,)
     sigma_temperature: float = 1.0
     wander: FloatArray | None = None  # (N,) the filter frame's azimuth near a pole (inputs.wander_angle)
+    ads: FloatArray | None = None  # (N, 4) ADS readings (io.variables.ADS_COLUMNS; NaN: none), fuse only
 
 
 def prepare_run(flight: Any, forecast: Any, vehicle: Any, config: FilterConfig | None = None) -> RunInput:
@@ -119,12 +120,16 @@ class FilterOutput:
     nis: FloatArray  # (N, 2) velocity, force
     innovation: FloatArray  # (N, 6)
     innovation_std: FloatArray  # (N, 6)
+    ads_quality: NDArray[np.int64] | None = None  # (N,) ADS sensors excluded (fuse only)
 
     @classmethod
-    def empty(cls, N: int, n: int) -> FilterOutput:
-        """Unfilled buffers for ``N`` samples of ``n`` states."""
+    def empty(cls, N: int, n: int, ads: bool = False) -> FilterOutput:
+        """Unfilled buffers for ``N`` samples of ``n`` states (``ads``: with the four ADS units'
+        NIS and innovations appended, and ``ads_quality``)."""
         e = np.empty
-        return cls(e((N, n)), e((N, n)), e((N, N_OUT)), e((N, 3)), e((N, 2)), e((N, 6)), e((N, 6)))
+        g, m = (6, 10) if ads else (2, 6)
+        return cls(e((N, n)), e((N, n)), e((N, N_OUT)), e((N, 3)), e((N, g)), e((N, m)), e((N, m)),
+                   np.zeros(N, dtype=np.int64) if ads else None)  # fmt: skip
 
 
 def prepare_run_chunked(
@@ -166,7 +171,22 @@ def prepare_run_chunked(
             wind, attrs = (inp.wind_sigma, inp.wind_scale_m), dict(inp.attrs)
     assert wind is not None
     alpha = None if frame is None else frame[0]
-    return RunInput(time, U, v_meas, f_meas, wind[0], wind[1], config.sigma_temperature, alpha), attrs
+    ads = ads_readings(flight) if config.ads_fuse else None
+    return RunInput(time, U, v_meas, f_meas, wind[0], wind[1], config.sigma_temperature, alpha, ads), attrs
+
+
+def ads_readings(flight: Any) -> FloatArray:
+    """The (N, 4) ADS readings of a log (:data:`vairdata.io.variables.ADS_COLUMNS`; a column the
+    log lacks, or a non-finite reading: NaN, not fused)."""
+    from vairdata.io.variables import ADS_COLUMNS
+
+    N = int(flight.sizes["time"])
+    out = np.full((N, len(ADS_COLUMNS)), np.nan)
+    for i, c in enumerate(ADS_COLUMNS):
+        if c in flight:
+            v = np.asarray(flight[c].values, dtype=float)
+            out[:, i] = np.where(np.isfinite(v), v, np.nan)
+    return out
 
 
 class CompactPasses:
@@ -180,7 +200,7 @@ class CompactPasses:
     def __init__(self, model: CompiledModel, run: RunInput) -> None:
         self.model, self.run = model, run
         N, n = run.time.shape[0], model.n
-        self.buffers = FilterOutput.empty(N, n)
+        self.buffers = FilterOutput.empty(N, n, run.ads is not None)
         self.count = 0
 
     def __call__(self, turb_sigma: FloatArray) -> CompactRun:
@@ -194,10 +214,12 @@ class CompactPasses:
 def filter_output(model: CompiledModel, run: RunInput, buffers: FilterOutput | None = None) -> FilterOutput:
     """The forward pass ``estimate`` writes (:class:`FilterOutput`) of a prepared run, from the
     prior; ``buffers``: a :class:`FilterOutput` of the run's shape to fill (reused)."""
-    from vairdata.estimation.run import compiling
+    from vairdata.estimation.run import _NO_ADS, _NO_ADS_Q, compiling
 
     N, n = run.time.shape[0], model.n
-    out = buffers or FilterOutput.empty(N, n)
+    out = buffers or FilterOutput.empty(N, n, run.ads is not None)
+    ads = _NO_ADS if run.ads is None else np.ascontiguousarray(run.ads, dtype=float)
+    ads_q = _NO_ADS_Q if out.ads_quality is None else out.ads_quality
     x, P = model.prior(run.v_meas[0], float(run.U[0, U_TURB]))
     mem, aw, wk = model.scratch()
     dt_nom = float(np.median(np.diff(run.time))) if N > 1 else 0.01
@@ -207,6 +229,6 @@ def filter_output(model: CompiledModel, run: RunInput, buffers: FilterOutput | N
             c(run.time, dtype=float), c(run.U), c(run.v_meas, dtype=float), c(run.f_meas, dtype=float), x, P,
             dt_nom, model.settings, mem, model.prog, aw, wk, float(run.sigma_temperature), np.zeros(2),
             np.zeros(run.U.shape[1]), out.x, out.P_diag, out.air, out.tas_body, out.nis, out.innovation,
-            out.innovation_std,
+            out.innovation_std, ads, ads_q,
         )  # fmt: skip
     return out

@@ -192,6 +192,62 @@ class FilterConfig:
         Aerodynamic model representation the filter compiles (``table``: the ADB's own
         tables, clamped multilinear, with analytic derivatives, default; ``surrogate``: the
         tanh networks of Sec. IV.B).
+    ads_fuse
+        Fuse the log's air-data system (``alpha_meas``, ``beta_meas``, ``pt_meas``,
+        ``ps_meas``) as measurement units with their own error states, test each sensor's
+        innovations and exclude a faulty one for the rest of the flight (``vairdata estimate
+        --air-data fuse``; docs/air_data_system.md). Default off: the pure VAD, unchanged.
+    ads_vane_arm_m
+        Distance of the vanes ahead of the CG, m (the flow curvature ``q l / V``, ``r l / V``).
+    ads_vane_sigma, ads_pitot_sigma_pa, ads_static_sigma_pa
+        Measurement 1-sigma of a vane (rad; noise and unmodelled vane dynamics), the pitot
+        and the static port (Pa).
+    ads_vane_qbar_ref_pa
+        A vane's variance is ``ads_vane_sigma^2 (1 + ads_vane_qbar_ref_pa / qbar)``: its
+        natural frequency falls with the dynamic pressure and turbulence rings it more (the
+        simulated DTFT vanes: 0.24 deg of error at 30 kPa, 0.5 deg at 10 kPa, 0.76 deg at 4 kPa).
+    ads_pressure_lag_s
+        First-order pneumatic lag of the pitot and static-port lines, s (the prediction is
+        lagged the same way; 0: none).
+    ads_sigma_vane_bias, ads_sigma_vane_scale, ads_sigma_pitot_bias_pa, ads_sigma_pressure_rel,
+    ads_sigma_position_error
+        Prior 1-sigma of the ADS error states (:data:`vairdata.estimation.state.ADS_NAMES`):
+        vane bias (rad) and upwash scale, pitot bias (Pa), relative error of the forecast
+        static pressure, static-port position error (fraction of qbar). Near zero sideslip the
+        beta scale is unobservable and trades with the side-force scale: with a wide prior
+        (0.02) and the side force estimated, dtft1 learnt a beta scale of 0.28 with a
+        side-force error of 0.25 (beta 0.2 deg off); so the side force stays a consider state
+        (``ads_aero_error_mode``) and the scale prior is the installation's (0.01; 0: not
+        estimated).
+    ads_vane_bias_rw, ads_pressure_rel_rw
+        Random walks (per sqrt(s)) of the vane biases and of the static-pressure error.
+    ads_position_error_rw
+        Random walk of the position error per sqrt(Mach): it moves with the Mach number (the
+        transonic change of a real port's error), not with time.
+    ads_qbar_min_pa
+        A sensor is neither fused nor tested below this dynamic pressure (the vanes swing
+        widely at low qbar, paper Fig. 7).
+    ads_warmup_s
+        Time fused above ``ads_qbar_min_pa`` before a sensor is tested (its error states
+        converge).
+    ads_gate_probability
+        Per-sample gate of an ADS reading (chi-square, 1 dof): a rejected reading is not fused.
+    ads_block_s, ads_cusum_k, ads_cusum_h, ads_persist_n, ads_persist_window
+        Fault tests on the normalised innovation ``z = y / sqrt(S)`` in blocks of
+        ``ads_block_s``: a two-sided CUSUM of the block means (slack ``k``, threshold ``h``),
+        and persistence: ``ads_persist_n`` of the last ``ads_persist_window`` blocks with at
+        least half their samples rejected by the gate. Either alarm excludes the sensor.
+    ads_stuck_window_s, ads_stuck_ratio, ads_stuck_min_motion, ads_stuck_persist, ads_stuck_min_motion_pa
+        The stuck test of the vanes and the pitot (the monitor's, on exponential moving
+        variances of time constant ``ads_stuck_window_s``): a sensor whose reading varies less
+        than ``ads_stuck_ratio`` times its innovation while its predicted reading moves (the
+        prediction's moving standard deviation above ``ads_stuck_min_motion``, rad, for a vane,
+        ``ads_stuck_min_motion_pa`` for the pitot) on ``ads_stuck_persist`` blocks in a row is
+        stuck (a seized vane, a pitot blocked with its drain closed).
+    ads_aero_error_mode
+        ``aero_error_mode`` while the alpha vane and the pitot are both fused (the lift and
+        drag errors are observable); after either fails the filter reverts to
+        ``aero_error_mode`` and carries on as the pure VAD with what it learnt.
     """
 
     sigma_v_meas: float = 0.02
@@ -231,6 +287,35 @@ class FilterConfig:
     basic_guard_sigma: float = 2.0
     coriolis: bool = True
     representation: str = field(default="table")
+    ads_fuse: bool = False
+    ads_vane_arm_m: float = 0.0
+    ads_vane_sigma: float = math.radians(0.3)
+    ads_vane_qbar_ref_pa: float = 10000.0
+    ads_pitot_sigma_pa: float = 12.0
+    ads_static_sigma_pa: float = 4.0
+    ads_pressure_lag_s: float = 0.1
+    ads_sigma_vane_bias: float = math.radians(0.3)
+    ads_sigma_vane_scale: float = 0.01
+    ads_sigma_pitot_bias_pa: float = 30.0
+    ads_sigma_pressure_rel: float = 0.003
+    ads_sigma_position_error: float = 0.015
+    ads_vane_bias_rw: float = 1e-5
+    ads_pressure_rel_rw: float = 1e-4
+    ads_position_error_rw: float = 0.03
+    ads_qbar_min_pa: float = 1500.0
+    ads_warmup_s: float = 3.0
+    ads_gate_probability: float = 1e-4
+    ads_block_s: float = 0.2
+    ads_cusum_k: float = 1.0
+    ads_cusum_h: float = 6.0
+    ads_persist_n: int = 3
+    ads_persist_window: int = 5
+    ads_stuck_window_s: float = 1.0
+    ads_stuck_ratio: float = 0.35
+    ads_stuck_min_motion: float = math.radians(0.1)
+    ads_stuck_persist: int = 2
+    ads_stuck_min_motion_pa: float = 30.0
+    ads_aero_error_mode: str = "estimate,consider,estimate"
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -261,6 +346,14 @@ class FilterConfig:
                 f"{self.aero_partial_weight!r}",
                 field="aero_partial_weight",
             )
+        ads_modes = [m.strip() for m in self.ads_aero_error_mode.split(",")]
+        if len(ads_modes) not in (1, 3) or any(m not in AERO_MODE_WORDS for m in ads_modes):
+            raise InputError("must be like aero_error_mode", field="ads_aero_error_mode")
+        if not (0 < self.ads_gate_probability < 1):
+            raise InputError("must be in (0, 1)", field="ads_gate_probability")
+        if self.ads_block_s <= 0 or not (1 <= self.ads_persist_n <= self.ads_persist_window <= 30):
+            raise InputError("needs ads_block_s > 0 and 1 <= ads_persist_n <= ads_persist_window <= 30",
+                             field="ads_block_s/ads_persist_n/ads_persist_window")  # fmt: skip
         if self.representation not in ("table", "surrogate"):
             raise InputError("must be 'table' or 'surrogate'", field="representation")
         if self.turbulence_length_m <= 0:
@@ -298,6 +391,11 @@ class FilterConfig:
             for m, w in zip(modes, self.aero_partial_weight, strict=True)
         ]
         return (weights[0], weights[1], weights[2])
+
+    @property
+    def ads_update_weights(self) -> tuple[float, float, float]:
+        """:attr:`aero_update_weights` of ``ads_aero_error_mode`` (while the ADS is fused)."""
+        return self.replace(aero_error_mode=self.ads_aero_error_mode).aero_update_weights
 
     @property
     def aero_consider_axes(self) -> tuple[bool, bool, bool]:

@@ -91,6 +91,20 @@ class Settings(NamedTuple):
     aero_sigma: FloatArray  # (3,): prior 1-sigma of k_x, k_y, k_z
     guard_s: float  # s of disagreement with the basic VAD before the guard acts (0: off)
     guard_sigma: float  # the disagreement's threshold, in combined sigmas
+    # the air-data-system units (issue 21; n_ads = 0: none)
+    n_ads: int  # 0 or st.N_ADS
+    ads0: int  # index of the first ADS state
+    ads_sigma: FloatArray  # (4,) 1-sigma of alpha vane, beta vane (rad), pitot, static port (Pa)
+    ads_rw: FloatArray  # (N_ADS,) random walks of the ADS error states
+    ads_arm: float  # vane arm ahead of the CG, m
+    ads_lag: float  # pneumatic lag of the pitot and static port, s
+    ads_qbar_min: float  # Pa
+    ads_gate: float  # per-sample chi-square gate, 1 dof
+    ads_fdi: FloatArray  # (11,) warm-up s, block s, CUSUM k, CUSUM h, persist n, persist window,
+    # stuck window s, stuck ratio, stuck least motion (rad), stuck persistence (blocks), (Pa)
+    ads_gain_weight: FloatArray  # (3,) gain shares of k_x, k_y, k_z while the alpha vane and pitot are fused
+    ads_weighted: int  # bit mask of ads_gain_weight < 1
+    ads_vane_qref: float  # Pa: a vane's variance grows as 1 + ads_vane_qref / qbar
 
 
 def chi2_quantile(p_false: float, dof: int) -> float:
@@ -109,6 +123,13 @@ def settings_from_config(config: Any, wind_sigma: Any, wind_scale_m: Any) -> Set
     weights = np.asarray(config.aero_update_weights if n_aero else (1.0, 1.0, 1.0), dtype=float)
     sig_e, sig_n = config.carried_wind_sigma(wind_sigma)
     gates = np.array([math.inf] + [chi2_quantile(config.gate_probability, m) for m in (1, 2, 3)])
+    n_ads = st.N_ADS if getattr(config, "ads_fuse", False) else 0
+    ads_w = np.asarray(config.ads_update_weights if (n_aero and n_ads) else weights, dtype=float)
+    ads_rw = np.zeros(st.N_ADS)
+    if n_ads:
+        ads_rw[st.A_BA] = ads_rw[st.A_BB] = config.ads_vane_bias_rw
+        ads_rw[st.A_DP] = config.ads_pressure_rel_rw
+        ads_rw[st.A_KPS] = config.ads_position_error_rw
     return Settings(
         sigma_v=float(config.sigma_v_meas),
         sigma_f=float(config.sigma_f_meas),
@@ -132,6 +153,23 @@ def settings_from_config(config: Any, wind_sigma: Any, wind_scale_m: Any) -> Set
         aero_sigma=np.asarray(config.sigma_aero_scale, dtype=float),
         guard_s=float(config.basic_guard_s),
         guard_sigma=float(config.basic_guard_sigma),
+        n_ads=n_ads,
+        ads0=st.N_CORE + n_aero,
+        ads_sigma=np.array([config.ads_vane_sigma, config.ads_vane_sigma, config.ads_pitot_sigma_pa,
+                            config.ads_static_sigma_pa], dtype=float),  # fmt: skip
+        ads_rw=ads_rw,
+        ads_arm=float(config.ads_vane_arm_m),
+        ads_lag=float(config.ads_pressure_lag_s),
+        ads_qbar_min=float(config.ads_qbar_min_pa),
+        ads_gate=chi2_quantile(config.ads_gate_probability, 1),
+        ads_fdi=np.array([config.ads_warmup_s, config.ads_block_s, config.ads_cusum_k, config.ads_cusum_h,
+                          config.ads_persist_n, config.ads_persist_window, config.ads_stuck_window_s,
+                          config.ads_stuck_ratio, config.ads_stuck_min_motion, config.ads_stuck_persist,
+                          config.ads_stuck_min_motion_pa],
+                         dtype=float),  # fmt: skip
+        ads_gain_weight=ads_w,
+        ads_weighted=sum(1 << i for i in range(3) if n_aero and ads_w[i] < 1.0),
+        ads_vane_qref=float(config.ads_vane_qbar_ref_pa),
     )
 
 
@@ -141,28 +179,34 @@ def settings_from_config(config: Any, wind_sigma: Any, wind_scale_m: Any) -> Set
 class Memory(NamedTuple):
     """What the filter carries between samples besides ``x`` and ``P``."""
 
-    rejected: FloatArray  # (2,) s of consecutive rejection: velocity, force
-    nis: FloatArray  # (2,) NIS of this sample: velocity, force
-    innovation: FloatArray  # (6,) v_n v_e v_d f_x f_y f_z
-    innovation_std: FloatArray  # (6,) their predicted 1-sigma, sqrt of diag(H P H^T + R)
+    rejected: FloatArray  # (6,) s of consecutive rejection: velocity, force, then the 4 ADS units
+    nis: FloatArray  # (6,) NIS of this sample: velocity, force, alpha/beta vane, pitot, static port
+    innovation: FloatArray  # (10,) v_n v_e v_d f_x f_y f_z, then the 4 ADS units
+    innovation_std: FloatArray  # (10,) their predicted 1-sigma, sqrt of diag(H P H^T + R)
     lowpass: FloatArray  # (12,) low-passed force/qbar (3) and aero-error columns/qbar (3x3)
     status: NDArray[np.int64]  # (3,) cache valid, low-pass set, quality of this sample
     cache_f: FloatArray  # (3,) force at the posterior, reused by the next prediction
     cache_H: FloatArray  # (3, n) its Jacobian
     F: FloatArray  # (n, n) transition of the last prediction
     guard: FloatArray  # (1,) s the EKF has disagreed with the basic VAD (guard)
+    ads: FloatArray  # (4, ADS_MEM) per ADS sensor: fault-test state (air_data_sensors.F_*)
+    ads_bits: NDArray[np.int64]  # (1,) ADS sensors excluded (ads_quality bits)
 
 
 M_CACHE, M_LP_SET, M_QUALITY = 0, 1, 2
+ADS_MEM = 20
+"""Columns of ``Memory.ads`` (:mod:`vairdata.estimation.measurements.air_data_sensors`)."""
+ADS_F_TIME, ADS_F_USED, ADS_F_SINCE = 0, 10, 19
+"""``Memory.ads`` columns the update reads: s fused; fused at least once; s since the last fused reading."""
 
 
 def new_memory(n: int) -> Memory:
     """Zeroed memory for ``n`` states (the filter then starts from its prior)."""
     return Memory(
-        rejected=np.zeros(2), nis=np.full(2, np.nan), innovation=np.full(6, np.nan),
-        innovation_std=np.full(6, np.nan), lowpass=np.zeros(12),
+        rejected=np.zeros(6), nis=np.full(6, np.nan), innovation=np.full(10, np.nan),
+        innovation_std=np.full(10, np.nan), lowpass=np.zeros(12),
         status=np.zeros(3, dtype=np.int64), cache_f=np.zeros(3), cache_H=np.zeros((3, n)), F=np.eye(n),
-        guard=np.zeros(1),
+        guard=np.zeros(1), ads=np.zeros((4, ADS_MEM)), ads_bits=np.zeros(1, dtype=np.int64),
     )  # fmt: skip
 
 
@@ -176,6 +220,8 @@ def reset_memory(mem: Memory) -> None:
     mem.status[:] = 0
     mem.F[:, :] = np.eye(mem.F.shape[0])
     mem.guard[:] = 0.0
+    mem.ads[:, :] = 0.0
+    mem.ads_bits[:] = 0
 
 
 # --------------------------------------------------------------------------------------
@@ -209,6 +255,8 @@ class Work(NamedTuple):
     tas_cov: FloatArray  # (3, 3) its covariance
     tas_jac: FloatArray  # (3, st.DW + 1) d TAS_body / d x (leading block)
     air_row: FloatArray  # (9,) airdata.AIR_COLUMNS
+    ads_row: FloatArray  # (4,) this sample's ADS readings (NaN: none), filled by the driver
+    ads_grad: FloatArray  # (5,) a sensor model's gradient
 
 
 def new_work(n: int) -> Work:
@@ -218,5 +266,6 @@ def new_work(n: int) -> Work:
         f=z(3), H=z((3, n)), acc=z(3), FP=z((n, n)), Phi_t=z((5, 5)), Q_t=z((5, 5)), uvw=z(3), x_old=z(n),
         Hm=z((3, n)), R=z((3, 3)), y=z(3), HP=z((3, n)), S=z((3, 3)), S_inv=z((3, 3)), K=z((n, 3)),
         KS=z((n, 3)), x_prior=z(n), x_mean=z(n), f_mean=z(3), terms=z(12), rows=np.zeros(3, dtype=np.int64),
-        tas_vec=z(3), tas_cov=z((3, 3)), tas_jac=z((3, st.DW + 1)), air_row=z(9),
+        tas_vec=z(3), tas_cov=z((3, 3)), tas_jac=z((3, st.DW + 1)), air_row=z(9), ads_row=np.full(4, np.nan),
+        ads_grad=z(5),
     )  # fmt: skip

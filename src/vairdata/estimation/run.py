@@ -71,7 +71,8 @@ def prior(config: Any, wind_sigma: Any, v_ned: Any, turb_sigma: float) -> tuple[
     ``wind_sigma``: the forecast's wind-error RMS (east, north); the filter carries it times
     ``wind_error_inflation`` (:meth:`~vairdata.estimation.config.FilterConfig.carried_wind_sigma`).
     """
-    n = st.StateLayout(config.aero_error).n
+    layout = st.StateLayout(config.aero_error, getattr(config, "ads_fuse", False))
+    n = layout.n
     sig_e, sig_n = config.carried_wind_sigma(wind_sigma)
     v = np.asarray(v_ned, dtype=float)
     x = np.zeros(n)
@@ -86,6 +87,15 @@ def prior(config: Any, wind_sigma: Any, v_ned: Any, turb_sigma: float) -> tuple[
     P[st.ACC_BIAS, st.ACC_BIAS] = np.eye(3) * config.sigma_accel_bias**2
     if config.aero_error:
         P[st.AERO, st.AERO] = np.diag(np.asarray(config.sigma_aero_scale) ** 2)
+    if layout.ads:
+        a0 = layout.ads0
+        sd = np.zeros(st.N_ADS)
+        sd[st.A_BA] = sd[st.A_BB] = config.ads_sigma_vane_bias
+        sd[st.A_KA] = sd[st.A_KB] = config.ads_sigma_vane_scale
+        sd[st.A_BPT] = config.ads_sigma_pitot_bias_pa
+        sd[st.A_DP] = config.ads_sigma_pressure_rel
+        sd[st.A_KPS] = config.ads_sigma_position_error
+        P[a0 : a0 + st.N_ADS, a0 : a0 + st.N_ADS] = np.diag(sd**2)
     return x, P
 
 
@@ -127,7 +137,7 @@ class CompiledModel:
             ) from None
         self.prog = self.program.compiled()
         self.settings: Settings = settings_from_config(config, self.wind_sigma, self.wind_scale_m)
-        self.n = st.StateLayout(config.aero_error).n
+        self.n = st.StateLayout(config.aero_error, getattr(config, "ads_fuse", False)).n
         self.control_names = self.program.control_names
 
     def prior(self, v_ned: Any, turb_sigma: float) -> tuple[FloatArray, FloatArray]:
@@ -223,7 +233,7 @@ def run_filter(
         run_log(
             c(time, dtype=float), c(U), c(v_meas, dtype=float), c(f_meas, dtype=float), x, P, dt_nominal,
             model.settings, mem, model.prog, aw, wk,
-            keep, x_out, P_out, x_pred, P_pred, F_out, nis, innov, innov_std, quality,
+            keep, x_out, P_out, x_pred, P_pred, F_out, nis, innov, innov_std, quality, _NO_ADS, _NO_ADS_Q,
         )  # fmt: skip
     log.debug("filter pass: %d samples in %.3f s", N, _time.perf_counter() - t0)
     return EkfRun(x_out, P_out, x_pred, P_pred, F_out, nis, innov, innov_std, quality)
@@ -247,6 +257,8 @@ class CompactRun:
 
 #: Zero-row buffers: :func:`~vairdata.estimation.step.run_compact` stores no per-sample extras.
 _NONE2, _NONE3, _NONE6 = np.empty((0, 2)), np.empty((0, 3)), np.empty((0, 6))
+#: No ADS readings, no ADS quality stored (the drivers' ``ads_meas``, ``ads_q``).
+_NO_ADS, _NO_ADS_Q = np.empty((0, 4)), np.empty(0, dtype=np.int64)
 
 
 class CompactFilter:
@@ -279,6 +291,6 @@ class CompactFilter:
             run_compact(
                 c(time, dtype=float), c(U), c(v_meas, dtype=float), c(f_meas, dtype=float), self.x, self.P,
                 self.dt_nominal, m.settings, self.mem, m.prog, self.aw, self.wk, self.sigma_t, self.carry,
-                self.u_prev, x_out, Pd_out, air_out, _NONE3, _NONE2, _NONE6, _NONE6,
+                self.u_prev, x_out, Pd_out, air_out, _NONE3, _NONE2, _NONE6, _NONE6, _NO_ADS, _NO_ADS_Q,
             )  # fmt: skip
         return CompactRun(np.asarray(time, dtype=float), x_out, Pd_out, air_out)

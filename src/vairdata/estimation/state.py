@@ -17,6 +17,23 @@ idx   name         meaning
 18    k_z          relative error of the stability-axis z force coefficient (lift side)
 ====  ===========  =====================================================================
 
+Optional air-data-system block (``--air-data fuse``, issue 21), appended after them:
+
+====  ============  ====================================================================
+idx   name          meaning
+====  ============  ====================================================================
++0    ads_b_alpha   alpha-vane bias, rad: ``alpha_meas = (1 + k) alpha_local + b``
++1    ads_k_alpha   alpha-vane upwash scale error
++2    ads_b_beta    beta-vane bias, rad
++3    ads_k_beta    beta-vane upwash scale error
++4    ads_b_pt      pitot bias, Pa: ``pt_meas = p (1 + dp) F(M) + b``
++5    ads_dp        relative error of the forecast static pressure ``p`` (forecast, altimeter)
++6    ads_k_ps      static-port position error: ``ps_meas = p (1 + dp) + k qbar``
+====  ============  ====================================================================
+
+(``+0`` is :data:`N_CORE` plus the aero-error states; the block is absent by default, so the
+state of a filter without it is unchanged.)
+
 States 10-18 are beyond the paper. The INS states carry the velocity drift of an INS
 integrating biased accelerometers (the DTFT vehicles had no GPS, Sec. V): without them
 the filter trusts a velocity that drifts by metres per second over a two-minute flight.
@@ -65,6 +82,12 @@ AERO: Final = slice(16, 19)
 BASE_NAMES: Final = ("v_n", "v_e", "v_d", "delta_e", "delta_n", "du", "dv", "dw", "dv1", "dw1")
 INS_NAMES: Final = ("e_n", "e_e", "e_d", "b_x", "b_y", "b_z")
 AERO_NAMES: Final = ("k_x", "k_y", "k_z")
+ADS_NAMES: Final = (
+    "ads_b_alpha", "ads_k_alpha", "ads_b_beta", "ads_k_beta", "ads_b_pt", "ads_dp", "ads_k_ps",
+)  # fmt: skip
+#: Offsets inside the ADS block.
+A_BA, A_KA, A_BB, A_KB, A_BPT, A_DP, A_KPS = range(7)
+N_ADS: Final = len(ADS_NAMES)
 N_BASE: Final = len(BASE_NAMES)
 """The 10 states of Eq. 8."""
 N_CORE: Final = N_BASE + len(INS_NAMES)
@@ -84,19 +107,29 @@ class StateLayout:
     ----------
     aero_error
         Whether the three aerodynamic scale-factor states are carried.
+    ads
+        Whether the air-data-system error block (:data:`ADS_NAMES`) is appended (``--air-data
+        fuse``).
     """
 
     aero_error: bool = True
+    ads: bool = False
 
     @property
     def names(self) -> tuple[str, ...]:
         """State names in order."""
-        return BASE_NAMES + INS_NAMES + (AERO_NAMES if self.aero_error else ())
+        aero = AERO_NAMES if self.aero_error else ()
+        return BASE_NAMES + INS_NAMES + aero + (ADS_NAMES if self.ads else ())
 
     @property
     def n(self) -> int:
-        """Number of states (16 or 19)."""
+        """Number of states (16 or 19; 7 more with the ADS block)."""
         return len(self.names)
+
+    @property
+    def ads0(self) -> int:
+        """Index of the first ADS state (where the block starts when carried)."""
+        return N_CORE + (len(AERO_NAMES) if self.aero_error else 0)
 
     def index(self, name: str) -> int:
         """Index of a named state."""

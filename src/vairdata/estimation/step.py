@@ -35,7 +35,7 @@ from numba import njit
 from vairdata.estimation import guard
 from vairdata.estimation.airdata import state_air_data
 from vairdata.estimation.layout import M_CACHE, M_QUALITY, Q_LOW_TAS, Q_MISSING
-from vairdata.estimation.measurements import specific_force, velocity
+from vairdata.estimation.measurements import air_data_sensors, specific_force, velocity
 from vairdata.estimation.process import predict
 from vairdata.estimation.update import apply_group
 
@@ -43,12 +43,13 @@ from vairdata.estimation.update import apply_group
 @njit(cache=True)
 def update(dt: float, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any, mem: Any, prog: Any,
            aw: Any, wk: Any) -> int:  # fmt: skip
-    """Update with the INS velocity and the specific force at one sample; returns quality bits."""
+    """Update with the INS velocity and the specific force at one sample (then the ADS units with
+    the readings in ``wk.ads_row``, where ``cfg.n_ads``); returns quality bits."""
     n = x.shape[0]
     bits = 0
-    for i in range(2):
+    for i in range(mem.nis.shape[0]):
         mem.nis[i] = math.nan
-    for i in range(6):
+    for i in range(mem.innovation.shape[0]):
         mem.innovation[i] = math.nan
         mem.innovation_std[i] = math.nan
     mem.status[M_CACHE] = 0  # the cached linearisation belongs to this sample's force update
@@ -60,15 +61,19 @@ def update(dt: float, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any
     m = specific_force.measure(x, u, f_meas, dt, cfg, mem, prog, aw, wk)
     if m < 3:
         bits |= Q_MISSING
+    applied = False
     if m > 0:
         applied, b = apply_group(1, m, dt, x, P, cfg, mem, wk)
         bits |= b
-        if applied:  # first-order force at the posterior, reused by the next prediction
-            for i in range(3):
-                acc = 0.0
-                for j in range(n):
-                    acc += mem.cache_H[i, j] * (x[j] - wk.x_prior[j])
-                mem.cache_f[i] += acc
+    if cfg.n_ads:  # the ADS units (before the force is moved to the posterior: their update too)
+        air_data_sensors.fuse(dt, u, x, P, cfg, mem, wk)
+        applied = applied or (m > 0 and mem.status[M_CACHE] != 0)
+    if applied:  # first-order force at the posterior, reused by the next prediction
+        for i in range(3):
+            acc = 0.0
+            for j in range(n):
+                acc += mem.cache_H[i, j] * (x[j] - wk.x_prior[j])
+            mem.cache_f[i] += acc
     bits |= guard.check(dt, u, v_meas, x, P, cfg, mem, wk)
     specific_force.tas_body(x, u, wk.uvw)
     if math.sqrt(wk.uvw[0] ** 2 + wk.uvw[1] ** 2 + wk.uvw[2] ** 2) < cfg.tas_min:
@@ -93,12 +98,20 @@ def step(first: bool, dt: float, u_prev: Any, u: Any, v_meas: Any, f_meas: Any, 
 @njit(cache=True)
 def run_log(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nominal: float, cfg: Any,
             mem: Any, prog: Any, aw: Any, wk: Any, keep: bool, x_out: Any, P_out: Any, x_pred: Any,
-            P_pred: Any, F_out: Any, nis: Any, innov: Any, innov_std: Any, quality: Any) -> None:  # fmt: skip
+            P_pred: Any, F_out: Any, nis: Any, innov: Any, innov_std: Any, quality: Any, ads_meas: Any,
+            ads_q: Any) -> None:  # fmt: skip
     """The forward pass over a log (x, P: the prior on entry, the last posterior on exit).
 
-    ``keep``: also store the predictions and transitions (the smoother's).
+    ``keep``: also store the predictions and transitions (the smoother's). ``ads_meas`` (N, 4):
+    the ADS readings per sample (zero rows: none); ``ads_q`` (N,): the ADS sensors excluded
+    after each sample (zero rows: not stored). ``nis`` and the innovations store as many
+    columns as they have (2 and 6 without the ADS, 6 and 10 with it).
     """
+    N_ads = ads_meas.shape[0]
     for k in range(time.shape[0]):
+        if N_ads:
+            for i in range(4):
+                wk.ads_row[i] = ads_meas[k, i]
         dt = dt_nominal if k == 0 else time[k] - time[k - 1]
         if k > 0:
             predict(dt, U[k - 1], x, P, cfg, mem, prog, aw, wk)
@@ -118,17 +131,20 @@ def run_log(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nomi
             x_out[k, i] = x[i]
             for j in range(n):
                 P_out[k, i, j] = P[i, j]
-        nis[k, 0], nis[k, 1] = mem.nis[0], mem.nis[1]
-        for i in range(6):
+        for i in range(nis.shape[1]):
+            nis[k, i] = mem.nis[i]
+        for i in range(innov.shape[1]):
             innov[k, i] = mem.innovation[i]
             innov_std[k, i] = mem.innovation_std[i]
+        if ads_q.shape[0] == time.shape[0]:
+            ads_q[k] = mem.ads_bits[0]
 
 
 @njit(cache=True)
 def run_compact(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nominal: float, cfg: Any,
                 mem: Any, prog: Any, aw: Any, wk: Any, sigma_t: float, carry: Any, u_prev: Any, x_out: Any,
                 Pd_out: Any, air_out: Any, tas_out: Any, nis: Any, innov: Any,
-                innov_std: Any) -> None:  # fmt: skip
+                innov_std: Any, ads_meas: Any, ads_q: Any) -> None:  # fmt: skip
     """The forward pass storing x, diag(P) and the air-data row (:data:`~vairdata.estimation.
     airdata.OUTPUTS`) per sample, never a covariance matrix: ``estimate``'s EKF and its
     turbulence-fit passes, the Monte Carlo runs and long logs, chunk by chunk.
@@ -137,11 +153,15 @@ def run_compact(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_
     too when they have N rows (zero rows: not stored). ``carry`` (2,): (started, time of the
     last sample) and ``u_prev``: its inputs; a chunk after the first starts with the
     prediction from the previous chunk's last sample, so chunked and whole runs are the same
-    filter.
+    filter. ``ads_meas``, ``ads_q``: as :func:`run_log`'s.
     """
     N, n = time.shape[0], x.shape[0]
     extras = nis.shape[0] == N
+    N_ads = ads_meas.shape[0]
     for k in range(N):
+        if N_ads:
+            for i in range(4):
+                wk.ads_row[i] = ads_meas[k, i]
         if k > 0:
             q = step(False, time[k] - time[k - 1], U[k - 1], U[k], v_meas[k], f_meas[k], x, P, cfg, mem,
                      prog, aw, wk)  # fmt: skip
@@ -157,10 +177,13 @@ def run_compact(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_
         if extras:
             for i in range(3):
                 tas_out[k, i] = wk.tas_vec[i]
-            nis[k, 0], nis[k, 1] = mem.nis[0], mem.nis[1]
-            for i in range(6):
+            for i in range(nis.shape[1]):
+                nis[k, i] = mem.nis[i]
+            for i in range(innov.shape[1]):
                 innov[k, i] = mem.innovation[i]
                 innov_std[k, i] = mem.innovation_std[i]
+        if ads_q.shape[0] == N:
+            ads_q[k] = mem.ads_bits[0]
     if N > 0:
         carry[0] = 1.0
         carry[1] = time[N - 1]

@@ -23,7 +23,10 @@ from typing import Any
 from numba import njit
 
 from vairdata.estimation import state as st
-from vairdata.estimation.layout import Q_DIVERGED, Q_GATE_F, Q_GATE_V
+from vairdata.estimation.layout import ADS_F_SINCE, ADS_F_TIME, ADS_F_USED, Q_DIVERGED, Q_GATE_F, Q_GATE_V
+
+#: The alpha vane and the pitot count as fused for this long after their last fused reading, s.
+ADS_FUSED_S = 1.0
 
 
 @njit(cache=True, inline="always")
@@ -79,7 +82,7 @@ def _reopen(P: Any, cfg: Any) -> None:
 
 
 @njit(cache=True, inline="always")
-def _joseph(m: int, x: Any, P: Any, cfg: Any, wk: Any) -> None:
+def _joseph(m: int, x: Any, P: Any, cfg: Any, wk: Any, weighted: int, gain_weight: Any) -> None:
     """Gain (weighted rows), Joseph-form covariance and mean from the scratch's group."""
     n = x.shape[0]
     _innovation_covariance(m, P, wk)
@@ -90,11 +93,11 @@ def _joseph(m: int, x: Any, P: Any, cfg: Any, wk: Any) -> None:
             for r in range(m):
                 acc += HP[r, i] * Si[r, c]
             K[i, c] = acc
-    if cfg.weighted:
+    if weighted:
         for a in range(3):
-            if (cfg.weighted >> a) & 1:
+            if (weighted >> a) & 1:
                 for c in range(m):
-                    K[st.K_X + a, c] *= cfg.gain_weight[a]
+                    K[st.K_X + a, c] *= gain_weight[a]
     for i in range(n):
         for c in range(m):
             acc = 0.0
@@ -123,7 +126,14 @@ def _joseph(m: int, x: Any, P: Any, cfg: Any, wk: Any) -> None:
 
 @njit(cache=True)
 def apply_group(g: int, m: int, dt: float, x: Any, P: Any, cfg: Any, mem: Any, wk: Any) -> tuple[bool, int]:
-    """Gate and apply group ``g`` (0 velocity, 1 force) of ``m`` rows: ``(applied, quality bits)``."""
+    """Gate and apply group ``g`` (0 velocity, 1 force; 2-5 the ADS units of one row each: alpha vane,
+    beta vane, pitot, static port) of ``m`` rows: ``(applied, quality bits)``.
+
+    An ADS unit is gated at ``cfg.ads_gate`` and never triggers the divergence recovery (its
+    fault tests exclude it instead, :mod:`vairdata.estimation.measurements.air_data_sensors`).
+    While the alpha vane and the pitot are fused (neither excluded, each fused within the last
+    :data:`ADS_FUSED_S`), the aero-error gain shares are ``cfg.ads_gain_weight``.
+    """
     _innovation_covariance(m, P, wk)
     nis = 0.0
     for r in range(m):
@@ -131,7 +141,21 @@ def apply_group(g: int, m: int, dt: float, x: Any, P: Any, cfg: Any, mem: Any, w
             nis += wk.y[r] * wk.S_inv[r, c] * wk.y[c]
     mem.nis[g] = nis
     for r in range(m):
-        mem.innovation_std[3 * g + wk.rows[r]] = math.sqrt(wk.S[r, r])
+        mem.innovation_std[(3 * g + wk.rows[r]) if g < 2 else 4 + g] = math.sqrt(wk.S[r, r])
+    fused = cfg.n_ads > 0 and (mem.ads_bits[0] & 5) == 0
+    if fused:
+        for s in (0, 2):
+            if mem.ads[s, ADS_F_USED] == 0.0 or mem.ads[s, ADS_F_SINCE] > ADS_FUSED_S:
+                fused = False
+    weighted = cfg.ads_weighted if fused else cfg.weighted
+    gain_weight = cfg.ads_gain_weight if fused else cfg.gain_weight
+    if g >= 2:  # no gate during the sensor's warm-up: its error states converge first
+        if nis > cfg.ads_gate and mem.ads[g - 2, ADS_F_TIME] >= cfg.ads_fdi[0]:
+            mem.rejected[g] += dt
+            return False, 0
+        mem.rejected[g] = 0.0
+        _joseph(m, x, P, cfg, wk, weighted, gain_weight)
+        return True, 0
     bits = 0
     if nis <= cfg.gates[m]:
         mem.rejected[g] = 0.0
@@ -142,5 +166,5 @@ def apply_group(g: int, m: int, dt: float, x: Any, P: Any, cfg: Any, mem: Any, w
         _reopen(P, cfg)
         mem.rejected[g] = 0.0
         bits = Q_DIVERGED
-    _joseph(m, x, P, cfg, wk)
+    _joseph(m, x, P, cfg, wk, weighted, gain_weight)
     return True, bits

@@ -1,10 +1,12 @@
 """Measurement models of the air-data-system sensors (issue 21): vane, pitot, static port.
 
-Building blocks for fusing an ADS in the filter (``--air-data fuse``, not built yet): each
-function gives the predicted reading ``h`` and its gradient with respect to the body
-true-airspeed vector ``TAS_body = (u, v, w)`` (Eq. 15-16; the filter chains it with
-``dTAS_body/dx``) and with respect to the sensor's own error states. They are compiled
-(``njit``) and allocation-free, like the other measurement units; nothing calls them yet.
+The ADS as measurement units of the filter (``--air-data fuse``): each sensor model gives
+the predicted reading ``h`` and its gradient with respect to the body true-airspeed vector
+``TAS_body = (u, v, w)`` (Eq. 15-16) and to the sensor's own error states
+(:data:`vairdata.estimation.state.ADS_NAMES`); :func:`reading` chains it with
+``dTAS_body/dx`` into a full Jacobian row, and :func:`fuse` applies the four units one row
+at a time through :func:`vairdata.estimation.update.apply_group` and runs their fault tests.
+Compiled (``njit``) and allocation-free, like the other measurement units.
 
 - **Vane** (alpha or beta) on a boom ``l`` ahead of the CG: the local flow is
   ``(u, v + r l, w - q l)``; ``alpha_v = atan2(w_l, u)``, ``beta_v = asin(v_l / |TAS_l|)``;
@@ -13,6 +15,27 @@ true-airspeed vector ``TAS_body = (u, v, w)`` (Eq. 15-16; the filter chains it w
   the Rayleigh pitot formula above (as :func:`vairdata.estimation.airdata.total_pressure`);
   reading ``pt + b`` (bias ``b``, Pa).
 - **Static port**: ``ps = p + k qbar`` (position-error coefficient ``k``), ``qbar = gamma/2 p M^2``.
+
+In the filter the static pressure is the forecast's at the logged altitude times ``1 + dp``
+(state ``ads_dp``: the forecast's and the altimeter's error; the pitot and the port share
+it, so together they measure Mach whatever the forecast's pressure). The pitot and the port
+predictions go through the pneumatic lag ``ads_pressure_lag_s`` (a first-order filter of the
+predicted reading; its Jacobian is the unlagged one's).
+
+Fault detection and isolation (per sensor, on ``z = y / sqrt(S)`` before its update):
+nothing below ``ads_qbar_min_pa`` (predicted qbar); ``ads_warmup_s`` of fusing before the
+tests start; then, in blocks of ``ads_block_s``, a two-sided CUSUM of the block mean of
+``z`` (``g = max(0, g +- zbar - k)``, alarm at ``h``) and a persistence test (``persist_n``
+of the last ``persist_window`` blocks with at least half their samples rejected by the
+per-sample gate, which is open during the warm-up); for the vanes and the pitot the
+monitor's stuck test on moving variances (a reading that varies less than
+``ads_stuck_ratio`` times its innovation while the prediction moves). A rejected reading is
+not fused; an alarm excludes the sensor for the rest of the flight (``Memory.ads_bits``:
+the ``ads_quality`` bits, :data:`vairdata.estimation.ads_monitor.ADS_BITS`). While the alpha vane and the pitot are
+both fused (each within the last second) the aero-error gain shares are
+``ads_aero_error_mode``'s (the lift and drag errors learnt); after either is excluded or
+stops, ``aero_error_mode``'s (the pure VAD with what the
+ADS taught it).
 """
 
 from __future__ import annotations
@@ -23,8 +46,19 @@ from typing import Any
 from numba import njit
 
 from vairdata.constants import GAMMA_AIR, R_AIR
+from vairdata.estimation import state as st
+from vairdata.estimation.layout import ADS_F_SINCE, ADS_F_USED, U_A, U_PS, U_Q, U_R, U_RHO, U_T
+from vairdata.estimation.measurements.specific_force import tas_body
+from vairdata.estimation.update import apply_group
 
 _G = GAMMA_AIR
+
+#: Columns of ``Memory.ads`` (one row per sensor).
+F_TIME, F_GP, F_GN, F_ZSUM, F_N, F_HIT, F_TB, F_HIST, F_LAG, F_LAGSET, F_USED, F_MACH = range(12)
+F_MM, F_MV, F_PM, F_PV, F_YM, F_YV, F_STUCK, F_SINCE = range(12, 20)
+assert (F_USED, F_SINCE) == (ADS_F_USED, ADS_F_SINCE)
+#: The four units in the order of the ADS row (io.variables.ADS_COLUMNS).
+SENSOR_BITS = (1, 2, 4, 8)
 
 
 @njit(cache=True)
@@ -97,3 +131,138 @@ def static_port(tas: Any, temperature: float, pressure: float, coefficient: floa
         grad[i] = coefficient * _G * pressure * tas[i] / (_G * R_AIR * temperature)
     grad[3] = qbar
     return pressure + coefficient * qbar
+
+
+@njit(cache=True)
+def reading(s: int, x: Any, u: Any, cfg: Any, tas: Any, grad: Any, H: Any) -> float:
+    """Predicted (unlagged) reading of ADS sensor ``s`` (0 alpha vane, 1 beta vane, 2 pitot,
+    3 static port) at state ``x`` and its Jacobian row ``d h / d x`` into ``H`` (n,)."""
+    n = x.shape[0]
+    for j in range(n):
+        H[j] = 0.0
+    tas_body(x, u, tas)
+    a0 = cfg.ads0
+    dp = x[a0 + st.A_DP]
+    if s == 0:
+        h = vane_alpha(tas, u[U_Q], cfg.ads_arm, x[a0 + st.A_KA], x[a0 + st.A_BA], grad)
+        H[a0 + st.A_KA], H[a0 + st.A_BA] = grad[3], grad[4]
+    elif s == 1:
+        h = vane_beta(tas, u[U_R], cfg.ads_arm, x[a0 + st.A_KB], x[a0 + st.A_BB], grad)
+        H[a0 + st.A_KB], H[a0 + st.A_BB] = grad[3], grad[4]
+    elif s == 2:
+        b = x[a0 + st.A_BPT]
+        h = pitot(tas, u[U_T], u[U_PS] * (1.0 + dp), b, grad)
+        H[a0 + st.A_BPT] = 1.0
+        H[a0 + st.A_DP] = (h - b) / (1.0 + dp)
+    else:
+        k = x[a0 + st.A_KPS]
+        h = static_port(tas, u[U_T], u[U_PS] * (1.0 + dp), k, grad)
+        H[a0 + st.A_KPS] = grad[3]
+        H[a0 + st.A_DP] = (h - u[U_PS] * (1.0 + dp)) / (1.0 + dp) + u[U_PS]
+    g0, g1, g2 = grad[0], grad[1], grad[2]
+    for j in range(3):
+        H[st.V_N + j] = g0 * u[j] + g1 * u[3 + j] + g2 * u[6 + j]
+    H[st.DELTA_N] = -H[st.V_N]
+    H[st.DELTA_E] = -H[st.V_E]
+    H[st.DU], H[st.DV], H[st.DW] = g0, g1, g2
+    return h
+
+
+@njit(cache=True, inline="always")
+def _popcount(v: int) -> int:
+    c = 0
+    while v:
+        c += v & 1
+        v >>= 1
+    return c
+
+
+@njit(cache=True)
+def fuse(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, wk: Any) -> None:
+    """The four ADS units of one sample (readings in ``wk.ads_row``, NaN: none) and their fault tests."""
+    if cfg.n_ads == 0:
+        return
+    a0 = cfg.ads0
+    tas_body(x, u, wk.uvw)
+    mach = math.sqrt(wk.uvw[0] ** 2 + wk.uvw[1] ** 2 + wk.uvw[2] ** 2) / u[U_A]
+    d_mach = abs(mach - mem.ads[3, F_MACH]) if mem.ads[3, F_MACH] > 0.0 else 0.0
+    mem.ads[3, F_MACH] = mach
+    for i in range(cfg.n_ads):  # the ADS error states' random walk (process noise of this step)
+        if i == st.A_KPS:  # the position error's, in Mach
+            P[a0 + i, a0 + i] += cfg.ads_rw[i] ** 2 * d_mach
+        else:
+            P[a0 + i, a0 + i] += cfg.ads_rw[i] ** 2 * dt
+    warmup, block, k_cusum, h_cusum = cfg.ads_fdi[0], cfg.ads_fdi[1], cfg.ads_fdi[2], cfg.ads_fdi[3]
+    persist_n, window = int(cfg.ads_fdi[4]), int(cfg.ads_fdi[5])
+    for s in range(4):
+        ms = mem.ads[s]
+        ms[F_SINCE] += dt
+        meas = wk.ads_row[s]
+        if (mem.ads_bits[0] & SENSOR_BITS[s]) != 0 or not math.isfinite(meas):
+            continue
+        tas_body(x, u, wk.uvw)
+        qbar = u[U_RHO] * (wk.uvw[0] ** 2 + wk.uvw[1] ** 2 + wk.uvw[2] ** 2)
+        if qbar < cfg.ads_qbar_min:
+            ms[F_LAGSET] = 0.0
+            continue
+        h = reading(s, x, u, cfg, wk.uvw, wk.ads_grad, wk.Hm[0])
+        if s >= 2 and cfg.ads_lag > 0.0:
+            if ms[F_LAGSET] == 0.0:  # (re)start: the lag settles over 3 time constants before fusing
+                ms[F_LAG] = h
+                ms[F_LAGSET] = 1e-9
+            else:
+                a = math.exp(-dt / cfg.ads_lag)
+                ms[F_LAG] = a * ms[F_LAG] + (1.0 - a) * h
+                ms[F_LAGSET] += dt
+            if ms[F_LAGSET] < 3.0 * cfg.ads_lag:
+                continue
+            h = ms[F_LAG]
+        y = meas - h
+        wk.y[0] = y
+        wk.rows[0] = 0
+        wk.R[0, 0] = cfg.ads_sigma[s] ** 2
+        if s < 2:  # the vane rings more at low qbar (its natural frequency falls)
+            wk.R[0, 0] *= 1.0 + cfg.ads_vane_qref / qbar
+        mem.innovation[6 + s] = y
+        if s < 3:  # the stuck test's moving means and variances: reading, prediction, innovation
+            a = min(1.0, dt / cfg.ads_fdi[6])
+            for c, val in ((F_MM, meas), (F_PM, h), (F_YM, y)):
+                if ms[F_USED] == 0.0:
+                    ms[c] = val
+                d = val - ms[c]
+                ms[c] += a * d
+                ms[c + 1] = (1.0 - a) * (ms[c + 1] + a * d * d)
+        if apply_group(2 + s, 1, dt, x, P, cfg, mem, wk)[0]:
+            ms[F_SINCE] = 0.0
+        ms[F_USED] = 1.0
+        ms[F_TIME] += dt
+        if ms[F_TIME] < warmup:
+            continue
+        z = y / math.sqrt(wk.S[0, 0])
+        ms[F_ZSUM] += z
+        ms[F_N] += 1.0
+        if z * z > cfg.ads_gate:
+            ms[F_HIT] += 1.0
+        ms[F_TB] += dt
+        if ms[F_TB] < block - 1e-9:
+            continue
+        zb = ms[F_ZSUM] / ms[F_N]
+        flag = 1 if ms[F_HIT] >= 0.5 * ms[F_N] else 0
+        hist = ((int(ms[F_HIST]) << 1) | flag) & ((1 << window) - 1)
+        ms[F_HIST] = float(hist)
+        ms[F_GP] = max(0.0, ms[F_GP] + zb - k_cusum)
+        ms[F_GN] = max(0.0, ms[F_GN] - zb - k_cusum)
+        stuck = False
+        if s < 3:  # the vanes and the pitot
+            moving = ms[F_PV] > cfg.ads_fdi[8 if s < 2 else 10] ** 2
+            if moving and ms[F_MV] < cfg.ads_fdi[7] * ms[F_YV]:
+                ms[F_STUCK] += 1.0
+            else:
+                ms[F_STUCK] = 0.0
+            stuck = ms[F_STUCK] >= cfg.ads_fdi[9]
+        ms[F_ZSUM] = 0.0
+        ms[F_N] = 0.0
+        ms[F_HIT] = 0.0
+        ms[F_TB] = 0.0
+        if stuck or _popcount(hist) >= persist_n or max(ms[F_GP], ms[F_GN]) > h_cusum:
+            mem.ads_bits[0] |= SENSOR_BITS[s]
