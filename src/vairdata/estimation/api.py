@@ -354,9 +354,10 @@ def _ads_results(ds: xr.Dataset, out: Any, ads: Any) -> None:
         if not np.any(np.isfinite(ads[:, i])):
             continue
         checked[c] = int(np.isfinite(out.nis[:, 2 + i]).sum())
-        hit = np.flatnonzero(q & ADS_BITS[c])
-        if hit.size:
-            faults[c] = (float(t[hit[0]] - t[0]), "innovation")
+        on = (q & ADS_BITS[c]) != 0
+        if on[-1]:  # excluded for good: from the last time the bit was set (a vane's may be provisional)
+            start = int(np.flatnonzero(~on)[-1]) + 1 if not on.all() else 0
+            faults[c] = (float(t[start] - t[0]), "innovation")
     write_ads_results(ds, q, faults, checked, "fuse")
 
 

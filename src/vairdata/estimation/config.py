@@ -202,10 +202,12 @@ class FilterConfig:
     ads_vane_sigma, ads_pitot_sigma_pa, ads_static_sigma_pa
         Measurement 1-sigma of a vane (rad; noise and unmodelled vane dynamics), the pitot
         and the static port (Pa).
-    ads_vane_qbar_ref_pa
-        A vane's variance is ``ads_vane_sigma^2 (1 + ads_vane_qbar_ref_pa / qbar)``: its
-        natural frequency falls with the dynamic pressure and turbulence rings it more (the
-        simulated DTFT vanes: 0.24 deg of error at 30 kPa, 0.5 deg at 10 kPa, 0.76 deg at 4 kPa).
+    ads_vane_qbar_ref_pa, ads_vane_turbulence_gain
+        A vane's variance is ``(ads_vane_sigma^2 + (ads_vane_turbulence_gain sigma_turb /
+        TAS)^2) (1 + ads_vane_qbar_ref_pa / qbar)`` (``sigma_turb`` the Dryden intensity of the
+        sample): a vane is a lightly damped spring-mass whose natural frequency falls with
+        the dynamic pressure, and turbulence rings it (the simulated DTFT vanes in severe
+        turbulence: 0.24 deg of error at 30 kPa, 0.5 deg at 10 kPa, 0.76 deg at 4 kPa).
     ads_pressure_lag_s
         First-order pneumatic lag of the pitot and static-port lines, s (the prediction is
         lagged the same way; 0: none).
@@ -244,6 +246,11 @@ class FilterConfig:
         prediction's moving standard deviation above ``ads_stuck_min_motion``, rad, for a vane,
         ``ads_stuck_min_motion_pa`` for the pitot) on ``ads_stuck_persist`` blocks in a row is
         stuck (a seized vane, a pitot blocked with its drain closed).
+    ads_isolation_s
+        A vane's exclusion stays provisional this long: if the pitot alarms meanwhile, the
+        vane is re-admitted (a blocked pitot drags the filter's airspeed and with it the
+        predicted angles; measured on dtft1/dtft2, seeds 6-15: without it the alpha vane was
+        named first in half of the drain-closed blockages).
     ads_aero_error_mode
         ``aero_error_mode`` while the alpha vane and the pitot are both fused (the lift and
         drag errors are observable); after either fails the filter reverts to
@@ -291,6 +298,7 @@ class FilterConfig:
     ads_vane_arm_m: float = 0.0
     ads_vane_sigma: float = math.radians(0.3)
     ads_vane_qbar_ref_pa: float = 10000.0
+    ads_vane_turbulence_gain: float = 0.5
     ads_pitot_sigma_pa: float = 12.0
     ads_static_sigma_pa: float = 4.0
     ads_pressure_lag_s: float = 0.1
@@ -306,15 +314,16 @@ class FilterConfig:
     ads_warmup_s: float = 3.0
     ads_gate_probability: float = 1e-4
     ads_block_s: float = 0.2
-    ads_cusum_k: float = 1.0
-    ads_cusum_h: float = 6.0
+    ads_cusum_k: float = 0.3
+    ads_cusum_h: float = 1.5
     ads_persist_n: int = 3
     ads_persist_window: int = 5
     ads_stuck_window_s: float = 1.0
-    ads_stuck_ratio: float = 0.35
+    ads_stuck_ratio: float = 0.6
     ads_stuck_min_motion: float = math.radians(0.1)
-    ads_stuck_persist: int = 2
+    ads_stuck_persist: int = 1
     ads_stuck_min_motion_pa: float = 30.0
+    ads_isolation_s: float = 1.0
     ads_aero_error_mode: str = "estimate,consider,estimate"
 
     def __post_init__(self) -> None:

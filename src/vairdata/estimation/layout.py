@@ -105,6 +105,8 @@ class Settings(NamedTuple):
     ads_gain_weight: FloatArray  # (3,) gain shares of k_x, k_y, k_z while the alpha vane and pitot are fused
     ads_weighted: int  # bit mask of ads_gain_weight < 1
     ads_vane_qref: float  # Pa: a vane's variance grows as 1 + ads_vane_qref / qbar
+    ads_vane_turb: float  # a vane's ringing in turbulence, 1-sigma per (Dryden sigma / TAS)
+    ads_isolation: float  # s a vane's exclusion stays provisional (a pitot alarm re-admits it)
 
 
 def chi2_quantile(p_false: float, dof: int) -> float:
@@ -115,6 +117,15 @@ def chi2_quantile(p_false: float, dof: int) -> float:
     from scipy.stats import chi2
 
     return float(chi2.isf(p_false, dof))
+
+
+def _ads_fdi(config: Any) -> FloatArray:
+    """``Settings.ads_fdi`` of a configuration."""
+    names = (
+        "warmup_s", "block_s", "cusum_k", "cusum_h", "persist_n", "persist_window", "stuck_window_s",
+        "stuck_ratio", "stuck_min_motion", "stuck_persist", "stuck_min_motion_pa",
+    )  # fmt: skip
+    return np.array([getattr(config, f"ads_{n}") for n in names], dtype=float)
 
 
 def settings_from_config(config: Any, wind_sigma: Any, wind_scale_m: Any) -> Settings:
@@ -130,6 +141,8 @@ def settings_from_config(config: Any, wind_sigma: Any, wind_scale_m: Any) -> Set
         ads_rw[st.A_BA] = ads_rw[st.A_BB] = config.ads_vane_bias_rw
         ads_rw[st.A_DP] = config.ads_pressure_rel_rw
         ads_rw[st.A_KPS] = config.ads_position_error_rw
+    vane = config.ads_vane_sigma
+    ads_sigma = np.array([vane, vane, config.ads_pitot_sigma_pa, config.ads_static_sigma_pa], dtype=float)
     return Settings(
         sigma_v=float(config.sigma_v_meas),
         sigma_f=float(config.sigma_f_meas),
@@ -155,21 +168,18 @@ def settings_from_config(config: Any, wind_sigma: Any, wind_scale_m: Any) -> Set
         guard_sigma=float(config.basic_guard_sigma),
         n_ads=n_ads,
         ads0=st.N_CORE + n_aero,
-        ads_sigma=np.array([config.ads_vane_sigma, config.ads_vane_sigma, config.ads_pitot_sigma_pa,
-                            config.ads_static_sigma_pa], dtype=float),  # fmt: skip
+        ads_sigma=ads_sigma,
         ads_rw=ads_rw,
         ads_arm=float(config.ads_vane_arm_m),
         ads_lag=float(config.ads_pressure_lag_s),
         ads_qbar_min=float(config.ads_qbar_min_pa),
         ads_gate=chi2_quantile(config.ads_gate_probability, 1),
-        ads_fdi=np.array([config.ads_warmup_s, config.ads_block_s, config.ads_cusum_k, config.ads_cusum_h,
-                          config.ads_persist_n, config.ads_persist_window, config.ads_stuck_window_s,
-                          config.ads_stuck_ratio, config.ads_stuck_min_motion, config.ads_stuck_persist,
-                          config.ads_stuck_min_motion_pa],
-                         dtype=float),  # fmt: skip
+        ads_fdi=_ads_fdi(config),
         ads_gain_weight=ads_w,
         ads_weighted=sum(1 << i for i in range(3) if n_aero and ads_w[i] < 1.0),
         ads_vane_qref=float(config.ads_vane_qbar_ref_pa),
+        ads_vane_turb=float(config.ads_vane_turbulence_gain),
+        ads_isolation=float(config.ads_isolation_s),
     )
 
 
@@ -194,7 +204,7 @@ class Memory(NamedTuple):
 
 
 M_CACHE, M_LP_SET, M_QUALITY = 0, 1, 2
-ADS_MEM = 20
+ADS_MEM = 22
 """Columns of ``Memory.ads`` (:mod:`vairdata.estimation.measurements.air_data_sensors`)."""
 ADS_F_TIME, ADS_F_USED, ADS_F_SINCE = 0, 10, 19
 """``Memory.ads`` columns the update reads: s fused; fused at least once; s since the last fused reading."""

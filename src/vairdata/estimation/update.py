@@ -27,6 +27,8 @@ from vairdata.estimation.layout import ADS_F_SINCE, ADS_F_TIME, ADS_F_USED, Q_DI
 
 #: The alpha vane and the pitot count as fused for this long after their last fused reading, s.
 ADS_FUSED_S = 1.0
+#: The ADS gate is this many times wider during a sensor's warm-up.
+ADS_WARMUP_GATE = 10.0
 
 
 @njit(cache=True, inline="always")
@@ -149,8 +151,10 @@ def apply_group(g: int, m: int, dt: float, x: Any, P: Any, cfg: Any, mem: Any, w
                 fused = False
     weighted = cfg.ads_weighted if fused else cfg.weighted
     gain_weight = cfg.ads_gain_weight if fused else cfg.gain_weight
-    if g >= 2:  # no gate during the sensor's warm-up: its error states converge first
-        if nis > cfg.ads_gate and mem.ads[g - 2, ADS_F_TIME] >= cfg.ads_fdi[0]:
+    if g >= 2:  # a wide gate during the sensor's warm-up: its error states converge first
+        warm = mem.ads[g - 2, ADS_F_TIME] < cfg.ads_fdi[0]
+        gate = ADS_WARMUP_GATE * cfg.ads_gate if warm else cfg.ads_gate
+        if not (nis <= gate):
             mem.rejected[g] += dt
             return False, 0
         mem.rejected[g] = 0.0

@@ -19,20 +19,25 @@ Compiled (``njit``) and allocation-free, like the other measurement units.
 In the filter the static pressure is the forecast's at the logged altitude times ``1 + dp``
 (state ``ads_dp``: the forecast's and the altimeter's error; the pitot and the port share
 it, so together they measure Mach whatever the forecast's pressure). The pitot and the port
-predictions go through the pneumatic lag ``ads_pressure_lag_s`` (a first-order filter of the
-predicted reading; its Jacobian is the unlagged one's).
+predictions go through the pneumatic lag ``ads_pressure_lag_s``: the lag's offset (lagged
+minus unlagged reading) is driven by the reading's change between the posteriors of
+consecutive samples, not by the filter's own corrections, and the Jacobian is the unlagged
+one's (an early version lagged the whole prediction: the corrections then came back
+through the lag and the static port overshot).
 
 Fault detection and isolation (per sensor, on ``z = y / sqrt(S)`` before its update):
 nothing below ``ads_qbar_min_pa`` (predicted qbar); ``ads_warmup_s`` of fusing before the
 tests start; then, in blocks of ``ads_block_s``, a two-sided CUSUM of the block mean of
 ``z`` (``g = max(0, g +- zbar - k)``, alarm at ``h``) and a persistence test (``persist_n``
 of the last ``persist_window`` blocks with at least half their samples rejected by the
-per-sample gate, which is open during the warm-up); for the vanes and the pitot the
+per-sample gate, ten times wider during the warm-up); for the vanes and the pitot the
 monitor's stuck test on moving variances (a reading that varies less than
-``ads_stuck_ratio`` times its innovation while the prediction moves). A rejected reading is
-not fused; an alarm excludes the sensor for the rest of the flight (``Memory.ads_bits``:
-the ``ads_quality`` bits, :data:`vairdata.estimation.ads_monitor.ADS_BITS`). While the alpha vane and the pitot are
-both fused (each within the last second) the aero-error gain shares are
+``ads_stuck_ratio`` times its innovation while the prediction moves). A vane's exclusion is
+provisional for ``ads_isolation_s``: if the pitot alarms meanwhile, the pitot is blamed (its
+fault drags the airspeed and so the predicted angles) and the vane re-admitted. A rejected
+reading is not fused; an alarm excludes the sensor for the rest of the flight (``Memory.ads_bits``:
+the ``ads_quality`` bits, :data:`vairdata.estimation.ads_monitor.ADS_BITS`). While the alpha
+vane and the pitot are both fused (each within the last second) the aero-error gain shares are
 ``ads_aero_error_mode``'s (the lift and drag errors learnt); after either is excluded or
 stops, ``aero_error_mode``'s (the pure VAD with what the
 ADS taught it).
@@ -47,7 +52,7 @@ from numba import njit
 
 from vairdata.constants import GAMMA_AIR, R_AIR
 from vairdata.estimation import state as st
-from vairdata.estimation.layout import ADS_F_SINCE, ADS_F_USED, U_A, U_PS, U_Q, U_R, U_RHO, U_T
+from vairdata.estimation.layout import ADS_F_SINCE, ADS_F_USED, U_A, U_PS, U_Q, U_R, U_RHO, U_T, U_TURB
 from vairdata.estimation.measurements.specific_force import tas_body
 from vairdata.estimation.update import apply_group
 
@@ -55,7 +60,7 @@ _G = GAMMA_AIR
 
 #: Columns of ``Memory.ads`` (one row per sensor).
 F_TIME, F_GP, F_GN, F_ZSUM, F_N, F_HIT, F_TB, F_HIST, F_LAG, F_LAGSET, F_USED, F_MACH = range(12)
-F_MM, F_MV, F_PM, F_PV, F_YM, F_YV, F_STUCK, F_SINCE = range(12, 20)
+F_MM, F_MV, F_PM, F_PV, F_YM, F_YV, F_STUCK, F_SINCE, F_PEND, F_HPOST = range(12, 22)
 assert (F_USED, F_SINCE) == (ADS_F_USED, ADS_F_SINCE)
 #: The four units in the order of the ADS row (io.variables.ADS_COLUMNS).
 SENSOR_BITS = (1, 2, 4, 8)
@@ -197,36 +202,48 @@ def fuse(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, wk: Any) -> None
     for s in range(4):
         ms = mem.ads[s]
         ms[F_SINCE] += dt
+        if ms[F_PEND] > 0.0:
+            ms[F_PEND] = max(0.0, ms[F_PEND] - dt)
         meas = wk.ads_row[s]
         if (mem.ads_bits[0] & SENSOR_BITS[s]) != 0 or not math.isfinite(meas):
             continue
         tas_body(x, u, wk.uvw)
-        qbar = u[U_RHO] * (wk.uvw[0] ** 2 + wk.uvw[1] ** 2 + wk.uvw[2] ** 2)
-        if qbar < cfg.ads_qbar_min:
+        V2 = wk.uvw[0] ** 2 + wk.uvw[1] ** 2 + wk.uvw[2] ** 2
+        qbar = u[U_RHO] * V2
+        if not (qbar >= cfg.ads_qbar_min) or V2 < cfg.tas_min**2:  # (NaN too)
             ms[F_LAGSET] = 0.0
             continue
         h = reading(s, x, u, cfg, wk.uvw, wk.ads_grad, wk.Hm[0])
-        if s >= 2 and cfg.ads_lag > 0.0:
-            if ms[F_LAGSET] == 0.0:  # (re)start: the lag settles over 3 time constants before fusing
-                ms[F_LAG] = h
+        lagged = s >= 2 and cfg.ads_lag > 0.0
+        if lagged:
+            # The lag's offset c = lagged - unlagged reading: c' = -c / tau - dh/dt, driven by the
+            # change of h since the last posterior (the flight's), not by the filter's corrections
+            # (an update moves the unlagged and the lagged reading alike).
+            if ms[F_LAGSET] == 0.0:  # (re)start: settle over 3 time constants before fusing
+                ms[F_LAG] = 0.0
                 ms[F_LAGSET] = 1e-9
             else:
                 a = math.exp(-dt / cfg.ads_lag)
-                ms[F_LAG] = a * ms[F_LAG] + (1.0 - a) * h
+                ms[F_LAG] = a * (ms[F_LAG] - (h - ms[F_HPOST]))
                 ms[F_LAGSET] += dt
+            ms[F_HPOST] = h
             if ms[F_LAGSET] < 3.0 * cfg.ads_lag:
                 continue
-            h = ms[F_LAG]
+            h += ms[F_LAG]
         y = meas - h
         wk.y[0] = y
         wk.rows[0] = 0
         wk.R[0, 0] = cfg.ads_sigma[s] ** 2
-        if s < 2:  # the vane rings more at low qbar (its natural frequency falls)
-            wk.R[0, 0] *= 1.0 + cfg.ads_vane_qref / qbar
+        if s < 2:  # the vane rings in turbulence, more at low qbar (its natural frequency falls)
+            ring = cfg.ads_vane_turb * u[U_TURB] / math.sqrt(max(qbar / u[U_RHO], 1.0))
+            wk.R[0, 0] = (wk.R[0, 0] + ring * ring) * (1.0 + cfg.ads_vane_qref / qbar)
         mem.innovation[6 + s] = y
         if s < 3:  # the stuck test's moving means and variances: reading, prediction, innovation
+            # (the prediction without the sensor's own error states: the vane's local angle, the
+            # pitot's total pressure less its bias; their convergence is not motion)
+            pred = wk.ads_grad[3] if s < 2 else h - x[a0 + st.A_BPT]
             a = min(1.0, dt / cfg.ads_fdi[6])
-            for c, val in ((F_MM, meas), (F_PM, h), (F_YM, y)):
+            for c, val in ((F_MM, meas), (F_PM, pred), (F_YM, y)):
                 if ms[F_USED] == 0.0:
                     ms[c] = val
                 d = val - ms[c]
@@ -234,6 +251,8 @@ def fuse(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, wk: Any) -> None
                 ms[c + 1] = (1.0 - a) * (ms[c + 1] + a * d * d)
         if apply_group(2 + s, 1, dt, x, P, cfg, mem, wk)[0]:
             ms[F_SINCE] = 0.0
+            if lagged:
+                ms[F_HPOST] = reading(s, x, u, cfg, wk.uvw, wk.ads_grad, wk.Hm[0])
         ms[F_USED] = 1.0
         ms[F_TIME] += dt
         if ms[F_TIME] < warmup:
@@ -266,3 +285,13 @@ def fuse(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, wk: Any) -> None
         ms[F_TB] = 0.0
         if stuck or _popcount(hist) >= persist_n or max(ms[F_GP], ms[F_GN]) > h_cusum:
             mem.ads_bits[0] |= SENSOR_BITS[s]
+            if s < 2:  # a vane's exclusion is provisional for ads_isolation_s
+                ms[F_PEND] = cfg.ads_isolation
+            elif s == 2:  # a pitot fault drags the airspeed and so the predicted angles: a vane
+                for v in range(2):  # excluded just before is re-admitted, its tests restarted
+                    mv = mem.ads[v]
+                    if mv[F_PEND] > 0.0:
+                        mem.ads_bits[0] &= ~SENSOR_BITS[v]
+                        mv[F_PEND] = 0.0
+                        for c in (F_GP, F_GN, F_HIST, F_STUCK):
+                            mv[c] = 0.0
