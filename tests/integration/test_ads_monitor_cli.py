@@ -105,3 +105,13 @@ def test_fuse_names_and_excludes_the_pitot_and_beats_the_pure_vad(mission: Path)
         inside = np.mean(np.abs(e_f) <= 2 * fused[f"{name}_std"].values[healthy])
         assert inside > 0.8, (name, inside, scale)
     assert "state_ads_b_alpha" in fused and "state_ads_b_alpha" not in vad
+
+
+def test_fuse_needs_the_ekf_method(mission: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "est.nc"
+    code = run(["estimate", str(mission / "flight.nc"), "--vehicle", "X15", "--method", "smoother",
+                "--out", str(out), "--air-data", "fuse"])  # fmt: skip
+    assert code == 2
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(err) == 1 and "--air-data" in err[0] and "ekf" in err[0]
+    assert not out.exists()
