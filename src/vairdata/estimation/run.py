@@ -100,6 +100,15 @@ def prior(
         P[st.AERO, st.AERO] = np.diag(np.asarray(config.sigma_aero_scale) ** 2)
     if layout.density_error:
         P[layout.i_rho, layout.i_rho] = density_sigma**2
+    if layout.ads:
+        a0 = layout.ads0
+        sd = np.zeros(st.N_ADS)
+        sd[st.A_BA] = sd[st.A_BB] = config.ads_sigma_vane_bias
+        sd[st.A_KA] = sd[st.A_KB] = config.ads_sigma_vane_scale
+        sd[st.A_BPT] = config.ads_sigma_pitot_bias_pa
+        sd[st.A_DP] = config.ads_sigma_pressure_rel
+        sd[st.A_KPS] = config.ads_sigma_position_error
+        P[a0 : a0 + st.N_ADS, a0 : a0 + st.N_ADS] = np.diag(sd**2)
     return x, P
 
 
@@ -255,7 +264,7 @@ def run_filter(
         run_log(
             c(time, dtype=float), c(U), c(v_meas, dtype=float), c(f_meas, dtype=float), x, P, dt_nominal,
             model.settings, mem, model.prog, aw, wk,
-            keep, x_out, P_out, x_pred, P_pred, F_out, nis, innov, innov_std, quality,
+            keep, x_out, P_out, x_pred, P_pred, F_out, nis, innov, innov_std, quality, _NO_ADS, _NO_ADS_Q,
         )  # fmt: skip
     log.debug("filter pass: %d samples in %.3f s", N, _time.perf_counter() - t0)
     return EkfRun(x_out, P_out, x_pred, P_pred, F_out, nis, innov, innov_std, quality)
@@ -279,6 +288,8 @@ class CompactRun:
 
 #: Zero-row buffers: :func:`~vairdata.estimation.step.run_compact` stores no per-sample extras.
 _NONE2, _NONE3, _NONE6 = np.empty((0, 2)), np.empty((0, 3)), np.empty((0, 6))
+#: No ADS readings, no ADS quality stored (the drivers' ``ads_meas``, ``ads_q``).
+_NO_ADS, _NO_ADS_Q = np.empty((0, 4)), np.empty(0, dtype=np.int64)
 
 
 class CompactFilter:
@@ -310,6 +321,6 @@ class CompactFilter:
             run_compact(
                 c(time, dtype=float), c(U), c(v_meas, dtype=float), c(f_meas, dtype=float), self.x, self.P,
                 self.dt_nominal, m.settings, self.mem, m.prog, self.aw, self.wk, self.carry,
-                self.u_prev, x_out, Pd_out, air_out, _NONE3, _NONE2, _NONE6, _NONE6,
+                self.u_prev, x_out, Pd_out, air_out, _NONE3, _NONE2, _NONE6, _NONE6, _NO_ADS, _NO_ADS_Q,
             )  # fmt: skip
         return CompactRun(np.asarray(time, dtype=float), x_out, Pd_out, air_out)
