@@ -244,12 +244,13 @@ class FitPasses:
 def filter_output(model: CompiledModel, run: RunInput, buffers: FilterOutput | None = None) -> FilterOutput:
     """The forward pass ``estimate`` writes (:class:`FilterOutput`) of a prepared run, from the
     prior; ``buffers``: a :class:`FilterOutput` of the run's shape to fill (reused)."""
-    from vairdata.estimation.run import _NO_ADS, _NO_ADS_Q, compiling, driver_array
+    from vairdata.estimation.run import compiling, driver_array
 
     N, n = run.time.shape[0], model.n
     out = buffers or FilterOutput.empty(N, n, run.ads is not None)
-    ads = _NO_ADS if run.ads is None else np.ascontiguousarray(run.ads, dtype=float)
-    ads_q = _NO_ADS_Q if out.ads_quality is None else out.ads_quality
+    # without ADS readings both are None: the drivers then do not compile the ADS units
+    ads = None if run.ads is None else np.ascontiguousarray(run.ads, dtype=float)
+    ads_q = None if ads is None else out.ads_quality
     x, P = model.prior(run.v_meas[0], run.U[0])
     mem, aw, wk = model.scratch()
     dt_nom = float(np.median(np.diff(run.time))) if N > 1 else 0.01

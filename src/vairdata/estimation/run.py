@@ -264,7 +264,7 @@ def run_filter(
         run_log(
             c(time, dtype=float), c(U), c(v_meas, dtype=float), c(f_meas, dtype=float), x, P, dt_nominal,
             model.settings, mem, model.prog, aw, wk,
-            keep, x_out, P_out, x_pred, P_pred, F_out, nis, innov, innov_std, quality, _NO_ADS, _NO_ADS_Q,
+            keep, x_out, P_out, x_pred, P_pred, F_out, nis, innov, innov_std, quality, None, None,
         )  # fmt: skip
     log.debug("filter pass: %d samples in %.3f s", N, _time.perf_counter() - t0)
     return EkfRun(x_out, P_out, x_pred, P_pred, F_out, nis, innov, innov_std, quality)
@@ -288,8 +288,6 @@ class CompactRun:
 
 #: Zero-row buffers: :func:`~vairdata.estimation.step.run_compact` stores no per-sample extras.
 _NONE2, _NONE3, _NONE6 = np.empty((0, 2)), np.empty((0, 3)), np.empty((0, 6))
-#: No ADS readings, no ADS quality stored (the drivers' ``ads_meas``, ``ads_q``).
-_NO_ADS, _NO_ADS_Q = np.empty((0, 4)), np.empty(0, dtype=np.int64)
 
 
 class CompactFilter:
@@ -321,6 +319,6 @@ class CompactFilter:
             run_compact(
                 c(time, dtype=float), c(U), c(v_meas, dtype=float), c(f_meas, dtype=float), self.x, self.P,
                 self.dt_nominal, m.settings, self.mem, m.prog, self.aw, self.wk, self.carry,
-                self.u_prev, x_out, Pd_out, air_out, _NONE3, _NONE2, _NONE6, _NONE6, _NO_ADS, _NO_ADS_Q,
+                self.u_prev, x_out, Pd_out, air_out, _NONE3, _NONE2, _NONE6, _NONE6, None, None,
             )  # fmt: skip
         return CompactRun(np.asarray(time, dtype=float), x_out, Pd_out, air_out)

@@ -46,9 +46,13 @@ _int64: Any = np.int64
 
 @njit(cache=True)
 def update(dt: float, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any, mem: Any, prog: Any,
-           aw: Any, wk: Any) -> int:  # fmt: skip
+           aw: Any, wk: Any, ads: Any) -> int:  # fmt: skip
     """Update with the INS velocity and the specific force at one sample (then the ADS units with
-    the readings in ``wk.ads_row``, where ``cfg.n_ads``); returns quality bits."""
+    the readings in ``wk.ads_row``, where ``cfg.n_ads``); returns quality bits.
+
+    ``ads``: ``None`` without an air-data system (numba then prunes the ADS branch at compile
+    time: a run without one does not compile the ADS units), else the run's readings.
+    """
     n = x.shape[0]
     bits = 0
     for i in range(mem.nis.shape[0]):
@@ -72,9 +76,10 @@ def update(dt: float, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any
     if m > 0:
         applied, b = apply_group(_int64(1), m, dt, x, P, cfg, mem, wk)
         bits |= b
-    if cfg.n_ads:  # the ADS units (before the force is moved to the posterior: their update too)
-        air_data_sensors.fuse(dt, u, x, P, cfg, mem, wk)
-        applied = applied or (m > 0 and mem.status[M_CACHE] != 0)
+    if ads is not None:  # the ADS units (before the force is moved to the posterior: their update too)
+        if cfg.n_ads:
+            air_data_sensors.fuse(dt, u, x, P, cfg, mem, wk)
+            applied = applied or (m > 0 and mem.status[M_CACHE] != 0)
     if applied:  # first-order force at the posterior, reused by the next prediction
         for i in range(3):
             acc = 0.0
@@ -91,15 +96,16 @@ def update(dt: float, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any
 
 @njit(cache=True)
 def step(first: bool, dt: float, u_prev: Any, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any,
-         mem: Any, prog: Any, aw: Any, wk: Any) -> int:  # fmt: skip
-    """One sample: predict over ``dt`` from ``u_prev`` (unless ``first``), then update."""
+         mem: Any, prog: Any, aw: Any, wk: Any, ads: Any) -> int:  # fmt: skip
+    """One sample: predict over ``dt`` from ``u_prev`` (unless ``first``), then update (``ads``:
+    as :func:`update`'s)."""
     if first:
         mem.F[:, :] = 0.0
         for i in range(x.shape[0]):
             mem.F[i, i] = 1.0
     else:
         predict(dt, u_prev, x, P, cfg, mem, prog, aw, wk)
-    return update(dt, u, v_meas, f_meas, x, P, cfg, mem, prog, aw, wk)
+    return update(dt, u, v_meas, f_meas, x, P, cfg, mem, prog, aw, wk, ads)
 
 
 @njit(cache=True)
@@ -110,13 +116,13 @@ def run_log(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nomi
     """The forward pass over a log (x, P: the prior on entry, the last posterior on exit).
 
     ``keep``: also store the predictions and transitions (the smoother's). ``ads_meas`` (N, 4):
-    the ADS readings per sample (zero rows: none); ``ads_q`` (N,): the ADS sensors excluded
-    after each sample (zero rows: not stored). ``nis`` and the innovations store as many
-    columns as they have (2 and 6 without the ADS, 6 and 10 with it).
+    the ADS readings per sample, and ``ads_q`` (N,): the ADS sensors excluded after each
+    sample; both ``None`` without an air-data system (the ADS units are then not compiled).
+    ``nis`` and the innovations store as many columns as they have (2 and 6 without the ADS,
+    6 and 10 with it).
     """
-    N_ads = ads_meas.shape[0]
     for k in range(time.shape[0]):
-        if N_ads:
+        if ads_meas is not None:
             for i in range(4):
                 wk.ads_row[i] = ads_meas[k, i]
         dt = dt_nominal if k == 0 else time[k] - time[k - 1]
@@ -133,7 +139,7 @@ def run_log(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nomi
                 for j in range(n):
                     P_pred[k, i, j] = P[i, j]
                     F_out[k, i, j] = mem.F[i, j]
-        quality[k] = update(dt, U[k], v_meas[k], f_meas[k], x, P, cfg, mem, prog, aw, wk)
+        quality[k] = update(dt, U[k], v_meas[k], f_meas[k], x, P, cfg, mem, prog, aw, wk, ads_meas)
         for i in range(n):
             x_out[k, i] = x[i]
             for j in range(n):
@@ -143,7 +149,7 @@ def run_log(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nomi
         for i in range(innov.shape[1]):
             innov[k, i] = mem.innovation[i]
             innov_std[k, i] = mem.innovation_std[i]
-        if ads_q.shape[0] == time.shape[0]:
+        if ads_q is not None:
             ads_q[k] = mem.ads_bits[0]
 
 
@@ -164,9 +170,8 @@ def run_compact(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_
     """
     N, n = time.shape[0], x.shape[0]
     extras = nis.shape[0] == N
-    N_ads = ads_meas.shape[0]
     for k in range(N):
-        if N_ads:
+        if ads_meas is not None:
             for i in range(4):
                 wk.ads_row[i] = ads_meas[k, i]
         # one call of step with a run-time ``first``: a literal True or False would compile
@@ -178,7 +183,7 @@ def run_compact(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_
         else:
             dt, up = dt_nominal, u_prev
         first = k == 0 and carry[0] == 0.0
-        q = step(first, dt, up, U[k], v_meas[k], f_meas[k], x, P, cfg, mem, prog, aw, wk)
+        q = step(first, dt, up, U[k], v_meas[k], f_meas[k], x, P, cfg, mem, prog, aw, wk, ads_meas)
         for i in range(n):
             x_out[k, i] = x[i]
             Pd_out[k, i] = P[i, i]
@@ -191,7 +196,7 @@ def run_compact(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_
             for i in range(innov.shape[1]):
                 innov[k, i] = mem.innovation[i]
                 innov_std[k, i] = mem.innovation_std[i]
-        if ads_q.shape[0] == N:
+        if ads_q is not None:
             ads_q[k] = mem.ads_bits[0]
     if N > 0:
         carry[0] = 1.0

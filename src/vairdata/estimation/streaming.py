@@ -309,7 +309,7 @@ def stream_step(
     dt = dt0 if first else work[I_TIME] - t_prev[0]
     t_prev[0] = work[I_TIME]
     q = filter_step(first, dt, u_prev, u, work[I_VN : I_VN + 3], work[I_FX : I_FX + 3], x, P, cfg, mem,
-                    prog, aw, wk)  # fmt: skip
+                    prog, aw, wk, None)  # fmt: skip
     q |= bits
     state_air_data(x, P, u, q, out, wk)
     return q
