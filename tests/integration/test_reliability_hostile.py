@@ -38,14 +38,21 @@ SRC = str(Path(vairdata.__file__).resolve().parents[1])
 # Runs the command line, optionally slowed at a known point so that a signal lands there:
 # VD_PHASE=compute sleeps at the start of the estimation (or simulation), VD_PHASE=write
 # inside xarray's to_netcdf (preparing the first variable of the VD_WRITE_NUMBER-th file).
+# The nap lasts until the test has sent its signal (it touches MARKER.sent), at most
+# VD_SLEEP s: a fixed 2 s nap could end before a loaded machine scheduled the test again.
 HOOK = r"""
 import os, sys, time
 marker, phase = os.environ.get("VD_MARKER"), os.environ.get("VD_PHASE", "")
-nap = float(os.environ.get("VD_SLEEP", "2"))
+longest = float(os.environ.get("VD_SLEEP", "30"))
 
 def mark():
     with open(marker, "w"):
         pass
+
+def nap():
+    end = time.monotonic() + longest
+    while time.monotonic() < end and not os.path.exists(marker + ".sent"):
+        time.sleep(0.01)
 
 if phase == "write":
     from xarray.backends.netCDF4_ import NetCDF4DataStore
@@ -58,7 +65,7 @@ if phase == "write":
             seen.add(id(self))
             if len(seen) == want:
                 mark()
-                time.sleep(nap)
+                nap()
         return original(self, *args, **kwargs)
 
     NetCDF4DataStore.prepare_variable = slow
@@ -69,7 +76,7 @@ elif phase == "compute":
     def slowed(original):
         def run(*args, **kwargs):
             mark()
-            time.sleep(nap)
+            nap()
             return original(*args, **kwargs)
         return run
 
@@ -238,6 +245,7 @@ def test_billion_laughs_refused_under_1_s_and_100_mb(tmp_path: Path) -> None:
 def running(args: list[str], tmp_path: Path, phase: str, **extra: str) -> Iterator[subprocess.Popen[str]]:
     marker = tmp_path / "marker"
     marker.unlink(missing_ok=True)
+    Path(f"{marker}.sent").unlink(missing_ok=True)
     env = _env(VD_MARKER=str(marker), VD_PHASE=phase, **extra)
     p = subprocess.Popen([sys.executable, "-c", HOOK, *args], env=env, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)  # fmt: skip
@@ -247,6 +255,7 @@ def running(args: list[str], tmp_path: Path, phase: str, **extra: str) -> Iterat
             assert p.poll() is None, p.communicate()
             assert time.monotonic() < deadline, "the command never reached the point to interrupt"
             time.sleep(0.02)
+        p.marker = marker  # type: ignore[attr-defined]  # interrupt() ends the nap
         yield p
     finally:
         if p.poll() is None:
@@ -257,6 +266,7 @@ def running(args: list[str], tmp_path: Path, phase: str, **extra: str) -> Iterat
 def interrupt(p: subprocess.Popen[str], signum: int) -> tuple[int, str, float]:
     start = time.monotonic()
     p.send_signal(signum)
+    Path(f"{p.marker}.sent").touch()  # type: ignore[attr-defined]  # the hook's nap ends
     try:
         _, err = p.communicate(timeout=30)
     except subprocess.TimeoutExpired:
@@ -287,7 +297,7 @@ def test_signal_to_estimate_leaves_nothing_and_keeps_the_old_output(
     assert code == 1, err
     assert "Traceback" not in err
     assert ("terminated" if name == "SIGTERM" else "aborted") in err, err
-    assert seconds < 10.0, f"took {seconds:.1f} s to stop"  # the held write is a 2 s nap
+    assert seconds < 10.0, f"took {seconds:.1f} s to stop"  # the held write's nap ends at the signal
     assert leftovers(tmp_path) == []
     assert digest(out) == before
 
