@@ -190,7 +190,7 @@ class FilterConfig:
         ``basic_guard_s = 0`` turns it off.
     density_error, density_sigma, density_scale_m
         Carry a relative density error ``e_rho`` (``qbar = rho/2 (1 + e_rho) TAS^2`` in the
-        force model; state after the aero-error states): Gauss-Markov in altitude with the
+        force model; the last state): Gauss-Markov in altitude with the
         vertical scale ``density_scale_m`` (the density waves of the middle atmosphere have
         vertical wavelengths of 5-25 km) and the 1-sigma ``density_sigma`` within the
         forecast (default 0.005: a forecast's density is ``p / R T``, 1 K in 200-290 K is
