@@ -241,14 +241,21 @@ def test_billion_laughs_refused_under_1_s_and_100_mb(tmp_path: Path) -> None:
 
 
 # ------------------------------------------------------------------ signals
+def _default_signals() -> None:
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, signal.SIG_DFL)
+
+
 @contextmanager
 def running(args: list[str], tmp_path: Path, phase: str, **extra: str) -> Iterator[subprocess.Popen[str]]:
     marker = tmp_path / "marker"
     marker.unlink(missing_ok=True)
     Path(f"{marker}.sent").unlink(missing_ok=True)
     env = _env(VD_MARKER=str(marker), VD_PHASE=phase, **extra)
+    # The signals' default dispositions in the child: a runner that ignores SIGINT (a shell's
+    # background job without job control) passes SIG_IGN down, and Python keeps it ignored.
     p = subprocess.Popen([sys.executable, "-c", HOOK, *args], env=env, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)  # fmt: skip
+                         stderr=subprocess.PIPE, text=True, preexec_fn=_default_signals)  # fmt: skip
     try:
         deadline = time.monotonic() + 120
         while not marker.exists():
