@@ -7,18 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vairdata.cli.main import main
+from cli_run import run
 from vairdata.io.netcdf import open_time_series, write_netcdf_atomic
 from vairdata.simulation.scenario import load_scenario
 from vairdata.simulation.simulate import simulate, write_result
-
-
-def run(args: list[str]) -> int:
-    try:
-        main(args)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    return 0
 
 
 @pytest.fixture(scope="module")

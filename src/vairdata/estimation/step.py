@@ -108,6 +108,23 @@ def step(first: bool, dt: float, u_prev: Any, u: Any, v_meas: Any, f_meas: Any, 
     return update(dt, u, v_meas, f_meas, x, P, cfg, mem, prog, aw, wk, ads)
 
 
+@njit(cache=True, inline="always")
+def _load_ads(ads_meas: Any, k: int, wk: Any) -> None:
+    """Sample ``k``'s ADS readings into ``wk.ads_row`` (where :func:`update` reads them)."""
+    for i in range(4):
+        wk.ads_row[i] = ads_meas[k, i]
+
+
+@njit(cache=True, inline="always")
+def _store_diagnostics(k: int, mem: Any, nis: Any, innov: Any, innov_std: Any) -> None:
+    """Sample ``k``'s NIS and innovations with their 1-sigma, as many columns as the buffers have."""
+    for i in range(nis.shape[1]):
+        nis[k, i] = mem.nis[i]
+    for i in range(innov.shape[1]):
+        innov[k, i] = mem.innovation[i]
+        innov_std[k, i] = mem.innovation_std[i]
+
+
 @njit(cache=True)
 def run_log(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nominal: float, cfg: Any,
             mem: Any, prog: Any, aw: Any, wk: Any, keep: bool, x_out: Any, P_out: Any, x_pred: Any,
@@ -123,8 +140,7 @@ def run_log(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nomi
     """
     for k in range(time.shape[0]):
         if ads_meas is not None:
-            for i in range(4):
-                wk.ads_row[i] = ads_meas[k, i]
+            _load_ads(ads_meas, k, wk)
         dt = dt_nominal if k == 0 else time[k] - time[k - 1]
         if k > 0:
             predict(dt, U[k - 1], x, P, cfg, mem, prog, aw, wk)
@@ -144,11 +160,7 @@ def run_log(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nomi
             x_out[k, i] = x[i]
             for j in range(n):
                 P_out[k, i, j] = P[i, j]
-        for i in range(nis.shape[1]):
-            nis[k, i] = mem.nis[i]
-        for i in range(innov.shape[1]):
-            innov[k, i] = mem.innovation[i]
-            innov_std[k, i] = mem.innovation_std[i]
+        _store_diagnostics(k, mem, nis, innov, innov_std)
         if ads_q is not None:
             ads_q[k] = mem.ads_bits[0]
 
@@ -172,8 +184,7 @@ def run_compact(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_
     extras = nis.shape[0] == N
     for k in range(N):
         if ads_meas is not None:
-            for i in range(4):
-                wk.ads_row[i] = ads_meas[k, i]
+            _load_ads(ads_meas, k, wk)
         # one call of step with a run-time ``first``: a literal True or False would compile
         # step once for each
         if k > 0:
@@ -191,11 +202,7 @@ def run_compact(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_
         if extras:
             for i in range(3):
                 tas_out[k, i] = wk.tas_vec[i]
-            for i in range(nis.shape[1]):
-                nis[k, i] = mem.nis[i]
-            for i in range(innov.shape[1]):
-                innov[k, i] = mem.innovation[i]
-                innov_std[k, i] = mem.innovation_std[i]
+            _store_diagnostics(k, mem, nis, innov, innov_std)
         if ads_q is not None:
             ads_q[k] = mem.ads_bits[0]
     if N > 0:
