@@ -24,6 +24,11 @@ Control laws (all angles in rad):
   dive, where the Euler roll angle is degenerate);
 - yaw: ``dr = K_r r - K_beta beta`` (yaw damper, optional sideslip feedback).
 
+A phase's alpha command is its ``alpha_deg`` (a constant or a schedule in the phase's
+time) or, if the phase gives ``alpha_vs_mach``, a schedule in the flown Mach (the
+Orbiter's entry: alpha against relative velocity); bank reversals are phases that end at
+a Mach (``until_mach_below``) and bank the other way.
+
 Commands are rate-limited (``alpha_rate_limit_deg_s``, ``bank_rate_limit_deg_s``); the
 alpha command is cut to keep the normal load factor below ``max_load_factor``; the
 proportional gains are multiplied by ``clip(schedule_qbar_pa / qbar, f, 5)`` (``f`` =
@@ -116,6 +121,11 @@ def schedule_value(value: float | list[list[float]], t_phase: float) -> float:
     ts = [p[0] for p in value]
     vs = [p[1] for p in value]
     return float(np.interp(t_phase, ts, vs))
+
+
+def mach_schedule_value(table: list[list[float]], mach: float) -> float:
+    """Evaluate a ``[[Mach, value], ...]`` schedule at ``mach`` (linear; end values hold)."""
+    return float(np.interp(mach, [p[0] for p in table], [p[1] for p in table]))
 
 
 @dataclass
@@ -222,7 +232,11 @@ class Guidance:
         t_phase = s.t - self.phase_start
         cfg = self.config
 
-        target_alpha = math.radians(schedule_value(ph["alpha_deg"], t_phase))
+        by_mach = ph.get("alpha_vs_mach")
+        if by_mach:  # the Orbiter's way: alpha scheduled against the flown Mach
+            target_alpha = math.radians(mach_schedule_value(by_mach, s.mach))
+        else:
+            target_alpha = math.radians(schedule_value(ph["alpha_deg"], t_phase))
         target_bank = math.radians(schedule_value(ph["bank_deg"], t_phase))
         if self.alpha_cmd is None:
             self.alpha_cmd = target_alpha

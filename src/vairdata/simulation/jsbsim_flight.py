@@ -137,12 +137,20 @@ def truth_aircraft_xml(
     mass_scale: float,
     folder: Path | None = None,
     drop_systems: tuple[int, ...] = (),
+    pitch_moment_offset: float | list[list[float]] = 0.0,
 ) -> str:
     """The truth aircraft's XML: FCS removed, aerodynamics and mass scaled.
 
     Also removed: the ``<system>`` elements of index ``drop_systems`` (a flight control
     written as systems) and the ``<output>`` and ``<input>`` directives (files, sockets). An
     ``<aerodynamics file=...>`` (looked up in ``folder``) is written inline first.
+
+    ``pitch_moment_offset`` (``vehicle.pitch_moment_offset``): a pitching-moment
+    coefficient, a constant or ``[[Mach, dCm], ...]`` (linear in ``velocities/mach``, end
+    values held), added to the PITCH axis as ``qbar S cbar dCm``: a pure moment about the
+    aerodynamic reference point, standing in for a trim device the model lacks (a body
+    flap, the CG's placement). The forces, i.e. what the accelerometers measure and the
+    estimator's ADB models, are unchanged. 0 leaves the XML as it was.
     """
     root = ET.fromstring(source_xml)
     systems = root.findall("system")
@@ -176,11 +184,43 @@ def truth_aircraft_xml(
                         function.remove(child)
                         product.append(child)
                     function.append(product)
+    if aero is not None and _has_offset(pitch_moment_offset):
+        _add_pitch_moment(aero, pitch_moment_offset)
     if mass_scale != 1.0:
         empty = root.find("mass_balance/emptywt")
         if empty is not None and empty.text:
             empty.text = repr(float(empty.text) * mass_scale)
     return ET.tostring(root, encoding="unicode")
+
+
+#: Name of the function :func:`truth_aircraft_xml` adds for ``vehicle.pitch_moment_offset``.
+PITCH_OFFSET_FUNCTION = "aero/coefficient/vairdata-pitch-moment-offset"
+
+
+def _has_offset(offset: float | list[list[float]]) -> bool:
+    if isinstance(offset, list):
+        return any(v != 0.0 for _m, v in offset)
+    return float(offset) != 0.0
+
+
+def _add_pitch_moment(aero: ET.Element, offset: float | list[list[float]]) -> None:
+    """Append ``qbar S cbar dCm(Mach)`` to the PITCH axis (created if absent)."""
+    axis = next((a for a in aero.findall("axis") if a.get("name", "").upper() == "PITCH"), None)
+    if axis is None:
+        axis = ET.SubElement(aero, "axis", {"name": "PITCH"})
+    function = ET.SubElement(axis, "function", {"name": PITCH_OFFSET_FUNCTION})
+    ET.SubElement(function, "description").text = "vairdata: trim moment (vehicle.pitch_moment_offset)"
+    product = ET.SubElement(function, "product")
+    for prop in ("aero/qbar-psf", "metrics/Sw-sqft", "metrics/cbarw-ft"):
+        ET.SubElement(product, "property").text = prop
+    if isinstance(offset, list) and len(offset) > 1:
+        table = ET.SubElement(product, "table")
+        ET.SubElement(table, "independentVar").text = "velocities/mach"
+        rows = "\n".join(f"{m!r} {v!r}" for m, v in offset)
+        ET.SubElement(table, "tableData").text = f"\n{rows}\n"
+    else:
+        value = offset[0][1] if isinstance(offset, list) else float(offset)
+        ET.SubElement(product, "value").text = repr(float(value))
 
 
 #: Surfaces whose rad, deg and mag forms JSBSim's FGFCS keeps consistent by itself
@@ -502,6 +542,14 @@ def _ned_from_body(
     )
 
 
+def _scenario_get(scenario: Any, key: str, default: Any) -> Any:
+    """``scenario[key]``, or ``default`` for a scenario-like mapping without the key."""
+    try:
+        return scenario[key]
+    except (KeyError, TypeError):
+        return default
+
+
 def _make_fdm(scenario: Any, rate_hz: float, model: AircraftModel) -> Any:
     import jsbsim
 
@@ -514,6 +562,7 @@ def _make_fdm(scenario: Any, rate_hz: float, model: AircraftModel) -> Any:
         scenario["vehicle.mass_scale"],
         model.folder,
         model.fcs_systems,
+        _scenario_get(scenario, "vehicle.pitch_moment_offset", 0.0),
     )
     tmp = Path(tempfile.mkdtemp(prefix="vairdata-aircraft-"))
     try:

@@ -86,6 +86,45 @@ def _jsbsim_aircraft(v: Any) -> str | None:
     return None
 
 
+def _mach_table(lo: float, hi: float) -> Check:
+    """A ``[[Mach, value], ...]`` table: Mach finite, >= 0 and increasing, values in [lo, hi]."""
+
+    def check(v: Any) -> str | None:
+        if not isinstance(v, list):
+            return f"must be a list of [Mach, value] pairs, got {v!r}"
+        if not v:
+            return None
+        last = -math.inf
+        for pair in v:
+            if (
+                not isinstance(pair, list)
+                or len(pair) != 2
+                or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in pair)
+            ):
+                return f"each breakpoint must be [Mach, value], got {pair!r}"
+            mach, value = float(pair[0]), float(pair[1])
+            if not (math.isfinite(mach) and mach >= 0.0 and mach > last):
+                return "breakpoint Mach numbers must be finite, >= 0 and increasing"
+            if not (math.isfinite(value) and lo <= value <= hi):
+                return f"breakpoint values must be within [{lo:g}, {hi:g}], got {value:g}"
+            last = mach
+        return None
+
+    return check
+
+
+def _number_or_mach_table(lo: float, hi: float) -> Check:
+    """A constant in [lo, hi] or a non-empty ``[[Mach, value], ...]`` table (see :func:`_mach_table`)."""
+    within, table = _within(lo, hi), _mach_table(lo, hi)
+
+    def check(v: Any) -> str | None:
+        if isinstance(v, list):
+            return "must not be an empty list" if not v else table(v)
+        return within(v)
+
+    return check
+
+
 def _utc_time(v: Any) -> str | None:
     try:
         parse_utc(v)
@@ -133,6 +172,11 @@ PHASE_SCHEMA: dict[str, Param | Schedule] = {
     "until_mach_below": Param(0.0, F, _ge(0.0), "phase ends when Mach <= this"),
     "until_alt_below_m": Param(-math.inf, F, _any, "phase ends below this altitude (m)"),
     "until_flight_path_above_deg": Param(math.inf, F, _within(-90.0, 90.0), "phase ends above this gamma"),
+    "alpha_vs_mach": Param(
+        [], list, _mach_table(-10.0, 25.0),
+        "[[Mach, alpha_deg], ...]: if given, the alpha command follows the flown Mach (linear, end values "
+        "hold) instead of alpha_deg",
+    ),
 }
 
 SCHEMA: dict[str, Any] = {
@@ -142,6 +186,11 @@ SCHEMA: dict[str, Any] = {
     "vehicle": {
         "name": Param("X15", str, _jsbsim_aircraft, "bundled JSBSim aircraft standing in for the vehicle"),
         "mass_scale": Param(1.0, F, _within(0.5, 2.0), "true mass = scale x the model's empty mass"),
+        "pitch_moment_offset": Param(
+            0.0, (int, float, list), _number_or_mach_table(-1.0, 1.0),
+            "pitching-moment coefficient (on qbar S cbar) added to the truth aircraft, a constant or "
+            "[[Mach, dCm], ...]: a pure moment (trim device), no force",
+        ),
         "aero_scale": {
             "lift": Param(1.0, F, _within(0.0, 5.0), "scale of every lift term of the truth aircraft"),
             "drag": Param(1.0, F, _within(0.0, 5.0)),
@@ -166,7 +215,7 @@ SCHEMA: dict[str, Any] = {
     "stop": {
         "max_time_s": Param(70.0, F, _within(1.0, 1000.0)),
         "min_alt_m": Param(5000.0, F, _within(0.0, 30000.0)),
-        "min_mach": Param(0.0, F, _within(0.0, 1.0), "stop (parachute) below this Mach in the last phase"),
+        "min_mach": Param(0.0, F, _within(0.0, 10.0), "stop (parachute) below this Mach in the last phase"),
     },
     "simulation": {
         "rate_hz": Param(100.0, F, _within(10.0, 1000.0), "JSBSim step and log rate"),
@@ -476,10 +525,14 @@ def _check_value(spec: Param, value: Any, source: str, key: str) -> Any:
     problem = spec.check(value)
     if problem:
         raise InputError(problem, source, key)
+    if isinstance(value, list):  # a [[Mach, value], ...] table, checked: as floats
+        value = [[float(x) for x in pair] for pair in value]
     return value
 
 
 def _kind_name(kinds: tuple[type, ...]) -> str:
+    if list in kinds:
+        return "number or a list of [Mach, value] pairs" if float in kinds else "list of [Mach, value] pairs"
     if float in kinds and str in kinds:
         return "number or string"
     if float in kinds:
