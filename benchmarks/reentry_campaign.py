@@ -13,8 +13,12 @@ removes). Results are cached per seed in ``--out`` (a campaign resumes).
 Usage::
 
     python benchmarks/reentry_campaign.py --seeds 101-150 --out /tmp/reentry_campaign [--workers 2]
+    python benchmarks/reentry_campaign.py --scenario shuttle-entry --seeds 201-212 --out /tmp/shuttle_campaign
 
 Seeds 1-3 are the ones the reentry's filter settings were looked at on; report on others.
+``--scenario`` flies another reentry mission (``shuttle-entry``: JSBSim's Shuttle from 65 km,
+Mach 8.8 to Mach 2; seed 1 is the one it was set up on); the estimators then take the
+scenario's vehicle (``--vehicle`` to override).
 Prints the campaign table (pooled over runs) and the share of runs meeting each criterion.
 """
 
@@ -33,6 +37,13 @@ VARS = (("alpha", float(np.degrees(1.0))), ("beta", float(np.degrees(1.0))), ("m
 METHODS = ("ekf", "basic")
 T_START_S = 15.0
 """Samples before this time (s from the first) are left out, as in the DTFT campaigns."""
+MACH_BANDS = (
+    ("Mach >= 6", 6.0, np.inf),
+    ("Mach 4-6", 4.0, 6.0),
+    ("Mach 2-4", 2.0, 4.0),
+    ("Mach < 2", -np.inf, 2.0),
+)
+"""Mach bands of the second table (the runs' records carry them since ``--scenario``)."""
 BIN_M = 2000.0
 """Altitude bins of the figure, m."""
 
@@ -45,28 +56,31 @@ def parse_seeds(text: str) -> list[int]:
     return out
 
 
-def one_run(seed: int) -> dict[str, Any]:
+def one_run(seed: int, scenario: str = "x15-reentry", vehicle_name: str | None = None) -> dict[str, Any]:
     """Simulate and estimate one seed; per method and band the error statistics."""
     from vairdata.aero import load_vehicle
     from vairdata.atmosphere.forecast_field import GridForecastField
     from vairdata.atmosphere.upper import SpaceWeather, UpperAtmosphereField
     from vairdata.estimation import FilterConfig
     from vairdata.estimation.api import estimate
+    from vairdata.simulation.scenario import load_scenario
     from vairdata.simulation.simulate import simulate
 
     t0 = time.perf_counter()
-    run = simulate("x15-reentry", seed)
+    sc = load_scenario(scenario)
+    run = simulate(sc, seed)
     ua = run.scenario["weather.upper_atmosphere"]
     field = UpperAtmosphereField(
         GridForecastField.from_grid(run.forecast_grid),
         SpaceWeather(f107=ua["f107"], f107a=ua["f107a"], ap=ua["ap"]),
     )
-    vehicle = load_vehicle("X15")
+    vehicle = load_vehicle(vehicle_name or sc["vehicle.name"])
     tr = run.truth
     t = np.asarray(tr["time"].values, dtype=float)
     alt = np.asarray(tr["alt"].values, dtype=float)
     late = t - t[0] >= T_START_S
-    out: dict[str, Any] = {"seed": seed, "bands": {}}
+    out: dict[str, Any] = {"seed": seed, "scenario": scenario, "bands": {}}
+    mach = np.asarray(tr["mach"].values, dtype=float)
     ests = {
         "ekf": estimate(run.flight, field, vehicle, "ekf", FilterConfig(density_error=True)),
         "basic": estimate(run.flight, field, vehicle, "basic", FilterConfig()),
@@ -74,6 +88,8 @@ def one_run(seed: int) -> dict[str, Any]:
     for band, lo, hi in BANDS:
         m = late & (alt >= lo) & (alt < hi)
         stats: dict[str, Any] = {"n": int(m.sum())}
+        if m.any():
+            stats["mach_range"] = [float(mach[m].min()), float(mach[m].max())]
         for method, est in ests.items():
             for var, scale in VARS:
                 err = (est[var].values[m] - tr[var].values[m]) * scale
@@ -98,6 +114,19 @@ def one_run(seed: int) -> dict[str, Any]:
                 row[f"{method}.{var}"] = [float(np.sum(err**2)), float(np.sum(sig**2))]
         bins[str(int(b))] = row
     out["bins"] = bins
+    # per Mach band (the same statistics as the altitude bands)
+    mach_bands: dict[str, Any] = {}
+    for band, lo, hi in MACH_BANDS:
+        m = late & (mach >= lo) & (mach < hi)
+        row = {"n": int(m.sum())}
+        for method, est in ests.items():
+            for var, scale in VARS:
+                err = (est[var].values[m] - tr[var].values[m]) * scale
+                sig = est[f"{var}_std"].values[m] * scale
+                row[f"{method}.{var}"] = {"sse": float(np.sum(err**2)), "sss": float(np.sum(sig**2)),
+                                          "in2": int(np.sum(np.abs(err) <= 2.0 * sig))}  # fmt: skip
+        mach_bands[band] = row
+    out["mach_bands"] = mach_bands
     out["seconds"] = time.perf_counter() - t0
     return out
 
@@ -133,10 +162,31 @@ def report(results: list[dict[str, Any]]) -> None:
             share[f"{var} ratio >= 0.3"] = float(np.mean([b[e]["sse"] >= 0.09 * b[e]["sss"] for b in rows]))
             share[f"{var} <= basic"] = float(np.mean([b[e]["sse"] <= b[b_]["sse"] for b in rows]))
         print(f"  {band}: " + "; ".join(f"{k} {100 * v:.0f} %" for k, v in share.items()))
+    with_mach = [r for r in results if "mach_bands" in r]
+    if with_mach:
+        print("\nPer Mach band (pooled): alpha, beta deg, TAS m/s; RMS error / ratio / in 2 sigma")
+        print("| Mach band | estimator | alpha | beta | Mach | TAS |")
+        print("|---|---|---|---|---|---|")
+        for band, _lo, _hi in MACH_BANDS:
+            n = sum(r["mach_bands"][band]["n"] for r in with_mach)
+            if not n:
+                continue
+            for method in METHODS:
+                cells = []
+                for var, _ in VARS:
+                    key = f"{method}.{var}"
+                    tot = {
+                        k: sum(r["mach_bands"][band][key][k] for r in with_mach)
+                        for k in ("sse", "sss", "in2")
+                    }
+                    rms, sig = _rms(tot, n), _rms(tot, n, "sss")
+                    fmt = ".4f" if var == "mach" else (".2f" if var == "tas" else ".3f")
+                    cells.append(f"{rms:{fmt}} / {rms / sig:.2f} / {100 * tot['in2'] / n:.1f} %")
+                print(f"| {band} | {method} | " + " | ".join(cells) + " |")
     print(f"\nmean time per run {np.mean([r['seconds'] for r in results]):.1f} s")
 
 
-def figure(results: list[dict[str, Any]], path: Path) -> None:
+def figure(results: list[dict[str, Any]], path: Path, title: str = "x15-reentry") -> None:
     """RMS error and RMS 1-sigma against altitude (pooled over the runs), EKF and basic VAD."""
     import matplotlib
 
@@ -165,7 +215,7 @@ def figure(results: list[dict[str, Any]], path: Path) -> None:
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("altitude (km)")
     axes[0].legend(fontsize="small")
-    fig.suptitle(f"x15-reentry, {len(results)} runs: error and bound against altitude")
+    fig.suptitle(f"{title}, {len(results)} runs: error and bound against altitude")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -177,13 +227,21 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("/tmp/reentry_campaign"))
     ap.add_argument("--workers", type=int, default=1, help="dask.distributed local workers (1: in process)")
     ap.add_argument("--figure", type=Path, default=None, help="PNG of error and bound against altitude")
+    ap.add_argument("--scenario", default="x15-reentry", help="reentry scenario (built-in name or TOML)")
+    ap.add_argument("--vehicle", default=None, help="estimator's vehicle (default: the scenario's)")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     seeds = parse_seeds(args.seeds)
-    todo = [s for s in seeds if not (args.out / f"seed_{s}.json").exists()]
+    # x15-reentry keeps its file names (existing caches); another scenario's carry its name
+    prefix = "" if args.scenario == "x15-reentry" else f"{Path(args.scenario).stem}_"
+
+    def cached(seed: int) -> Path:
+        return args.out / f"{prefix}seed_{seed}.json"
+
+    todo = [s for s in seeds if not cached(s).exists()]
 
     def keep(res: dict[str, Any]) -> None:
-        path = args.out / f"seed_{res['seed']}.json"
+        path = cached(res["seed"])
         tmp = path.with_suffix(".tmp")
         tmp.write_text(json.dumps(res))
         tmp.replace(path)
@@ -194,15 +252,16 @@ def main() -> None:
 
         with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True) as cluster, \
                 Client(cluster) as client:  # fmt: skip
-            for fut in as_completed(client.map(one_run, todo)):
+            futures = client.map(one_run, todo, scenario=args.scenario, vehicle_name=args.vehicle)
+            for fut in as_completed(futures):
                 keep(fut.result())
     else:
         for s in todo:
-            keep(one_run(s))
-    results = [json.loads((args.out / f"seed_{s}.json").read_text()) for s in seeds]
+            keep(one_run(s, args.scenario, args.vehicle))
+    results = [json.loads(cached(s).read_text()) for s in seeds]
     report(results)
     if args.figure is not None:
-        figure(results, args.figure)
+        figure(results, args.figure, Path(args.scenario).stem)
 
 
 if __name__ == "__main__":
