@@ -71,6 +71,35 @@ def test_specific_force_is_the_shuttle_tables_force(run: SimulationResult) -> No
     assert np.sqrt(np.mean((logged - truth) ** 2)) < 0.1
 
 
+def test_the_motion_is_the_specific_force_plus_gravity_and_earth_rates(run: SimulationResult) -> None:
+    """JSBSim's velocity obeys the filter's velocity dynamics with the specific force written:
+    ``dV_NED/dt = C_nb f + (0, 0, g_WGS84) - (2 w_ie + w_en) x V`` (at 2600 m/s the Earth-rate
+    and transport-rate terms are about 1.3 m/s^2)."""
+    from vairdata.atmosphere.gravity import normal_gravity
+    from vairdata.estimation.inputs import coriolis_rate
+    from vairdata.frames import C_ned_from_body
+
+    tr = run.truth
+    dt = 1.0 / run.scenario["simulation.rate_hz"]
+    v = np.stack([tr[k].values for k in ("v_n", "v_e", "v_d")], axis=1)
+    f = np.stack([tr[k].values for k in ("f_x", "f_y", "f_z")], axis=1)
+    lat, alt = np.radians(tr["lat"].values), tr["alt"].values
+    c_nb = np.array(
+        [
+            C_ned_from_body(*e)
+            for e in zip(tr["roll"].values, tr["pitch"].values, tr["yaw"].values, strict=True)
+        ]
+    )
+    model = np.einsum("nij,nj->ni", c_nb, f)
+    model[:, 2] += normal_gravity(lat, alt)
+    rates = np.cross(coriolis_rate(lat, alt, v), v)
+    model -= rates
+    residual = (v[2:] - v[:-2]) / (2.0 * dt) - model[1:-1]
+    assert np.max(np.sqrt(np.mean(rates**2, axis=0))) > 0.5  # the Earth-rate terms matter here
+    assert np.max(np.abs(residual.mean(axis=0))) < 2e-3
+    assert np.max(np.sqrt(np.mean(residual**2, axis=0))) < 1e-2
+
+
 def test_flies_the_segment_inside_the_tables(run: SimulationResult) -> None:
     tr = run.truth
     alt, mach = tr["alt"].values, tr["mach_jsbsim"].values
