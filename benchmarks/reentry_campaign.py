@@ -56,7 +56,12 @@ def parse_seeds(text: str) -> list[int]:
     return out
 
 
-def one_run(seed: int, scenario: str = "x15-reentry", vehicle_name: str | None = None) -> dict[str, Any]:
+def one_run(
+    seed: int,
+    scenario: str = "x15-reentry",
+    vehicle_name: str | None = None,
+    ekf_options: dict[str, float] | None = None,
+) -> dict[str, Any]:
     """Simulate and estimate one seed; per method and band the error statistics."""
     from vairdata.aero import load_vehicle
     from vairdata.atmosphere.forecast_field import GridForecastField
@@ -82,7 +87,9 @@ def one_run(seed: int, scenario: str = "x15-reentry", vehicle_name: str | None =
     out: dict[str, Any] = {"seed": seed, "scenario": scenario, "bands": {}}
     mach = np.asarray(tr["mach"].values, dtype=float)
     ests = {
-        "ekf": estimate(run.flight, field, vehicle, "ekf", FilterConfig(density_error=True)),
+        "ekf": estimate(
+            run.flight, field, vehicle, "ekf", FilterConfig(density_error=True, **(ekf_options or {}))
+        ),
         "basic": estimate(run.flight, field, vehicle, "basic", FilterConfig()),
     }
     for band, lo, hi in BANDS:
@@ -229,11 +236,20 @@ def main() -> None:
     ap.add_argument("--figure", type=Path, default=None, help="PNG of error and bound against altitude")
     ap.add_argument("--scenario", default="x15-reentry", help="reentry scenario (built-in name or TOML)")
     ap.add_argument("--vehicle", default=None, help="estimator's vehicle (default: the scenario's)")
+    ap.add_argument(
+        "--ekf-option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a numeric FilterConfig field for the EKF (repeatable), e.g. accel_bias_rw=1.1e-3",
+    )
     args = ap.parse_args()
+    ekf_options = {k: float(v) for k, _, v in (o.partition("=") for o in args.ekf_option)}
     args.out.mkdir(parents=True, exist_ok=True)
     seeds = parse_seeds(args.seeds)
     # x15-reentry keeps its file names (existing caches); another scenario's carry its name
     prefix = "" if args.scenario == "x15-reentry" else f"{Path(args.scenario).stem}_"
+    prefix += "".join(f"{k}={v:g}_" for k, v in sorted(ekf_options.items()))
 
     def cached(seed: int) -> Path:
         return args.out / f"{prefix}seed_{seed}.json"
@@ -252,12 +268,14 @@ def main() -> None:
 
         with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True) as cluster, \
                 Client(cluster) as client:  # fmt: skip
-            futures = client.map(one_run, todo, scenario=args.scenario, vehicle_name=args.vehicle)
+            futures = client.map(
+                one_run, todo, scenario=args.scenario, vehicle_name=args.vehicle, ekf_options=ekf_options
+            )
             for fut in as_completed(futures):
                 keep(fut.result())
     else:
         for s in todo:
-            keep(one_run(s, args.scenario, args.vehicle))
+            keep(one_run(s, args.scenario, args.vehicle, ekf_options))
     results = [json.loads(cached(s).read_text()) for s in seeds]
     report(results)
     if args.figure is not None:
