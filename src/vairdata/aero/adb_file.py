@@ -11,6 +11,13 @@ Layout (format ``vairdata-adb-1``)
   property), ``others`` (property -> default).
 * Table ``T``: variable ``table_T`` with dims ``T__<input>`` (coordinates = breakpoints
   in SI), attributes ``inputs`` (JSON list of input expressions), ``source``.
+* A calibrated ADB (``vairdata adb calibrate``, :mod:`vairdata.aero.calibration`) also has
+  ``calibration_scale`` (dim ``calibration_axis``: drag, side, lift), the factors applied
+  to the source ADB's coefficients (the functions ``vairdata/calibration/<axis>``, which
+  multiply every term of their axis), ``calibration_covariance`` (dims
+  ``calibration_axis, calibration_axis_2``), the covariance of the corrected coefficients'
+  remaining relative errors, and the attributes ``calibration_flights`` (JSON) and
+  ``calibration_note``.
 * Its surrogate, if trained: ``nn_T_W1`` (dims ``T__neuron``, ``T__dim``), ``nn_T_b1``,
   ``nn_T_w2`` and attributes ``nn_b2``, ``nn_out_mean``, ``nn_out_scale`` and the fit
   errors on ``table_T``.
@@ -83,6 +90,14 @@ def to_dataset(vehicle: Vehicle) -> xr.Dataset:
         others=dumps(parts["others"]),
         source=parts["source"],
     )
+    cal = getattr(vehicle, "calibration", None)
+    if cal is not None:  # additive: readers without calibrations evaluate the corrected functions
+        from vairdata.aero.calibration import to_variables
+
+        variables, cal_attrs = to_variables(cal)
+        for name, (dims, values, var_attrs) in variables.items():
+            ds[name] = xr.DataArray(values, dims=dims, attrs=var_attrs)
+        ds.attrs.update(cal_attrs)
     return ds
 
 
@@ -183,11 +198,17 @@ def from_dataset(ds: xr.Dataset, path: str | Path = "<dataset>") -> Vehicle:
         for term in parts["terms"]:
             if str(term["name"]) not in names:
                 raise ValueError(f"term {term['name']!r} has no function")
-        return vehicle_from_parts({**parts, "functions": functions}, tables)
+        vehicle = vehicle_from_parts({**parts, "functions": functions}, tables)
     except GraphError as exc:
         raise InputError(str(exc), path, exc.function) from None
     except (KeyError, ValueError, TypeError, AttributeError, RecursionError) as exc:
         raise InputError(f"invalid ADB: {type(exc).__name__}: {exc}", path, None) from None
+    from vairdata.aero.calibration import check_functions, from_variables
+
+    vehicle.calibration = from_variables(ds, path)
+    if vehicle.calibration is not None:
+        check_functions(vehicle, vehicle.calibration, path)
+    return vehicle
 
 
 def _tables_in(node: Any) -> list[Any]:

@@ -141,6 +141,9 @@ class Vehicle:
         self.other_inputs = dict(others)
         self.source = source
         self.mass_note = mass_note
+        #: The post-flight corrections of the ADB and their covariance
+        #: (:class:`vairdata.aero.calibration.AdbCalibration`), ``None`` for an uncalibrated ADB.
+        self.calibration: Any = None
         # Evaluation copy of the functions: qbar = 1 (coefficients), constants folded.
         self._eval_functions = {k: simplify(v, frozenset({"qbar"})) for k, v in functions.items()}
         self._refs = {str(t["name"]): FuncRef(str(t["name"])) for t in terms}

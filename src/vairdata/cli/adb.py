@@ -1,4 +1,4 @@
-"""``vairdata adb build`` and ``vairdata adb check``: aerodynamic databases."""
+"""``vairdata adb build``, ``check`` and ``calibrate``: aerodynamic databases."""
 
 from __future__ import annotations
 
@@ -19,6 +19,7 @@ def adb() -> None:
       vairdata adb build --vehicle X15 --out x15_adb.nc
       vairdata adb build --vehicle path/to/aircraft.xml --out my_adb.nc --neurons 12
       vairdata adb check x15_adb.nc --json
+      vairdata adb calibrate run1/flight.nc --forecast run1/forecast.grib2 --vehicle X15 --out cal.nc
     """
 
 
@@ -166,3 +167,134 @@ def check(adb_file: Path, as_json: bool, states: int, target: float) -> None:
                     f"  {rep:<9} |dF|/|F| max {r['max_rel_error']:.3g} RMS {r['rms_rel_error']:.3g};  "
                     f"|dc| max {r['max_coefficient_error']:.3g} RMS {r['rms_coefficient_error']:.3g}"
                 )
+
+
+@adb.command("calibrate")
+@click.argument("flights", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--forecast", "forecasts", multiple=True, required=True,
+              help="Forecast file of the flights (one for all, or one per flight in their order; 'none': "
+              "standard atmosphere, zero wind). Repeatable.")  # fmt: skip
+@click.option(
+    "--vehicle",
+    "vehicle_name",
+    required=True,
+    help="The ADB to correct: JSBSim aircraft name, aircraft XML or ADB .nc (calibrated too).",
+)
+@click.option(
+    "--out",
+    "out",
+    required=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Calibrated ADB (.nc) to write.",
+)
+@click.option("--air-data", "air_data", type=click.Choice(["fuse", "off"]), default="fuse", show_default=True,
+              help="fuse: the air-data system of every log that has one (alpha_meas, beta_meas, pt_meas, "
+              "ps_meas) fused while healthy; off: the pure VAD on every flight.")  # fmt: skip
+@click.option(
+    "--vane-arm",
+    "vane_arm",
+    type=float,
+    default=None,
+    help="Distance of the vanes ahead of the CG, m (default: the settings' ads_vane_arm_m).",
+)
+@click.option(
+    "--config",
+    "config_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Filter settings (TOML; docs/estimation.md).",
+)
+@click.option("--t0", default=None, help="UTC origin of the time column of CSV/Parquet logs (ISO 8601).")
+@click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
+@click.option("--force", is_flag=True, help="Replace an existing output file (never an input).")
+def calibrate(
+    flights: tuple[Path, ...], forecasts: tuple[str, ...], vehicle_name: str, out: Path, air_data: str,
+    vane_arm: float | None, config_path: Path | None, t0: str | None, as_json: bool, force: bool,
+) -> None:  # fmt: skip
+    """Identify the ADB's drag, side-force and lift corrections from FLIGHT logs.
+
+    Each flight is estimated with the aero-error states estimated (and its air-data system
+    fused, where it has one); the flights' end-of-flight estimates are combined (the ADB
+    error shared, the wind errors independent) into scale factors and their covariance,
+    written as an ADB that --vehicle accepts and whose covariance becomes the filter's
+    prior (docs/adb_calibration.md).
+
+    \b
+    Examples:
+      vairdata adb calibrate run1/flight.nc --forecast run1/forecast.grib2 --vehicle X15 \\
+          --vane-arm 8 --out x15_calibrated.nc
+      vairdata adb calibrate r1/flight.nc r2/flight.nc r3/flight.nc --forecast r1/fc.grib2 \\
+          --forecast r2/fc.grib2 --forecast r3/fc.grib2 --vehicle X15 --air-data off --out cal.nc
+    """
+    from vairdata.adb_calibration import calibrate as run_calibration
+    from vairdata.adb_calibration import summary_lines
+    from vairdata.aero import load_vehicle
+    from vairdata.aero.adb_file import write_adb
+    from vairdata.cli import _checks
+    from vairdata.cli.estimate import _check_ads_columns, _refuse_overwriting_an_input
+    from vairdata.errors import InputError
+    from vairdata.estimation.config import FilterConfig
+    from vairdata.io.flight_log import check_vehicle_columns, read_flight_log
+    from vairdata.io.forecast import open_forecast
+    from vairdata.io.netcdf import check_output
+
+    check_output(out, force)  # before the work; creates nothing
+    real_forecasts = [f for f in forecasts if f not in ("none", "")]
+    _refuse_overwriting_an_input(out, *flights, *real_forecasts, config_path, vehicle_name)
+    if len(forecasts) not in (1, len(flights)):
+        raise InputError(f"{len(forecasts)} forecasts for {len(flights)} flights: give one for all or one "
+                         "per flight", None, "--forecast")  # fmt: skip
+    for f in flights:
+        _checks.input_file(f)
+    for fc in real_forecasts:
+        _checks.input_file(fc, "--forecast")
+    _checks.input_file(config_path, "--config")
+    _checks.input_file(vehicle_name, "--vehicle")
+    _checks.iso_t0(t0, flights[0])
+    if vane_arm is not None:
+        _checks.finite_option(vane_arm, "--vane-arm")
+    config = FilterConfig.from_toml(config_path) if config_path is not None else FilterConfig()
+    explicit = _explicit_keys(config_path)
+    if vane_arm is not None:
+        config = config.replace(ads_vane_arm_m=vane_arm)
+    vehicle = load_vehicle(vehicle_name)
+    runs = []
+    per_flight = list(forecasts) if len(forecasts) == len(flights) else [forecasts[0]] * len(flights)
+    for path, fc in zip(flights, per_flight, strict=True):  # every input read and checked before any filter
+        log_ds = read_flight_log(path, t0=t0)
+        log_ds.attrs.setdefault("source_path", str(path))
+        check_vehicle_columns(log_ds, vehicle, path, controls=True)
+        from vairdata.adb_calibration import has_ads
+
+        if air_data == "fuse" and has_ads(log_ds):
+            _check_ads_columns(log_ds, path, config.ads_vane_arm_m, "fuse")
+        field = open_forecast(None if fc in ("none", "") else fc, crop_to=log_ds)
+        runs.append((str(path), log_ds, field))
+    t_start = time.perf_counter()
+    new_vehicle, cal, corrections = run_calibration(runs, vehicle, config, air_data, explicit)
+    write_adb(new_vehicle, out, force=force)
+    if as_json:
+        click.echo(json.dumps({
+            "out": str(out), "vehicle": new_vehicle.name, "axes": ["drag", "side", "lift"],
+            "scale": [float(v) for v in cal.scale], "sigma": [float(v) for v in cal.sigma],
+            "covariance": [[float(v) for v in row] for row in cal.covariance],
+            "flights": [c.to_json() for c in corrections],
+        }, indent=2))  # fmt: skip
+        return
+    took = time.perf_counter() - t_start
+    click.echo(f"{out}: {new_vehicle.name} calibrated from {len(corrections)} flight(s) in {took:.1f} s "
+               "(ADB errors at the end of flight, 1-sigma):")  # fmt: skip
+    for line in summary_lines(corrections, cal):
+        click.echo(line)
+
+
+def _explicit_keys(config_path: Path | None) -> set[str]:
+    """The settings the ``--config`` file names itself (already read and checked)."""
+    if config_path is None:
+        return set()
+    import tomllib
+
+    with open(config_path, "rb") as fh:
+        data = tomllib.load(fh)
+    table = data.get("estimation", data)
+    return set(table) if isinstance(table, dict) else set()

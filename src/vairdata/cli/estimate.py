@@ -102,6 +102,8 @@ def estimate(
         if not _sets(config_path, "density_error"):  # a reentry: carry the density error
             config = config.replace(density_error=True)
     veh = load_vehicle(vehicle)
+    if not _sets(config_path, "sigma_aero_scale"):  # a calibrated ADB's covariance is the aero prior
+        config = config.with_adb_prior(veh)
     log_ds = _assumed_controls(log_ds, assume, veh, flight)
     # p, q, r where the vehicle's model reads them; the force model's controls for the filters
     check_vehicle_columns(log_ds, veh, flight, controls=method in ("ekf", "smoother"))

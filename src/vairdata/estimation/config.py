@@ -431,6 +431,22 @@ class FilterConfig:
         w = self.aero_update_weights
         return (w[0] < 1.0, w[1] < 1.0, w[2] < 1.0)
 
+    def with_adb_prior(self, vehicle: Any) -> FilterConfig:
+        """These settings with the calibrated ADB's remaining uncertainty as the aero-error prior.
+
+        A vehicle calibrated by ``vairdata adb calibrate`` (its ``calibration``,
+        :class:`vairdata.aero.calibration.AdbCalibration`) carries the covariance of its
+        corrected coefficients' relative errors; its diagonal's square root becomes
+        ``sigma_aero_scale`` (drag, side, lift; the filter's prior is diagonal, so the
+        correlations are dropped). An uncalibrated vehicle leaves the settings unchanged.
+        ``vairdata estimate`` applies it unless the ``--config`` file sets ``sigma_aero_scale``.
+        """
+        cal = getattr(vehicle, "calibration", None)
+        if cal is None:
+            return self
+        sigma = tuple(float(s) for s in cal.sigma)
+        return self.replace(sigma_aero_scale=(sigma[0], sigma[1], sigma[2]))
+
     def to_dict(self) -> dict[str, Any]:
         """Plain dictionary (TOML-writable: ``None`` entries dropped)."""
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items() if v is not None}
