@@ -27,13 +27,21 @@ import xarray as xr
 from vairdata.aero.calibration import AXES, AdbCalibration, apply_scale_factors, current_scale, fuse_flights
 from vairdata.estimation.config import FilterConfig
 
-#: Settings of a calibration run (unless the user's settings name them): drag and lift
-#: estimated; the side force estimated while the ADS is fused (the beta vane makes it
-#: observable), a consider state otherwise (without a vane, near zero sideslip, the side
-#: force's scale is not observable: estimated, it wandered 2 sigma off on dtft1).
+#: Settings of a calibration run (each unless the user's settings file names it), measured on
+#: dtft1 (seeds 1-6, docs/adb_calibration.md):
+#:
+#: * drag and lift estimated, with or without the ADS; the side force a consider state (its
+#:   prior kept): estimated while the beta vane was fused, it came out 2-4 % off with a 1-1.5 %
+#:   sigma (the vane's upwash scale trades with it near zero sideslip), and without a vane
+#:   it wandered 2 sigma off;
+#: * ``jacobian_lowpass_s = 0``: with the default low-pass of the force Jacobian (0.2 s) the
+#:   lift learnt without the ADS was biased by +1.7 % on six flights with an exact ADB (all
+#:   six positive, the same on every flight, so it does not average out over a campaign);
+#:   without it +0.15 %.
 CALIBRATION_SETTINGS: dict[str, Any] = {
     "aero_error_mode": "estimate,consider,estimate",
-    "ads_aero_error_mode": "estimate,estimate,estimate",
+    "ads_aero_error_mode": "estimate,consider,estimate",
+    "jacobian_lowpass_s": 0.0,
 }
 STATES = ("k_x", "k_y", "k_z")
 
@@ -116,11 +124,13 @@ def combine(
     k, P, clipped = fuse_flights(means, covs, np.zeros(3), P0)
     one = 1.0 + k
     cov = P / np.outer(one, one)
-    scale = current_scale(vehicle) * one
+    base = current_scale(vehicle)
+    scale = base * one
     flights = []
     for c, cl in zip(corrections, clipped, strict=True):
         row = c.to_json()
         row["information_clipped"] = float(cl)
+        row["base_scale"] = [float(v) for v in base]  # the factors k is relative to
         flights.append(row)
     previous = getattr(vehicle, "calibration", None)
     note = (
@@ -132,7 +142,32 @@ def combine(
     cal = AdbCalibration(
         scale, 0.5 * (cov + cov.T), (list(previous.flights) if previous else []) + flights, note
     )
+    cal.consistency = consistency(corrections, k, config.sigma_aero_scale)
     return apply_scale_factors(vehicle, cal), cal
+
+
+def consistency(
+    corrections: Sequence[FlightCorrection], k_fused: np.ndarray, prior_sigma: Any
+) -> dict[str, dict[str, float]]:
+    """Per axis, whether the flights agree with each other within their stated 1-sigma.
+
+    ``chi2 = sum_i (k_i - k) ^ 2 / sigma_i ^ 2`` over the flights that learnt the axis (a
+    1-sigma below 0.9 of the prior), ``k`` the fused estimate, with ``dof`` = their number - 1
+    and ``p`` its upper-tail probability. A small ``p`` says the flights disagree more than
+    their bounds allow (a flight overconfident, or the ADB error not shared: another
+    configuration); an error shared by every flight cannot show here.
+    """
+    from scipy.stats import chi2 as chi2_dist
+
+    out: dict[str, dict[str, float]] = {}
+    for i, axis in enumerate(AXES):
+        used = [c for c in corrections if c.k_std[i] < 0.9 * float(prior_sigma[i])]
+        if len(used) < 2:
+            continue
+        x2 = float(sum(((c.k[i] - k_fused[i]) / c.k_std[i]) ** 2 for c in used))
+        dof = len(used) - 1
+        out[axis] = {"chi2": x2, "dof": float(dof), "p": float(chi2_dist.sf(x2, dof))}
+    return out
 
 
 def calibrate(

@@ -56,12 +56,16 @@ class AdbCalibration:
         its 1-sigma ``k_std`` (3,) (JSON-ready dictionaries).
     note
         How the corrections were obtained (free text).
+    consistency
+        Per axis, the flights' agreement with each other: ``chi2``, ``dof``, ``p``
+        (:func:`vairdata.adb_calibration.consistency`; empty for one flight).
     """
 
     scale: FloatArray
     covariance: FloatArray
     flights: list[dict[str, Any]] = field(default_factory=list)
     note: str = ""
+    consistency: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.scale = np.asarray(self.scale, dtype=float).reshape(3)
@@ -236,6 +240,7 @@ AXIS_DIM = "calibration_axis"
 AXIS_DIM_2 = "calibration_axis_2"
 FLIGHTS_ATTR = "calibration_flights"
 NOTE_ATTR = "calibration_note"
+CONSISTENCY_ATTR = "calibration_consistency"
 
 
 def to_variables(cal: AdbCalibration) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -249,7 +254,11 @@ def to_variables(cal: AdbCalibration) -> tuple[dict[str, Any], dict[str, Any]]:
             "coefficients (the filter's aero-error states k_x, k_y, k_z); its diagonal is the filter's "
             "prior sigma_aero_scale^2"}),
     }  # fmt: skip
-    attrs = {FLIGHTS_ATTR: json.dumps(cal.flights, separators=(",", ":")), NOTE_ATTR: cal.note}
+    attrs = {
+        FLIGHTS_ATTR: json.dumps(cal.flights, separators=(",", ":")),
+        NOTE_ATTR: cal.note,
+        CONSISTENCY_ATTR: json.dumps(cal.consistency, separators=(",", ":")),
+    }
     return variables, attrs
 
 
@@ -269,7 +278,13 @@ def from_variables(ds: Any, path: Any = None) -> AdbCalibration | None:
         raise InputError("attribute is not valid JSON", path, FLIGHTS_ATTR) from None
     if not isinstance(flights, list):
         raise InputError("must be a JSON list", path, FLIGHTS_ATTR)
-    return AdbCalibration(scale, cov, flights, str(ds.attrs.get(NOTE_ATTR, "")))
+    try:
+        agree = json.loads(ds.attrs.get(CONSISTENCY_ATTR, "{}"))
+    except (json.JSONDecodeError, TypeError, RecursionError):
+        raise InputError("attribute is not valid JSON", path, CONSISTENCY_ATTR) from None
+    if not isinstance(agree, dict):
+        raise InputError("must be a JSON object", path, CONSISTENCY_ATTR)
+    return AdbCalibration(scale, cov, flights, str(ds.attrs.get(NOTE_ATTR, "")), agree)
 
 
 def check_functions(vehicle: Any, cal: AdbCalibration, path: Any = None) -> None:

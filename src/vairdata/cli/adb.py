@@ -278,7 +278,7 @@ def calibrate(
             "out": str(out), "vehicle": new_vehicle.name, "axes": ["drag", "side", "lift"],
             "scale": [float(v) for v in cal.scale], "sigma": [float(v) for v in cal.sigma],
             "covariance": [[float(v) for v in row] for row in cal.covariance],
-            "flights": [c.to_json() for c in corrections],
+            "flights": [c.to_json() for c in corrections], "consistency": cal.consistency,
         }, indent=2))  # fmt: skip
         return
     took = time.perf_counter() - t_start
@@ -286,6 +286,11 @@ def calibrate(
                "(ADB errors at the end of flight, 1-sigma):")  # fmt: skip
     for line in summary_lines(corrections, cal):
         click.echo(line)
+    for axis, c in cal.consistency.items():
+        if c["p"] < 0.01:
+            click.echo(f"  warning: the flights disagree on the {axis} more than their 1-sigma allow "
+                       f"(chi2 {c['chi2']:.1f} on {c['dof']:.0f} dof, p = {c['p']:.2g}): is the ADB error "
+                       "shared (one configuration)?", err=True)  # fmt: skip
 
 
 def _explicit_keys(config_path: Path | None) -> set[str]:
