@@ -113,7 +113,7 @@ def _factors(cal: Any, aero: dict[str, float]) -> dict[str, dict[str, float]]:
 
 
 def trial(seed: int, parts: list[str], cache: str | None, over: dict[str, Any]) -> dict[str, Any]:
-    from vairdata.adb_calibration import calibrate
+    from vairdata.adb_calibration import calibrate, calibration_config, combine
     from vairdata.aero import load_vehicle
     from vairdata.estimation import estimate
     from vairdata.estimation.config import FilterConfig
@@ -141,8 +141,10 @@ def trial(seed: int, parts: list[str], cache: str | None, over: dict[str, Any]) 
             runs.append((f"dtft1-{s}", fl, _forecast(grid)))
         _, cal1, _ = calibrate(runs[:1], x15, cfg, "off", over)
         _, cal4, corr4 = calibrate(runs, x15, cfg, "off", over)
+        _, cal4u = combine(corr4, x15, calibration_config(cfg, x15, over), scale_factor=False)
         row["no_ads"] = {"one": _factors(cal1, aero), "four": _factors(cal4, aero),
-                         "flights": [c.to_json() for c in corr4]}  # fmt: skip
+                         "four_unscaled": _factors(cal4u, aero), "flights": [c.to_json() for c in corr4],
+                         "consistency": cal4.consistency}  # fmt: skip
     return row
 
 
@@ -192,20 +194,23 @@ def summary(result: dict[str, Any]) -> str:
     d3 = [r for r in rows if "no_ads" in r]
     if d3:
         lines.append("3. dtft1 without ADS (--air-data off): lift factor from one flight and from four")
-        for key in ("one", "four"):
+        for key in ("one", "four", "four_unscaled"):
+            if any(key not in r["no_ads"] for r in d3):
+                continue
             e = np.array([r["no_ads"][key]["lift"]["error"] for r in d3])
             s = np.array([r["no_ads"][key]["lift"]["sigma"] for r in d3])
-            lines.append(f"   {key:4s}: 1-sigma median {100 * np.median(s):.2f} %, |error| RMS "
+            lines.append(f"   {key:13s}: 1-sigma median {100 * np.median(s):.2f} %, |error| RMS "
                          f"{100 * np.sqrt(np.mean(e**2)):.2f} %; " + _honesty(e, s))  # fmt: skip
-        ratio = np.array(
-            [r["no_ads"]["one"]["lift"]["sigma"] / r["no_ads"]["four"]["lift"]["sigma"] for r in d3]
-        )
-        lines.append(f"   sigma(one) / sigma(four): median {np.median(ratio):.2f}, min {ratio.min():.2f}, "
-                     f">= 2: {np.sum(ratio >= 2)}/{ratio.size}")  # fmt: skip
-        for axis in ("drag",):
-            e = np.array([r["no_ads"]["four"][axis]["error"] for r in d3])
-            s = np.array([r["no_ads"]["four"][axis]["sigma"] for r in d3])
-            lines.append(f"   {axis} from four: 1-sigma median {100 * np.median(s):.2f} %, |error| RMS "
+        for four in ("four", "four_unscaled"):
+            if any(four not in r["no_ads"] for r in d3):
+                continue
+            ratio = np.array([r["no_ads"]["one"]["lift"]["sigma"] / r["no_ads"][four]["lift"]["sigma"]
+                              for r in d3])  # fmt: skip
+            lines.append(f"   sigma(one) / sigma({four}): median {np.median(ratio):.2f}, min "
+                         f"{ratio.min():.2f}, >= 2: {np.sum(ratio >= 2)}/{ratio.size}")  # fmt: skip
+            e = np.array([r["no_ads"][four]["drag"]["error"] for r in d3])
+            s = np.array([r["no_ads"][four]["drag"]["sigma"] for r in d3])
+            lines.append(f"   drag from {four}: 1-sigma median {100 * np.median(s):.2f} %, |error| RMS "
                          f"{100 * np.sqrt(np.mean(e**2)):.2f} %; " + _honesty(e, s))  # fmt: skip
     return "\n".join(lines)
 

@@ -108,7 +108,7 @@ def flight_correction(
 
 
 def combine(
-    corrections: Sequence[FlightCorrection], vehicle: Any, config: FilterConfig
+    corrections: Sequence[FlightCorrection], vehicle: Any, config: FilterConfig, scale_factor: bool = True
 ) -> tuple[Any, AdbCalibration]:
     """The calibrated vehicle and its :class:`AdbCalibration` from the flights' corrections.
 
@@ -117,11 +117,25 @@ def combine(
     prior counted once; the fused error ``k`` (relative to ``vehicle``'s coefficients) gives
     the new factors ``scale (1 + k)``, and the covariance of the corrected coefficients'
     remaining relative error ``(k_true - k) / (1 + k)`` is ``P / ((1 + k)(1 + k)^T)``.
+
+    ``scale_factor``: where the flights disagree more than their 1-sigma allow
+    (:func:`consistency`, ``chi2 / dof > 1``), the fused 1-sigma of that axis is multiplied
+    by ``sqrt(chi2 / dof)`` (the Particle Data Group's rule for combining inconsistent
+    measurements, PDG Review, "Introduction": unscaled, an overconfident flight would make
+    the combination overconfident).
     """
     P0 = np.diag(np.asarray(config.sigma_aero_scale, dtype=float) ** 2)
     means = np.array([c.k for c in corrections])
     covs = np.array([np.diag(c.k_std**2) for c in corrections])
     k, P, clipped = fuse_flights(means, covs, np.zeros(3), P0)
+    agree = consistency(corrections, k, config.sigma_aero_scale)
+    S = np.ones(3)
+    for i, axis in enumerate(AXES):
+        if axis in agree:
+            factor = max(1.0, agree[axis]["chi2"] / agree[axis]["dof"]) ** 0.5 if scale_factor else 1.0
+            agree[axis]["scale_factor"] = factor
+            S[i] = factor
+    P = P * np.outer(S, S)
     one = 1.0 + k
     cov = P / np.outer(one, one)
     base = current_scale(vehicle)
@@ -136,13 +150,14 @@ def combine(
     note = (
         f"vairdata adb calibrate: {len(corrections)} flight(s), end-of-flight estimates of the aero-error "
         f"states (drag, side, lift), prior sigma {', '.join(f'{s:.4g}' for s in config.sigma_aero_scale)}, "
-        "fused by information with the prior counted once (docs/adb_calibration.md)"
+        "fused by information with the prior counted once, 1-sigma scaled where the flights disagree "
+        "(docs/adb_calibration.md)"
         + ("; on an ADB already calibrated (factors are totals over the source ADB)" if previous else "")
     )
     cal = AdbCalibration(
         scale, 0.5 * (cov + cov.T), (list(previous.flights) if previous else []) + flights, note
     )
-    cal.consistency = consistency(corrections, k, config.sigma_aero_scale)
+    cal.consistency = agree
     return apply_scale_factors(vehicle, cal), cal
 
 
@@ -172,7 +187,7 @@ def consistency(
 
 def calibrate(
     flights: Sequence[tuple[str, xr.Dataset, Any]], vehicle: Any, config: FilterConfig | None = None,
-    air_data: str = "fuse", explicit: Iterable[str] = (),
+    air_data: str = "fuse", explicit: Iterable[str] = (), scale_factor: bool = True,
 ) -> tuple[Any, AdbCalibration, list[FlightCorrection]]:  # fmt: skip
     """Calibrate ``vehicle``'s ADB from ``flights`` (``(name, log, forecast field)`` each).
 
@@ -185,7 +200,7 @@ def calibrate(
         flight_correction(ds, fc, vehicle, cfg, air_data == "fuse" and has_ads(ds), name)
         for name, ds, fc in flights
     ]
-    new_vehicle, cal = combine(corrections, vehicle, cfg)
+    new_vehicle, cal = combine(corrections, vehicle, cfg, scale_factor)
     return new_vehicle, cal, corrections
 
 

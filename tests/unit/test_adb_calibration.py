@@ -116,6 +116,15 @@ def test_combine_turns_the_fused_error_into_factors_and_their_covariance(x15: An
     assert set(cal.consistency) == {"drag", "lift"}  # the side force was learnt by neither flight
     chi2_lift = ((-0.05 - k_lift) / 0.01) ** 2 + ((-0.04 - k_lift) / 0.02) ** 2
     assert cal.consistency["lift"]["chi2"] == pytest.approx(chi2_lift, rel=1e-9)
+    assert cal.consistency["lift"]["scale_factor"] == 1.0  # chi2 < dof: the 1-sigma is not scaled
+    # the drags disagree (0.03, 0.02 with 0.005 each): chi2 = 2 on 1 dof, the fused 1-sigma times sqrt(2)
+    info_drag = 1 / prior[0] ** 2 + 2 * (1 / 0.005**2 - 1 / prior[0] ** 2)
+    k_drag = 0.05 / 0.005**2 / info_drag
+    chi2_drag = ((0.03 - k_drag) ** 2 + (0.02 - k_drag) ** 2) / 0.005**2
+    assert cal.consistency["drag"]["chi2"] == pytest.approx(chi2_drag, rel=1e-9)
+    assert cal.sigma[0] == pytest.approx(np.sqrt(chi2_drag) * info_drag**-0.5 / (1 + k_drag), rel=1e-9)
+    _, unscaled = combine([a, b], veh, cfg, scale_factor=False)
+    assert unscaled.sigma[0] == pytest.approx(info_drag**-0.5 / (1 + k_drag), rel=1e-9)
     assert consistency([a], np.zeros(3), prior) == {}
     assert new.calibration is cal and veh.calibration is None
 
