@@ -20,7 +20,8 @@ benchmarks/ads_fuse_study.py):
     PYTHONPATH=src .venv/bin/python benchmarks/adb_calibrate_study.py --first 11 --last 30 \\
         --cache /tmp/calib-cache --json calib.json
 
-``--from-json calib.json`` prints the summary again; ``--parts`` selects 1 2 3.
+``--from-json calib.json [more.json ...]`` prints the summary again (of the rows of all the
+files); ``--parts`` selects 1 2 3.
 """
 
 from __future__ import annotations
@@ -201,6 +202,9 @@ def summary(result: dict[str, Any]) -> str:
             s = np.array([r["no_ads"][key]["lift"]["sigma"] for r in d3])
             lines.append(f"   {key:13s}: 1-sigma median {100 * np.median(s):.2f} %, |error| RMS "
                          f"{100 * np.sqrt(np.mean(e**2)):.2f} %; " + _honesty(e, s))  # fmt: skip
+        e1 = np.array([r["no_ads"]["one"]["lift"]["error"] for r in d3])
+        e4 = np.array([r["no_ads"]["four"]["lift"]["error"] for r in d3])
+        lines.append(f"   lift |error| RMS one / four: {np.sqrt(np.mean(e1**2) / np.mean(e4**2)):.2f}")
         for four in ("four", "four_unscaled"):
             if any(four not in r["no_ads"] for r in d3):
                 continue
@@ -223,11 +227,16 @@ def main() -> None:
     ap.add_argument("--config", default="{}", help="FilterConfig overrides of the calibration runs, JSON")
     ap.add_argument("--cache", help="folder of the simulated flights, kept between runs")
     ap.add_argument("--json")
-    ap.add_argument("--from-json")
+    ap.add_argument("--from-json", nargs="+", help="print the summary of these results (rows merged)")
     a = ap.parse_args()
     if a.from_json:
-        with open(a.from_json) as fh:
-            print(summary(json.load(fh)))
+        parts = []
+        for name in a.from_json:
+            with open(name) as fh:
+                parts.append(json.load(fh))
+        merged = {"first": min(p["first"] for p in parts), "last": max(p["last"] for p in parts),
+                  "rows": [r for p in parts for r in p["rows"]]}  # fmt: skip
+        print(summary(merged))
         return
     result = run(a.first, a.last, a.parts, a.cache, json.loads(a.config))
     if a.json:

@@ -31,9 +31,9 @@ from vairdata.estimation.config import FilterConfig
 #: dtft1 (seeds 1-6, docs/adb_calibration.md):
 #:
 #: * drag and lift estimated, with or without the ADS; the side force a consider state (its
-#:   prior kept): estimated while the beta vane was fused, it came out 2-4 % off with a 1-1.5 %
-#:   sigma (the vane's upwash scale trades with it near zero sideslip), and without a vane
-#:   it wandered 2 sigma off;
+#:   prior kept): estimated while the beta vane was fused, it came out 1.8-4.2 % off with a
+#:   1.1-2.5 % sigma, all five the same way (the vane's upwash scale trades with it near zero
+#:   sideslip), and without a vane it wandered 2 sigma off;
 #: * ``jacobian_lowpass_s = 0``: with the default low-pass of the force Jacobian (0.2 s) the
 #:   lift learnt without the ADS was biased by +1.7 % on six flights with an exact ADB (all
 #:   six positive, the same on every flight, so it does not average out over a campaign);
