@@ -100,6 +100,11 @@ def flight_correction(
     est = estimate(flight, forecast, vehicle, "ekf", cfg)
     k = np.array([float(est[f"state_{s}"].values[-1]) for s in STATES])
     k_std = np.array([float(est[f"state_{s}_std"].values[-1]) for s in STATES])
+    if not (np.all(np.isfinite(k)) and np.all(np.isfinite(k_std)) and np.all(k_std > 0)):
+        from vairdata.errors import InputError
+
+        raise InputError("the filter's end-of-flight aero-error estimate is not finite (a log ending in a "
+                         "dropout?)", name, "state_k_x/k_y/k_z")  # fmt: skip
     key = "ads_fault_time_"
     excluded = sorted(k_[len(key) :] for k_ in est.attrs if str(k_).startswith(key))
     mach = np.asarray(est["mach"].values, dtype=float)

@@ -227,7 +227,7 @@ def calibrate(
           --forecast r2/fc.grib2 --forecast r3/fc.grib2 --vehicle X15 --air-data off --out cal.nc
     """
     from vairdata.adb_calibration import calibrate as run_calibration
-    from vairdata.adb_calibration import summary_lines
+    from vairdata.adb_calibration import has_ads, summary_lines
     from vairdata.aero import load_vehicle
     from vairdata.aero.adb_file import write_adb
     from vairdata.cli import _checks
@@ -264,8 +264,6 @@ def calibrate(
         log_ds = read_flight_log(path, t0=t0)
         log_ds.attrs.setdefault("source_path", str(path))
         check_vehicle_columns(log_ds, vehicle, path, controls=True)
-        from vairdata.adb_calibration import has_ads
-
         if air_data == "fuse" and has_ads(log_ds):
             _check_ads_columns(log_ds, path, config.ads_vane_arm_m, "fuse")
         field = open_forecast(None if fc in ("none", "") else fc, crop_to=log_ds)
