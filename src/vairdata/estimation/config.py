@@ -95,6 +95,12 @@ class FilterConfig:
         Let the lift error ``k_z`` change the induced drag where the ADB's drag reads
         ``aero/cl-squared`` (the drag of the actual lift, see
         :mod:`vairdata.estimation.measurements.specific_force`).
+    aero_error_induced_drag_scaled
+        With ``aero_error_induced_drag``: the drag scale ``1 + k_x`` multiplies the induced
+        drag's change too, ``C_drag = (1 + k_x) (C_D + C_Di ((1 + k_z)^2 - 1))``, the drag of
+        an ADB whose every drag term, the induced one included, is ``1 + k_x`` times off
+        (off: ``(1 + k_x) C_D + C_Di ((1 + k_z)^2 - 1)``, the form before 22 Dec 2026).
+        Off by default (docs/notes/2026-12-22-learnt-lift-honesty.md).
     sigma_aero_scale
         Prior 1-sigma of ``(k_x, k_y, k_z)``, the relative errors of the stability-axis
         force coefficients (drag, side force, lift side): 10 %, 10 %, 7 % by default
@@ -339,6 +345,7 @@ class FilterConfig:
     ads_stuck_min_motion_pa: float = 30.0
     ads_isolation_s: float = 1.0
     ads_aero_error_mode: str = "estimate,consider,estimate"
+    aero_error_induced_drag_scaled: bool = False
 
     def __post_init__(self) -> None:
         for f in fields(self):

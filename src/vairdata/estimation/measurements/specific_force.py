@@ -67,12 +67,14 @@ def tas_body(x: Any, u: Any, out: Any) -> None:
 @njit(cache=True)
 def specific_force(
     x: Any, u: Any, n_aero: int, v_min: float, prog: Any, aw: Any, f: Any, H: Any,
-    jacobian: bool | np.bool_ = True, i_rho: int = -1,
+    jacobian: bool | np.bool_ = True, i_rho: int = -1, induced_scaled: int = 0,
 ) -> None:  # fmt: skip
     """Predicted aerodynamic specific force into f (3,) and, with ``jacobian``, d f / d x into H (3, n).
 
     Denominators of the air-data Jacobian are held at ``v_min`` (finite at release);
-    ``i_rho``: the index of the density error ``e_rho`` (-1: not carried).
+    ``i_rho``: the index of the density error ``e_rho`` (-1: not carried); ``induced_scaled``
+    (``FilterConfig.aero_error_induced_drag_scaled``): the induced drag's change is times
+    ``1 + k_x`` too.
     """
     uvw, J, ao, sc = aw.uvw, aw.J, aw.coef, aw.scratch
     tas_body(x, u, uvw)
@@ -114,6 +116,9 @@ def specific_force(
         cdi = sc[SC_IND]
         lam = 1.0 + k2
         fac = lam * lam - 1.0
+        fac_x = fac  # the unscaled change: its k_x derivative with induced_scaled
+        if induced_scaled:
+            fac = s0 * fac
         cbt, sbt = math.cos(beta), math.sin(beta)
         dd = cdi * fac
         e0 -= cbt * dd
@@ -182,6 +187,12 @@ def specific_force(
         H[1, st.K_X], H[1, st.K_Y], H[1, st.K_Z] = 0.0, sq * cs1, 0.0
         H[2, st.K_X], H[2, st.K_Y], H[2, st.K_Z] = sq * sa * cs0, 0.0, sq * ca * cs2
         kz = sq * cdi * 2.0 * lam  # d(dC_drag)/dk_z along M @ drag_dir
+        if induced_scaled:
+            kz *= s0
+            kx = sq * cdi * fac_x  # d(dC_drag)/dk_x along M @ drag_dir
+            H[0, st.K_X] -= kx * ca * cbt
+            H[1, st.K_X] -= kx * sbt
+            H[2, st.K_X] -= kx * sa * cbt
         H[0, st.K_Z] -= kz * ca * cbt
         H[1, st.K_Z] -= kz * sbt
         H[2, st.K_Z] -= kz * sa * cbt
@@ -251,10 +262,14 @@ def linearise(
         xm[st.DU + i] = 0.0
     # np.bool_: a run-time flag, so that both calls share one compilation (a literal True and
     # a literal False would compile specific_force twice)
-    specific_force(xm, u, cfg.n_aero, cfg.tas_min, prog, aw, fm, H, np.bool_(True), cfg.i_rho)
+    specific_force(
+        xm, u, cfg.n_aero, cfg.tas_min, prog, aw, fm, H, np.bool_(True), cfg.i_rho, cfg.induced_scaled
+    )
     if cfg.lowpass_s > 0.0:
         _lowpass_terms(xm, u, fm, H, dt, cfg, mem, update_lowpass, aw, wk.terms)
-    specific_force(x, u, cfg.n_aero, cfg.tas_min, prog, aw, f, H, np.bool_(False), cfg.i_rho)
+    specific_force(
+        x, u, cfg.n_aero, cfg.tas_min, prog, aw, f, H, np.bool_(False), cfg.i_rho, cfg.induced_scaled
+    )
 
 
 @njit(cache=True, inline="always")
