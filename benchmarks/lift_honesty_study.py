@@ -213,6 +213,30 @@ def line(r: dict[str, Any], name: str) -> str:
     )
 
 
+def criteria(rows: list[dict[str, Any]], name: str) -> list[str]:
+    """The criteria of ``vairdata validate`` (issue 20) for variant ``name`` of the rows
+    (EKF only: the smoother's are not measured here), and the worst shares inside 2 sigma."""
+    from vairdata.montecarlo.validation import check_criteria
+
+    table = []
+    for i, r in enumerate(rows):
+        f = r["flight"]
+        row: dict[str, Any] = {"run": i, "vehicle": f["vehicle"], "family": f["family"], "adb": f["adb"]}
+        for method, v in (("ekf", r[name]), ("basic", r["basic"])):
+            for q in ("alpha", "beta", "mach", "tas"):
+                scale = RAD2DEG if q in ("alpha", "beta") else 1.0
+                row[f"{method}_{q}_rms"] = v[q] * scale
+                if method == "ekf" and f"in2_{q}" in v:
+                    row[f"ekf_{q}_in2s"] = v[f"in2_{q}"]
+                    row[f"ekf_{q}_ratio"] = v[q] / v[f"sig_{q}"] if v[f"sig_{q}"] > 0 else math.nan
+        table.append(row)
+    out = [c.line() for c in check_criteria(table)]
+    met = sum(1 for c in check_criteria(table) if c.met)
+    known = sum(1 for c in check_criteria(table) if c.met is not None)
+    out.append(f"{met} of {known} measured criteria met")
+    return out
+
+
 def main() -> None:
     from vairdata.montecarlo.validation import DEFAULT_VEHICLES, FAMILIES, flight_matrix, flight_seeds
 
@@ -236,7 +260,19 @@ def main() -> None:
     ap.add_argument(
         "--scan", action="store_true", help="sort the lines by alpha coverage of the first config"
     )
+    ap.add_argument(
+        "--criteria", action="store_true", help="print the criteria of vairdata validate per config"
+    )
+    ap.add_argument("--from-rows", default="", help="re-read the rows of an earlier run (its last_rows.pkl)")
     args = ap.parse_args()
+    if args.from_rows:
+        with open(args.from_rows, "rb") as fh:
+            rows = pickle.load(fh)["rows"]
+        for name in [k for k in rows[0] if isinstance(rows[0][k], dict) and "alpha" in rows[0][k]]:
+            if name != "basic":
+                print(f"== {name}")
+                print("\n".join(criteria(rows, name)))
+        return
     if args.seed_set != "tuning":
         print("warning: this study is for the tuning seed set")
 
@@ -290,6 +326,10 @@ def main() -> None:
                     print(f"{'':>12}{q:>6}: {cells}")
                 if "win_k_z" in v:
                     print(f"{'':>12}{'k_z':>6}: " + " ".join(f"{k:+.3f}/{s:.3f}" for k, s in v["win_k_z"]))
+    if args.criteria:
+        for name in variants:
+            print(f"== {name}")
+            print("\n".join(criteria(rows, name)))
     with open(cache / "last_rows.pkl", "wb") as fh:
         pickle.dump({"keys": keys, "rows": rows}, fh)
 

@@ -248,8 +248,12 @@ def specific_force(
     c_ref: FloatArray | None = None,
     auto_ref: bool = False,
     induced_drag: bool = False,
+    induced_scaled: bool = False,
 ) -> tuple[FloatArray, FloatArray | None]:
     """Predicted body specific force (Eq. 12-14, 19) and its Jacobian ``(3, n)``.
+
+    ``induced_scaled`` (``FilterConfig.aero_error_induced_drag_scaled``, scale form only):
+    the induced drag's change is times ``1 + k_x`` too; the force only (``jacobian=False``).
 
     Parameters
     ----------
@@ -313,6 +317,10 @@ def specific_force(
             lam = 1.0 + k_z if c_ref is None else 1.0 - k_z * sign_cl
             dlam = 1.0 if c_ref is None else -sign_cl
             factor = lam * lam - 1.0
+            if induced_scaled:
+                if jacobian or c_ref is not None:
+                    raise NotImplementedError("induced_scaled: the scale form's force only")
+                factor *= 1.0 + float(x[st.K_X])
             drag_dir = np.array([-math.cos(beta), -math.sin(beta), 0.0])
             dC_drag = float(ind[0]) * factor
             c_err = c_err + drag_dir * dC_drag

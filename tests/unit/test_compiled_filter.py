@@ -431,3 +431,60 @@ def test_compiled_force_jacobian_matches_central_differences(
             x0[ir] = 0.0
             specific_force(x0, U[k], *args, f0, H.copy(), False, ir)
             np.testing.assert_allclose(f, f0 * (1.0 + x[ir]), rtol=1e-12)
+
+
+def test_compiled_force_jacobian_with_scaled_induced_drag(
+    flight: Any, forecast: Any, vehicle: Any, rng: np.random.Generator
+) -> None:
+    """``aero_error_induced_drag_scaled``: the force is the additive form's plus
+    ``k_x C_Di ((1 + k_z)^2 - 1)`` along the drag, and its Jacobian (the k_x and k_z columns
+    change) matches central differences of the compiled force."""
+    from vairdata.estimation import state as st
+    from vairdata.estimation.aero_eval import SC_IND
+    from vairdata.estimation.measurements.specific_force import specific_force
+
+    cfg = FilterConfig(representation="surrogate", aero_error_induced_drag_scaled=True)
+    assert not FilterConfig().aero_error_induced_drag_scaled
+    inp = _inputs(flight, forecast, vehicle, cfg)
+    model = CompiledModel(vehicle, cfg, inp.wind_sigma, inp.wind_scale_m)
+    assert model.settings.induced_scaled == 1
+    U = input_matrix(inp, model.control_names)
+    _, aw, _ = model.scratch()
+    n = model.n
+    f, H, fp, fm, f_add = np.zeros(3), np.zeros((3, n)), np.zeros(3), np.zeros(3), np.zeros(3)
+    args = (model.settings.n_aero, cfg.tas_min, model.prog, aw)
+    moved = 0
+    for k in rng.choice(np.arange(500, U.shape[0]), 8, replace=False):
+        x = np.zeros(n)
+        x[st.VEL] = inp.v_meas[k] + rng.normal(0.0, 1.0, 3)
+        x[st.WIND_ERR] = rng.normal(0.0, 2.0, 2)
+        x[st.TURB] = rng.normal(0.0, 1.0, 5)
+        x[st.AERO] = rng.normal(0.0, 0.15, 3)
+        specific_force(x, U[k], *args, f_add, H.copy(), False, -1, 0)
+        specific_force(x, U[k], *args, f, H, True, -1, 1)
+        cdi = float(aw.scratch[SC_IND])
+        diff = f - f_add  # qbar S / m k_x C_Di ((1 + k_z)^2 - 1) along the drag: linear in k_x
+        x2 = x.copy()
+        x2[st.K_X] *= 2.0
+        specific_force(x2, U[k], *args, fp, H.copy(), False, -1, 1)
+        specific_force(x2, U[k], *args, fm, H.copy(), False, -1, 0)
+        np.testing.assert_allclose(fp - fm, 2.0 * diff, rtol=1e-9, atol=1e-12)
+        for j in (st.K_X, st.K_Z):  # no change where k_x or k_z is zero
+            x0 = x.copy()
+            x0[j] = 0.0
+            specific_force(x0, U[k], *args, fp, H.copy(), False, -1, 1)
+            specific_force(x0, U[k], *args, fm, H.copy(), False, -1, 0)
+            np.testing.assert_allclose(fp, fm, rtol=1e-13, atol=1e-12)
+        moved += int(abs(cdi) > 0 and np.linalg.norm(diff) > 1e-6)
+        num = np.empty((3, n))
+        for j in range(n):
+            h = 1e-5 * max(1.0, abs(x[j]))
+            xp, xm = x.copy(), x.copy()
+            xp[j] += h
+            xm[j] -= h
+            specific_force(xp, U[k], *args, fp, H.copy(), False, -1, 1)
+            specific_force(xm, U[k], *args, fm, H.copy(), False, -1, 1)
+            num[:, j] = (fp - fm) / (2 * h)
+        specific_force(x, U[k], *args, f, H, True, -1, 1)
+        np.testing.assert_allclose(H, num, rtol=1e-5, atol=1e-6 * np.max(np.abs(num)))
+    assert moved >= 4  # the X15's drag reads aero/cl-squared: the option changes the force
