@@ -142,14 +142,24 @@ def simulate_drop(
     sigma_v: float = 0.05,
     sigma_f: float = 0.03,
     substeps: int = 4,
+    attitude_air: str = "true",
 ) -> tuple[xr.Dataset, xr.Dataset]:
     """Fly a guided drop (alpha and bank commands) and record the log and the truth.
+
+    ``attitude_air``: the air the commanded alpha, beta and bank are flown against, i.e.
+    what the attitude responds to. ``"true"`` (the default): the true mean air (forecast
+    plus its error), so the attitude weathervanes into the forecast error, as a vehicle
+    holding its angle of attack does. ``"forecast"``: the forecast's air only (the attitude
+    does not depend on the wind error). ``"gusty"``: the true air with the Dryden gusts,
+    so the attitude weathervanes into the gusts too.
 
     Returns
     -------
     flight, truth
         Contract flight log and truth datasets (time_origin 2007-02-24T10:00:00Z).
     """
+    if attitude_air not in ("true", "forecast", "gusty"):
+        raise ValueError(f"attitude_air must be true, forecast or gusty, got {attitude_air!r}")
     n = round(duration / dt) + 1
     h = dt / substeps
     lat0, lon0 = 40.0, 9.0
@@ -170,14 +180,18 @@ def simulate_drop(
             wn, we = forecast_wind(np.array(pos_h))
             W = np.array([float(wn) + delta[1], float(we) + delta[0], 0.0])
             tas_ned = V - W
-            Vt = float(np.linalg.norm(tas_ned))
-            chi = math.atan2(tas_ned[1], tas_ned[0])
-            gam = -math.asin(max(-1.0, min(1.0, tas_ned[2] / max(Vt, 1e-6))))
             alpha_cmd = math.radians(4.0 + 2.0 * math.sin(2 * math.pi * t / 17.0))
             beta_cmd = math.radians(0.5 * math.sin(2 * math.pi * t / 11.0))
             mu = math.radians(25.0 * math.sin(2 * math.pi * t / 23.0))
-            C_nw = C_ned_from_body(mu, gam, chi)
-            C_nb = C_nw @ C_body_from_wind(alpha_cmd, beta_cmd).T
+            ref = V - np.array([float(wn), float(we), 0.0]) if attitude_air == "forecast" else tas_ned
+            for _ in range(3 if attitude_air == "gusty" else 1):  # gusty: a fixed point in C_nb
+                Vt = float(np.linalg.norm(ref))
+                chi = math.atan2(ref[1], ref[0])
+                gam = -math.asin(max(-1.0, min(1.0, ref[2] / max(Vt, 1e-6))))
+                C_nw = C_ned_from_body(mu, gam, chi)
+                C_nb = C_nw @ C_body_from_wind(alpha_cmd, beta_cmd).T
+                if attitude_air == "gusty":
+                    ref = tas_ned + C_nb @ turb[:3]
             C_bn = C_nb.T
             tas_b = C_bn @ tas_ned + turb[:3]
             Vb, al, be, M = (float(v) for v in air_data_from_tas_body(tas_b, T))
