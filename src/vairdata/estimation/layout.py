@@ -20,6 +20,10 @@ import math
 from typing import Any, NamedTuple
 
 import numpy as np
+from numba import njit, types
+from numba.core import cgutils
+from numba.experimental import structref
+from numba.extending import intrinsic
 from numpy.typing import NDArray
 
 from vairdata.estimation import state as st
@@ -290,3 +294,63 @@ def new_work(n: int) -> Work:
         tas_vec=z(3), tas_cov=z((3, 3)), tas_jac=z((3, st.DW + 1)), air_row=z(9), ads_row=np.full(4, np.nan),
         ads_grad=z(5),
     )  # fmt: skip
+
+
+# --------------------------------------------------------------------------------------
+# One pointer across the compiled calls
+# --------------------------------------------------------------------------------------
+@structref.register
+class FilterStruct(types.StructRef):
+    """A named tuple's fields behind one pointer (numba structref): what the compiled calls
+    pass instead of the tuple (:func:`as_struct`)."""
+
+
+class FilterStructProxy(structref.StructRefProxy):
+    """A :class:`FilterStruct` held by Python (built by :func:`as_structs`)."""
+
+
+structref.define_boxing(FilterStruct, FilterStructProxy)
+
+
+def _as_struct(typingctx: Any, tup: Any) -> Any:
+    """The fields of a named tuple (:class:`Settings`, :class:`Memory`, :class:`Work`, the ADB's
+    ``Program`` and ``AeroWork``) in a :class:`FilterStruct`, sharing its arrays.
+
+    Passed across a compiled call, a named tuple is its every field (about 500 machine words
+    for the filter's five): each non-inlined callee then types and lowers them all, and the
+    start-up compiled the filter for a minute. A structref is one pointer; its fields read as
+    the tuple's (``cfg.sigma_v``, ``wk.HP``)."""
+    if not isinstance(tup, types.BaseNamedTuple):
+        return None
+    nt: Any = tup
+    fields: list[tuple[str, Any]] = list(zip(nt.fields, nt.types, strict=True))
+    inst_type = FilterStruct([(name, types.unliteral(t)) for name, t in fields])
+
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        from numba.experimental.jitclass.base import imp_dtor
+
+        data_type = inst_type.get_data_type()
+        alloc_type = context.data_model_manager[data_type].get_value_type()
+        size = context.get_constant(types.uintp, context.get_abi_sizeof(alloc_type))
+        meminfo = context.nrt.meminfo_alloc_dtor(builder, size, imp_dtor(context, builder.module, inst_type))
+        ptr = builder.bitcast(context.nrt.meminfo_data(builder, meminfo), alloc_type.as_pointer())
+        data = cgutils.create_struct_proxy(data_type)(context, builder, ref=ptr)
+        for i, (name, t) in enumerate(fields):
+            value = builder.extract_value(args[0], i)
+            context.nrt.incref(builder, t, value)
+            setattr(data, name, value)
+        inst = cgutils.create_struct_proxy(inst_type)(context, builder)
+        inst.meminfo = meminfo
+        return inst._getvalue()
+
+    return inst_type(tup), codegen
+
+
+as_struct: Any = intrinsic(_as_struct)
+
+
+@njit(cache=True)
+def as_structs(cfg: Any, mem: Any, prog: Any, aw: Any, wk: Any) -> Any:
+    """:func:`as_struct` of the filter's settings, memory, ADB program and scratches (from Python:
+    the streaming filter builds them once)."""
+    return as_struct(cfg), as_struct(mem), as_struct(prog), as_struct(aw), as_struct(wk)

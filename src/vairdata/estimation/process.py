@@ -37,6 +37,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
 from numba import njit
 
 from vairdata.estimation import state as st
@@ -44,6 +45,7 @@ from vairdata.estimation.layout import M_CACHE, U_G, U_OM, U_RGROW, U_RSIG, U_TU
 from vairdata.estimation.measurements.specific_force import linearise, tas_body
 
 SQRT3 = math.sqrt(3.0)
+_int64: Any = np.int64  # in compiled code: a plain (never literal) int64
 
 
 @njit(cache=True)
@@ -76,7 +78,8 @@ def dryden_discrete(dt: float, tas: float, sigma: float, length_m: float, Phi: A
         Phi[i, i] = e1
     Phi[1, 3] = c * x * e1
     Phi[2, 4] = c * x * e1
-    i0, i1, i2 = _int_pow_exp(0, x), _int_pow_exp(1, x), _int_pow_exp(2, x)
+    # int64, not three literals: one compilation
+    i0, i1, i2 = _int_pow_exp(_int64(0), x), _int_pow_exp(_int64(1), x), _int_pow_exp(_int64(2), x)
     s2 = sigma * sigma
     Q[0, 0] = s2 * 2.0 * i0
     q_main = s2 * (3.0 * i0 + 2.0 * SQRT3 * c * i1 + c * c * i2)

@@ -35,7 +35,7 @@ from numba import njit
 
 from vairdata.estimation import guard
 from vairdata.estimation.airdata import state_air_data
-from vairdata.estimation.layout import M_CACHE, M_QUALITY, Q_LOW_TAS, Q_MISSING
+from vairdata.estimation.layout import M_CACHE, M_QUALITY, Q_LOW_TAS, Q_MISSING, as_struct
 from vairdata.estimation.measurements import air_data_sensors, specific_force, velocity
 from vairdata.estimation.process import predict
 from vairdata.estimation.update import apply_group
@@ -94,7 +94,7 @@ def update(dt: float, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any
     return bits
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # a library of its own would compile predict and update again
 def step(first: bool, dt: float, u_prev: Any, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any,
          mem: Any, prog: Any, aw: Any, wk: Any, ads: Any) -> int:  # fmt: skip
     """One sample: predict over ``dt`` from ``u_prev`` (unless ``first``), then update (``ads``:
@@ -138,6 +138,8 @@ def run_log(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nomi
     ``nis`` and the innovations store as many columns as they have (2 and 6 without the ADS,
     6 and 10 with it).
     """
+    # one pointer each to the callees, not the tuples' every field (layout.as_struct)
+    cfg, mem, prog, aw, wk = as_struct(cfg), as_struct(mem), as_struct(prog), as_struct(aw), as_struct(wk)
     for k in range(time.shape[0]):
         if ads_meas is not None:
             _load_ads(ads_meas, k, wk)
@@ -182,6 +184,7 @@ def run_compact(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_
     """
     N, n = time.shape[0], x.shape[0]
     extras = nis.shape[0] == N
+    cfg, mem, prog, aw, wk = as_struct(cfg), as_struct(mem), as_struct(prog), as_struct(aw), as_struct(wk)
     for k in range(N):
         if ads_meas is not None:
             _load_ads(ads_meas, k, wk)

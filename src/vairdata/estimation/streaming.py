@@ -49,10 +49,9 @@ from vairdata.constants import (
 )
 from vairdata.errors import InputError
 from vairdata.estimation import layout as K  # noqa: N812
-from vairdata.estimation.aero_program import AeroWork, Program
 from vairdata.estimation.airdata import N_OUT, OUTPUTS, state_air_data
 from vairdata.estimation.config import FilterConfig
-from vairdata.estimation.layout import Q_FROZEN, Q_GAP, Memory, Settings, Work
+from vairdata.estimation.layout import Q_FROZEN, Q_GAP, as_structs
 from vairdata.estimation.run import compiling
 from vairdata.estimation.step import step as filter_step
 from vairdata.io.flight_log import GAP_FACTOR
@@ -293,13 +292,12 @@ def stream_step(
 
     ``const``: the stream's constants (column and turbulence tables, S, S/m ...); ``bufs``: its
     per-sample arrays; ``filt``: ``x, P`` and the filter's settings, memory, ADB program and
-    scratch as plain tuples (named again here: a named tuple costs twice as much to pass in).
+    scratches as structrefs (:func:`~vairdata.estimation.layout.as_structs`: one pointer each).
     """
     use_column, col_alt, col_vals, turb_alt, turb_vals, turb_fixed, turb_min, area, s_over_m = const[:9]
     coriolis, n_ctrl, sigma_t, rho_sigma, window_s = const[9:]
     t_prev, u_prev, u, atm, hold_value, hold_start, work = bufs
-    x, P, cfg_t, mem_t, prog_t, aw_t, wk_t = filt
-    cfg, mem, prog, aw, wk = Settings(*cfg_t), Memory(*mem_t), Program(*prog_t), AeroWork(*aw_t), Work(*wk_t)
+    x, P, cfg, mem, prog, aw, wk = filt
     bits = screen_sample(sample, first, t_prev[0], dt0, window_s, hold_value, hold_start, work)
     if not first:
         for i in range(u.shape[0]):
@@ -421,8 +419,9 @@ class StreamingVad:
         self._bufs = (
             self._t_prev, self._u_prev, self._u, self._atm, self._hold_value, self._hold_start, self._work,
         )  # fmt: skip
-        self._filt = (self.x, self.P, *(tuple(t) for t in (self.model.settings, self._mem, self.model.prog,
-                                                           self._aw, self._w)))  # fmt: skip
+        with compiling():
+            structs = as_structs(self.model.settings, self._mem, self.model.prog, self._aw, self._w)
+        self._filt = (self.x, self.P, *structs)
 
     def new_sample(self) -> FloatArray:
         """A preallocated input row (fields :attr:`fields`, NaN for unknown)."""

@@ -85,9 +85,9 @@ def _reopen(P: Any, cfg: Any) -> None:
 
 @njit(cache=True, inline="always")
 def _joseph(m: int, x: Any, P: Any, cfg: Any, wk: Any, weighted: int, gain_weight: Any) -> None:
-    """Gain (weighted rows), Joseph-form covariance and mean from the scratch's group."""
+    """Gain (weighted rows), Joseph-form covariance and mean from the scratch's group (``HP``, ``S``
+    and ``S_inv`` of :func:`_innovation_covariance` at this ``P``)."""
     n = x.shape[0]
-    _innovation_covariance(m, P, wk)
     HP, S, Si, K, KS, y = wk.HP, wk.S, wk.S_inv, wk.K, wk.KS, wk.y
     for i in range(n):
         for c in range(m):
@@ -151,6 +151,7 @@ def apply_group(g: int, m: int, dt: float, x: Any, P: Any, cfg: Any, mem: Any, w
                 fused = False
     weighted = cfg.ads_weighted if fused else cfg.weighted
     gain_weight = cfg.ads_gain_weight if fused else cfg.gain_weight
+    bits = 0
     if g >= 2:  # a wide gate during the sensor's warm-up: its error states converge first
         warm = mem.ads[g - 2, ADS_F_TIME] < cfg.ads_fdi[0]
         gate = ADS_WARMUP_GATE * cfg.ads_gate if warm else cfg.ads_gate
@@ -158,17 +159,16 @@ def apply_group(g: int, m: int, dt: float, x: Any, P: Any, cfg: Any, mem: Any, w
             mem.rejected[g] += dt
             return False, 0
         mem.rejected[g] = 0.0
-        _joseph(m, x, P, cfg, wk, weighted, gain_weight)
-        return True, 0
-    bits = 0
-    if nis <= cfg.gates[m]:
+    elif nis <= cfg.gates[m]:
         mem.rejected[g] = 0.0
     else:
         mem.rejected[g] += dt
         if mem.rejected[g] < cfg.recovery_s:
             return False, Q_GATE_V if g == 0 else Q_GATE_F
         _reopen(P, cfg)
+        _innovation_covariance(m, P, wk)
         mem.rejected[g] = 0.0
         bits = Q_DIVERGED
+    # one call site: each inlined copy of the Joseph update is typed and lowered again
     _joseph(m, x, P, cfg, wk, weighted, gain_weight)
     return True, bits
