@@ -42,18 +42,8 @@ CMP = ("lt", "le", "gt", "ge", "eq", "nq")
 FRAMES = {"body": 0, "axial_normal": 1, "wind": 2, "stability": 3}
 MAX_TABLE_DIM = 8
 # float scratch: c (3), g (12), xs, parts, frac, inv_h, inside, u, du_dx, du (8 each)
-SC_C, SC_G, SC_XS, SC_PARTS, SC_FRAC, SC_INVH, SC_IN, SC_U, SC_DUDX, SC_DU = (
-    0,
-    3,
-    15,
-    23,
-    31,
-    39,
-    47,
-    55,
-    63,
-    71,
-)
+SC_C, SC_G, SC_XS, SC_PARTS, SC_FRAC = 0, 3, 15, 23, 31
+SC_INVH, SC_IN, SC_U, SC_DUDX, SC_DU = 39, 47, 55, 63, 71
 #: Induced-drag part of C_D (value, then d alpha, d beta, d Mach, d TAS), after the call.
 SC_IND = 79
 N_SCRATCH = 84
@@ -328,94 +318,79 @@ def eval_force_coefficients(
         sc[SC_IND + j] = 0.0
     for i in range(code.shape[0]):
         op, dst, a, b, cc = code[i, 0], code[i, 1], code[i, 2], code[i, 3], code[i, 4]
+        # dst's gradient row after the branch (one loop, not one per operator): rows = 0 (zero),
+        # 1 (wa rg[ga]), 2 (wa rg[ga] + wb rg[gb]); -1: set in the branch
+        rows, ga, gb, wa, wb = 0, a, b, 1.0, 1.0
         if op == OP_CONST:
             rv[dst] = pool[a]
-            for m in range(ngrad):
-                rg[dst, m] = 0.0
         elif op == OP_VAR:
             s = pool[b]
             rv[dst] = var[a, 0] * s
+            rows = -1
             for m in range(ngrad):
                 rg[dst, m] = var[a, 1 + m] * s
         elif op == OP_MUL:
             v, w = rv[a], rv[b]
-            for m in range(ngrad):
-                rg[dst, m] = rg[a, m] * w + rg[b, m] * v
+            rows, wa, wb = 2, w, v
             rv[dst] = v * w
         elif op == OP_SCALE:
             s = pool[b]
             rv[dst] = rv[a] * s
-            for m in range(ngrad):
-                rg[dst, m] = rg[a, m] * s
+            rows, wa = 1, s
         elif op == OP_ADD:
             rv[dst] = rv[a] + rv[b]
-            for m in range(ngrad):
-                rg[dst, m] = rg[a, m] + rg[b, m]
+            rows = 2
         elif op == OP_SUB:
             rv[dst] = rv[a] - rv[b]
-            for m in range(ngrad):
-                rg[dst, m] = rg[a, m] - rg[b, m]
+            rows, wb = 2, -1.0
         elif op == OP_DIV:
             v, w = rv[a], rv[b]
             safe = w if w != 0.0 else 1.0
-            for m in range(ngrad):
-                rg[dst, m] = rg[a, m] * (1.0 / safe) + rg[b, m] * (-v / safe**2)
+            rows, wa, wb = 2, 1.0 / safe, -v / safe**2
             rv[dst] = v / safe if w != 0.0 else math.inf
         elif op == OP_POW:
             x, y = rv[a], rv[b]
             out_v = x**y if (x > 0 or y == math.floor(y)) else math.nan
             dxp = y * (x ** (y - 1.0)) if (x > 0 or y == math.floor(y)) else math.nan
             lg = math.log(x) if x > 0 else 0.0
-            for m in range(ngrad):
-                rg[dst, m] = rg[a, m] * dxp + rg[b, m] * (out_v * lg)
+            rows, wa, wb = 2, dxp, out_v * lg
             rv[dst] = out_v
         elif op == OP_ATAN2:
             yy, xx = rv[a], rv[b]
             r2 = xx * xx + yy * yy
             r2 = r2 if r2 > 0 else 1.0
-            for m in range(ngrad):
-                rg[dst, m] = rg[a, m] * (xx / r2) + rg[b, m] * (-yy / r2)
+            rows, wa, wb = 2, xx / r2, -yy / r2
             rv[dst] = math.atan2(yy, xx)
         elif op == OP_UNARY:
             y, dy = _unary(b, rv[a])
-            for m in range(ngrad):
-                rg[dst, m] = rg[a, m] * dy
+            rows, wa = 1, dy
             rv[dst] = y
         elif op == OP_MIN or op == OP_MAX:
             pick_b = rv[b] < rv[a] if op == OP_MIN else rv[b] > rv[a]
-            src = b if pick_b else a
-            rv[dst] = rv[src]
-            for m in range(ngrad):
-                rg[dst, m] = rg[src, m]
+            ga = b if pick_b else a
+            rv[dst] = rv[ga]
+            rows = 1
         elif op == OP_CMP:
             x, y = rv[a], rv[b]
             res = (x < y, x <= y, x > y, x >= y, x == y, x != y)[cc]
             rv[dst] = 1.0 if res else 0.0
-            for m in range(ngrad):
-                rg[dst, m] = 0.0
         elif op == OP_AND or op == OP_OR:
             ba, bb = _binary(rv[a]), _binary(rv[b])
             res = (ba and bb) if op == OP_AND else (ba or bb)
             rv[dst] = 1.0 if res else 0.0
-            for m in range(ngrad):
-                rg[dst, m] = 0.0
         elif op == OP_NOT:
             rv[dst] = 0.0 if _binary(rv[a]) else 1.0
-            for m in range(ngrad):
-                rg[dst, m] = 0.0
         elif op == OP_IFTHEN:
-            src = b if _binary(rv[a]) else cc
-            rv[dst] = rv[src]
-            for m in range(ngrad):
-                rg[dst, m] = rg[src, m]
+            ga = b if _binary(rv[a]) else cc
+            rv[dst] = rv[ga]
+            rows = 1
         elif op == OP_SWITCH:
             j = int(rv[a] + 0.5)
             if j < 0 or j >= cc:
                 raise ValueError("switch index selects a value outside the supplied values")
-            src = ipool[b + j]
-            rv[dst] = rv[src]
-            for m in range(ngrad):
-                rg[dst, m] = rg[src, m]
+            ga = ipool[b + j]
+            rv[dst] = rv[ga]
+            rows = 1
         elif op == OP_INTERP1:
             x = rv[a]
             k = cc
@@ -436,8 +411,7 @@ def eval_force_coefficients(
             else:
                 y, slope = y0 + t * (y1 - y0), (y1 - y0) / span1
             rv[dst] = y
-            for m in range(ngrad):
-                rg[dst, m] = rg[a, m] * slope
+            rows, wa = 1, slope
         elif op == OP_TABLE_LIN or op == OP_TABLE_NET:
             for k in range(cc):
                 xs[k] = rv[ipool[b + k]]
@@ -447,24 +421,36 @@ def eval_force_coefficients(
             else:
                 val = _table_net(pool, ipool, a, xs, d, parts, sc)
             rv[dst] = val
+            rows = -1
             for m in range(ngrad):
                 acc = 0.0
                 for k in range(cc):
                     acc += rg[ipool[b + k], m] * parts[k]
                 rg[dst, m] = acc
-        elif op == OP_ACCUM:
-            c[b] += rv[a]
+        else:  # accumulations: no register written (dst is 0)
+            rows = -1
+            if op == OP_ACCUM:
+                c[b] += rv[a]
+                for m in range(ngrad):
+                    g[b * 4 + m] += rg[a, m]
+            elif op == OP_ACCUM_IND:
+                sc[SC_IND] += rv[a]
+                for m in range(ngrad):
+                    sc[SC_IND + 1 + m] += rg[a, m]
+            elif op == OP_CLSQ:
+                cl = c[2] * term_scale
+                var[V_CLSQ, 0] = cl * cl
+                for m in range(ngrad):
+                    var[V_CLSQ, 1 + m] = 2.0 * cl * g[2 * 4 + m] * term_scale
+        if rows == 0:
             for m in range(ngrad):
-                g[b * 4 + m] += rg[a, m]
-        elif op == OP_ACCUM_IND:
-            sc[SC_IND] += rv[a]
+                rg[dst, m] = 0.0
+        elif rows == 1:
             for m in range(ngrad):
-                sc[SC_IND + 1 + m] += rg[a, m]
-        elif op == OP_CLSQ:
-            cl = c[2] * term_scale
-            var[V_CLSQ, 0] = cl * cl
+                rg[dst, m] = rg[ga, m] * wa
+        elif rows == 2:
             for m in range(ngrad):
-                var[V_CLSQ, 1 + m] = 2.0 * cl * g[2 * 4 + m] * term_scale
+                rg[dst, m] = rg[ga, m] * wa + rg[gb, m] * wb
     for j in range(3):
         c[j] *= term_scale
         for m in range(4):

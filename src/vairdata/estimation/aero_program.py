@@ -24,40 +24,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from vairdata.estimation.aero_eval import (
-    _FIXED,
-    CMP,
-    FRAMES,
-    MAX_TABLE_DIM,
-    N_FIXED_VARS,
-    N_SCRATCH,
-    OP_ACCUM,
-    OP_ACCUM_IND,
-    OP_ADD,
-    OP_AND,
-    OP_ATAN2,
-    OP_CLSQ,
-    OP_CMP,
-    OP_CONST,
-    OP_DIV,
-    OP_IFTHEN,
-    OP_INTERP1,
-    OP_MAX,
-    OP_MIN,
-    OP_MUL,
-    OP_NOT,
-    OP_OR,
-    OP_POW,
-    OP_SCALE,
-    OP_SUB,
-    OP_SWITCH,
-    OP_TABLE_LIN,
-    OP_TABLE_NET,
-    OP_UNARY,
-    OP_VAR,
-    UNARY,
-    eval_force_coefficients,
-)
+from vairdata.estimation import aero_eval as ev
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -87,8 +54,8 @@ class AeroProgram:
             np.zeros(self.n_reg),
             np.zeros((self.n_reg, 4)),
             np.zeros((self.n_vars, 5)),
-            np.zeros(N_SCRATCH),
-            np.zeros(MAX_TABLE_DIM, dtype=np.int64),
+            np.zeros(ev.N_SCRATCH),
+            np.zeros(ev.MAX_TABLE_DIM, dtype=np.int64),
         )
 
     def compiled(self) -> Program:
@@ -143,12 +110,12 @@ class _Builder:
         self.n_reg = 0
         self.memo: dict[str, int] = {}
         self.table_memo: dict[str, int] = {}  # table id -> ipool offset of its data
-        self.vars: dict[str, int] = dict(_FIXED)
+        self.vars: dict[str, int] = dict(ev._FIXED)
         for k, name in enumerate(vehicle.control_names):
-            self.vars[f"ctrl:{name}"] = N_FIXED_VARS + k
+            self.vars[f"ctrl:{name}"] = ev.N_FIXED_VARS + k
         self.n_ctrl = len(vehicle.control_names)
         for k, prop in enumerate(vehicle.other_inputs):
-            self.vars[f"other:{prop}"] = N_FIXED_VARS + self.n_ctrl + k
+            self.vars[f"other:{prop}"] = ev.N_FIXED_VARS + self.n_ctrl + k
 
     def reg(self) -> int:
         self.n_reg += 1
@@ -172,11 +139,11 @@ class _Builder:
         from vairdata.aero.expr import Const, FuncRef, Leaf, Op, TableRef
 
         if isinstance(node, Const):
-            return self.emit(OP_CONST, self.const(node.value))
+            return self.emit(ev.OP_CONST, self.const(node.value))
         if isinstance(node, Leaf):
             if node.name not in self.vars:
                 raise NotImplementedError(f"variable {node.name!r} not supported by the compiled filter")
-            return self.emit(OP_VAR, self.vars[node.name], self.const(node.scale))
+            return self.emit(ev.OP_VAR, self.vars[node.name], self.const(node.scale))
         if isinstance(node, FuncRef):
             if node.name not in self.memo:
                 self.memo[node.name] = self.node(self.v.functions[node.name])
@@ -197,52 +164,52 @@ class _Builder:
                 scalar, args = args[0].value, args[1:]
             r = self.node(args[0])
             for a in args[1:]:
-                r = self.emit(OP_MUL, r, self.node(a))
+                r = self.emit(ev.OP_MUL, r, self.node(a))
             if scalar != 1.0:
-                r = self.emit(OP_SCALE, r, self.const(scalar))
+                r = self.emit(ev.OP_SCALE, r, self.const(scalar))
             return r
         if name in ("sum", "difference", "avg"):
             r = self.node(args[0])
             for a in args[1:]:
-                r = self.emit(OP_SUB if name == "difference" else OP_ADD, r, self.node(a))
+                r = self.emit(ev.OP_SUB if name == "difference" else ev.OP_ADD, r, self.node(a))
             if name == "avg":
-                r = self.emit(OP_SCALE, r, self.const(1.0 / len(args)))
+                r = self.emit(ev.OP_SCALE, r, self.const(1.0 / len(args)))
             return r
         if name == "quotient":
-            return self.emit(OP_DIV, self.node(args[0]), self.node(args[1]))
+            return self.emit(ev.OP_DIV, self.node(args[0]), self.node(args[1]))
         if name == "atan2":
-            return self.emit(OP_ATAN2, self.node(args[0]), self.node(args[1]))
+            return self.emit(ev.OP_ATAN2, self.node(args[0]), self.node(args[1]))
         if name == "pow":
-            return self.emit(OP_POW, self.node(args[0]), self.node(args[1]))
-        if name in UNARY:
-            return self.emit(OP_UNARY, self.node(args[0]), UNARY.index(name))
+            return self.emit(ev.OP_POW, self.node(args[0]), self.node(args[1]))
+        if name in ev.UNARY:
+            return self.emit(ev.OP_UNARY, self.node(args[0]), ev.UNARY.index(name))
         if name in ("min", "max"):
             r = self.node(args[0])
             for a in args[1:]:
-                r = self.emit(OP_MIN if name == "min" else OP_MAX, r, self.node(a))
+                r = self.emit(ev.OP_MIN if name == "min" else ev.OP_MAX, r, self.node(a))
             return r
-        if name in CMP:
-            return self.emit(OP_CMP, self.node(args[0]), self.node(args[1]), CMP.index(name))
+        if name in ev.CMP:
+            return self.emit(ev.OP_CMP, self.node(args[0]), self.node(args[1]), ev.CMP.index(name))
         if name in ("and", "or"):
             # a one-argument and/or is the argument's truth value: AND with itself
             r = self.node(args[0])
-            r = self.emit(OP_AND if name == "and" else OP_OR, r, r)
+            r = self.emit(ev.OP_AND if name == "and" else ev.OP_OR, r, r)
             for a in args[1:]:
-                r = self.emit(OP_AND if name == "and" else OP_OR, r, self.node(a))
+                r = self.emit(ev.OP_AND if name == "and" else ev.OP_OR, r, self.node(a))
             return r
         if name == "not":
-            return self.emit(OP_NOT, self.node(args[0]))
+            return self.emit(ev.OP_NOT, self.node(args[0]))
         if name == "ifthen":
             regs = [self.node(a) for a in args]
-            return self.emit(OP_IFTHEN, regs[0], regs[1], regs[2])
+            return self.emit(ev.OP_IFTHEN, regs[0], regs[1], regs[2])
         if name == "switch":
             idx = self.node(args[0])
             choices = [self.node(a) for a in args[1:]]
-            return self.emit(OP_SWITCH, idx, self.arglist(choices), len(choices))
+            return self.emit(ev.OP_SWITCH, idx, self.arglist(choices), len(choices))
         if name == "interpolate1d":
             x = self.node(args[0])
             rest = [self.node(a) for a in args[1:]]
-            return self.emit(OP_INTERP1, x, self.arglist(rest), len(rest) // 2)
+            return self.emit(ev.OP_INTERP1, x, self.arglist(rest), len(rest) // 2)
         raise NotImplementedError(f"operator {name!r} not supported by the compiled filter")
 
     def table(self, tid: str) -> int:
@@ -252,15 +219,15 @@ class _Builder:
             self.table_memo[tid] = self._table_data(tid)
         meta = self.table_memo[tid]
         return self.emit(
-            OP_TABLE_LIN if self.rep == "table" else OP_TABLE_NET, meta, self.arglist(ins), len(ins)
+            ev.OP_TABLE_LIN if self.rep == "table" else ev.OP_TABLE_NET, meta, self.arglist(ins), len(ins)
         )
 
     def _table_data(self, tid: str) -> int:
         entry = self.v.tables[tid]
         grid = entry.grid
         d = grid.ndim
-        if d > MAX_TABLE_DIM:
-            raise NotImplementedError(f"table {tid} has {d} inputs (limit {MAX_TABLE_DIM})")
+        if d > ev.MAX_TABLE_DIM:
+            raise NotImplementedError(f"table {tid} has {d} inputs (limit {ev.MAX_TABLE_DIM})")
         if self.rep == "table":
             # ipool: d, values offset, then per dim (bp offset, size, stride)
             vals = np.ascontiguousarray(grid.values, dtype=float)
@@ -325,7 +292,7 @@ def compile_vehicle(vehicle: Any, representation: str = "table", induced: bool =
     """
     if representation not in ("table", "surrogate"):
         raise NotImplementedError(f"representation {representation!r} not supported by the compiled filter")
-    if vehicle.force_frame not in FRAMES:
+    if vehicle.force_frame not in ev.FRAMES:
         raise NotImplementedError(f"force frame {vehicle.force_frame!r}")
     b = _Builder(vehicle, representation)
     uses_clsq = bool(vehicle.uses_cl_squared)
@@ -336,11 +303,11 @@ def compile_vehicle(vehicle: Any, representation: str = "table", induced: bool =
             from vairdata.aero.expr import FuncRef
 
             r = b.node(FuncRef(str(t["name"])))
-            b.code.append((OP_ACCUM, 0, r, axis, 0))
+            b.code.append((ev.OP_ACCUM, 0, r, axis, 0))
             if induced and str(t["name"]) in getattr(vehicle, "induced_drag_terms", ()):
-                b.code.append((OP_ACCUM_IND, 0, r, 0, 0))
+                b.code.append((ev.OP_ACCUM_IND, 0, r, 0, 0))
         if axis == 2 and uses_clsq:
-            b.code.append((OP_CLSQ, 0, 0, 0, 0))
+            b.code.append((ev.OP_CLSQ, 0, 0, 0, 0))
     code = np.array(b.code, dtype=np.int64).reshape(-1, 5)
     others = np.array([float(v) for v in vehicle.other_inputs.values()], dtype=float)
     return AeroProgram(
@@ -348,10 +315,10 @@ def compile_vehicle(vehicle: Any, representation: str = "table", induced: bool =
         pool=np.array(b.pool, dtype=float),
         ipool=np.array([*b.ipool, 0], dtype=np.int64),
         n_reg=max(b.n_reg, 1),
-        n_vars=N_FIXED_VARS + b.n_ctrl + others.size,
+        n_vars=ev.N_FIXED_VARS + b.n_ctrl + others.size,
         control_names=tuple(vehicle.control_names),
         other_values=others,
-        frame=FRAMES[vehicle.force_frame],
+        frame=ev.FRAMES[vehicle.force_frame],
         term_scale=float(vehicle.term_scale),
         span_m=float(vehicle.span_m),
         chord_m=float(vehicle.chord_m),
@@ -369,7 +336,7 @@ def force_coefficients(prog: AeroProgram, *sample: Any) -> FloatArray:
     alpha, beta, mach, tas, altitude, p, q, r = (float(v) for v in sample[:8])
     c = prog.compiled()
     w = prog.work()
-    eval_force_coefficients(
+    ev.eval_force_coefficients(
         c.code, c.pool, c.ipool, c.frame, c.term_scale, c.span, c.chord, c.uses_clsq, alpha, beta, mach, tas,
         altitude, p, q, r, np.asarray(sample[8], dtype=float), c.others, w.regs, w.grads, w.vars, w.scratch,
         w.iscratch, w.coef,

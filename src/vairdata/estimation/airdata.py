@@ -37,16 +37,8 @@ from vairdata.estimation.layout import U_PS, U_T, U_TSIG, U_WE, U_WN
 FloatArray = NDArray[np.float64]
 
 AIR_COLUMNS: tuple[str, ...] = (
-    "alpha",
-    "beta",
-    "mach",
-    "tas",
-    "alpha_std",
-    "beta_std",
-    "mach_std",
-    "tas_std",
-    "qbar",
-)
+    "alpha", "beta", "mach", "tas", "alpha_std", "beta_std", "mach_std", "tas_std", "qbar",
+)  # fmt: skip
 """Columns of :func:`air_data_row`."""
 OUTPUTS: tuple[str, ...] = (
     "alpha", "beta", "mach", "tas", "wind_n", "wind_e", "alpha_std", "beta_std", "mach_std", "tas_std",

@@ -23,12 +23,16 @@ import numpy as np
 from numba import njit, types
 from numba.core import cgutils
 from numba.experimental import structref
+from numba.experimental.jitclass.base import imp_dtor
 from numba.extending import intrinsic
 from numpy.typing import NDArray
 
 from vairdata.estimation import state as st
 
 FloatArray = NDArray[np.float64]
+#: ``np.int64`` in compiled code: a plain (never literal) int64 of its argument (numba compiles a
+#: jitted callee once per literal argument value).
+int64: Any = np.int64
 
 # --------------------------------------------------------------------------------------
 # Quality bit flags of the estimate (``quality``; docs/contract.md)
@@ -296,39 +300,28 @@ def new_work(n: int) -> Work:
     )  # fmt: skip
 
 
-# --------------------------------------------------------------------------------------
-# One pointer across the compiled calls
-# --------------------------------------------------------------------------------------
 @structref.register
 class FilterStruct(types.StructRef):
-    """A named tuple's fields behind one pointer (numba structref): what the compiled calls
-    pass instead of the tuple (:func:`as_struct`)."""
+    """A named tuple's fields behind one pointer (a numba structref, :func:`as_struct`)."""
 
 
 class FilterStructProxy(structref.StructRefProxy):
-    """A :class:`FilterStruct` held by Python (built by :func:`as_structs`)."""
+    """A :class:`FilterStruct` held by Python (:func:`as_structs`)."""
 
 
 structref.define_boxing(FilterStruct, FilterStructProxy)
 
 
 def _as_struct(typingctx: Any, tup: Any) -> Any:
-    """The fields of a named tuple (:class:`Settings`, :class:`Memory`, :class:`Work`, the ADB's
-    ``Program`` and ``AeroWork``) in a :class:`FilterStruct`, sharing its arrays.
-
-    Passed across a compiled call, a named tuple is its every field (about 500 machine words
-    for the filter's five): each non-inlined callee then types and lowers them all, and the
-    start-up compiled the filter for a minute. A structref is one pointer; its fields read as
-    the tuple's (``cfg.sigma_v``, ``wk.HP``)."""
+    """A named tuple's fields (:class:`Settings`, :class:`Memory`, :class:`Work`, ``Program``, ``AeroWork``)
+    in a :class:`FilterStruct`, sharing its arrays: a named tuple crosses a compiled call as its every field
+    (about 500 machine words for the five), a structref as one pointer; its fields read as the tuple's."""
     if not isinstance(tup, types.BaseNamedTuple):
         return None
-    nt: Any = tup
-    fields: list[tuple[str, Any]] = list(zip(nt.fields, nt.types, strict=True))
+    fields: list[tuple[str, Any]] = list(zip(tup.fields, tup.types, strict=True))  # type: ignore[attr-defined]
     inst_type = FilterStruct([(name, types.unliteral(t)) for name, t in fields])
 
     def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-        from numba.experimental.jitclass.base import imp_dtor
-
         data_type = inst_type.get_data_type()
         alloc_type = context.data_model_manager[data_type].get_value_type()
         size = context.get_constant(types.uintp, context.get_abi_sizeof(alloc_type))
@@ -351,6 +344,5 @@ as_struct: Any = intrinsic(_as_struct)
 
 @njit(cache=True)
 def as_structs(cfg: Any, mem: Any, prog: Any, aw: Any, wk: Any) -> Any:
-    """:func:`as_struct` of the filter's settings, memory, ADB program and scratches (from Python:
-    the streaming filter builds them once)."""
+    """:func:`as_struct` of the filter's settings, memory, ADB program and scratches, from Python."""
     return as_struct(cfg), as_struct(mem), as_struct(prog), as_struct(aw), as_struct(wk)

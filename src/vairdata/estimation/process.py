@@ -37,15 +37,14 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
 from numba import njit
 
 from vairdata.estimation import state as st
 from vairdata.estimation.layout import M_CACHE, U_G, U_OM, U_RGROW, U_RSIG, U_TURB, U_VD, U_WGROW, U_WSCALE
+from vairdata.estimation.layout import int64 as _int64
 from vairdata.estimation.measurements.specific_force import linearise, tas_body
 
 SQRT3 = math.sqrt(3.0)
-_int64: Any = np.int64  # in compiled code: a plain (never literal) int64
 
 
 @njit(cache=True)

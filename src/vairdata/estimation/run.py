@@ -195,14 +195,10 @@ _COMPILED = False
 def compiling(driver: Any = None) -> Iterator[None]:
     """Around a call into the compiled filter: say so (once per process, on the ``vairdata``
     logger) when the filter is about to be compiled rather than loaded from numba's cache,
-    and compile it at LLVM -O1 (``numba.config.OPT``, unless the user set ``NUMBA_OPT``):
-    measured the same step time as numba's default -O3, and a quarter of the time for the
-    filter's pieces compiled one by one (the whole first pass: 47-56 s, docs/performance.md).
-    Other numba code of the process is unaffected once it returns.
-
-    ``driver``: the compiled driver about to be called (default :func:`~vairdata.estimation.
-    step.run_log`), whose cache decides the message: ``estimate``'s EKF runs
-    :func:`~vairdata.estimation.step.run_compact` only, so run_log's cache says nothing of it."""
+    and compile it at LLVM -O1 (``numba.config.OPT``, unless the user set ``NUMBA_OPT``; the
+    same step time as numba's default -O3, less compile time). Other numba code of the process
+    is unaffected once it returns. ``driver``: the compiled driver about to be called (default
+    :func:`~vairdata.estimation.step.run_log`), whose cache decides the message."""
     global _COMPILED
     fresh = not _COMPILED
     _COMPILED = True

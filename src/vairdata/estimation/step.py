@@ -30,18 +30,15 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
 from numba import njit
 
 from vairdata.estimation import guard
 from vairdata.estimation.airdata import state_air_data
 from vairdata.estimation.layout import M_CACHE, M_QUALITY, Q_LOW_TAS, Q_MISSING, as_struct
+from vairdata.estimation.layout import int64 as _int64
 from vairdata.estimation.measurements import air_data_sensors, specific_force, velocity
 from vairdata.estimation.process import predict
 from vairdata.estimation.update import apply_group
-
-#: ``np.int64`` in compiled code: a plain (never literal) int64 of its argument.
-_int64: Any = np.int64
 
 
 @njit(cache=True)
@@ -138,7 +135,6 @@ def run_log(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nomi
     ``nis`` and the innovations store as many columns as they have (2 and 6 without the ADS,
     6 and 10 with it).
     """
-    # one pointer each to the callees, not the tuples' every field (layout.as_struct)
     cfg, mem, prog, aw, wk = as_struct(cfg), as_struct(mem), as_struct(prog), as_struct(aw), as_struct(wk)
     for k in range(time.shape[0]):
         if ads_meas is not None:

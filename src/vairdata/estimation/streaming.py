@@ -409,6 +409,7 @@ class StreamingVad:
         self._atm = np.zeros(4)
         self._t_prev = np.zeros(1)
         self.out = np.full(N_OUT, np.nan)
+        self._sample = np.full(len(self.fields), np.nan)
         self._k = 0
         self._sigma_t = float(config.sigma_temperature)
         # Measurement screening state (frozen accelerometer axis, data gap): as ``estimate``.
@@ -452,10 +453,15 @@ class StreamingVad:
                 self._atm[i] = vals[i]
         if first:
             self._start(sample)
-            with compiling():
-                stream_step(sample, first, self.dt, self._const, self._bufs, self._filt, self.out)
+        self._sample[:] = sample  # float64, contiguous, writable: the entry point's type
+        args = (self._sample, first, self.dt, self._const, self._bufs, self._filt, self.out)
+        if first:  # later samples call the compiled entry point: the dispatcher's type matching of
+            with compiling():  # the structrefs (in Python) costs more than the step
+                stream_step(*args)
+            found = stream_step.overloads.get(tuple(map(stream_step.typeof_pyval, args)))
+            self._entry = getattr(found, "entry_point", stream_step)  # (the dispatcher if not found)
         else:
-            stream_step(sample, first, self.dt, self._const, self._bufs, self._filt, self.out)
+            self._entry(*args)
         self._k += 1
         return self.out
 

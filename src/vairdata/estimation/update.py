@@ -85,8 +85,7 @@ def _reopen(P: Any, cfg: Any) -> None:
 
 @njit(cache=True, inline="always")
 def _joseph(m: int, x: Any, P: Any, cfg: Any, wk: Any, weighted: int, gain_weight: Any) -> None:
-    """Gain (weighted rows), Joseph-form covariance and mean from the scratch's group (``HP``, ``S``
-    and ``S_inv`` of :func:`_innovation_covariance` at this ``P``)."""
+    """Gain (weighted rows), Joseph-form covariance and mean from the group's HP, S and S_inv."""
     n = x.shape[0]
     HP, S, Si, K, KS, y = wk.HP, wk.S, wk.S_inv, wk.K, wk.KS, wk.y
     for i in range(n):
@@ -169,6 +168,6 @@ def apply_group(g: int, m: int, dt: float, x: Any, P: Any, cfg: Any, mem: Any, w
         _innovation_covariance(m, P, wk)
         mem.rejected[g] = 0.0
         bits = Q_DIVERGED
-    # one call site: each inlined copy of the Joseph update is typed and lowered again
+    # (one call site: each inlined copy of the Joseph update would be typed and lowered again)
     _joseph(m, x, P, cfg, wk, weighted, gain_weight)
     return True, bits

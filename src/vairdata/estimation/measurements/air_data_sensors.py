@@ -48,17 +48,14 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
 from numba import njit
 
 from vairdata.constants import GAMMA_AIR, R_AIR
 from vairdata.estimation import state as st
 from vairdata.estimation.layout import ADS_F_SINCE, ADS_F_USED, U_A, U_PS, U_Q, U_R, U_RHO, U_T, U_TURB
+from vairdata.estimation.layout import int64 as _int64
 from vairdata.estimation.measurements.specific_force import tas_body
 from vairdata.estimation.update import apply_group
-
-#: ``np.int64`` in compiled code: a plain (never literal) int64 of its argument.
-_int64: Any = np.int64
 
 _G = GAMMA_AIR
 
