@@ -20,11 +20,19 @@ import math
 from typing import Any, NamedTuple
 
 import numpy as np
+from numba import njit, types
+from numba.core import cgutils
+from numba.experimental import structref
+from numba.experimental.jitclass.base import imp_dtor
+from numba.extending import intrinsic
 from numpy.typing import NDArray
 
 from vairdata.estimation import state as st
 
 FloatArray = NDArray[np.float64]
+#: ``np.int64`` in compiled code: a plain (never literal) int64 of its argument (numba compiles a
+#: jitted callee once per literal argument value).
+int64: Any = np.int64
 
 # --------------------------------------------------------------------------------------
 # Quality bit flags of the estimate (``quality``; docs/contract.md)
@@ -292,3 +300,51 @@ def new_work(n: int) -> Work:
         tas_vec=z(3), tas_cov=z((3, 3)), tas_jac=z((3, st.DW + 1)), air_row=z(9), ads_row=np.full(4, np.nan),
         ads_grad=z(5),
     )  # fmt: skip
+
+
+@structref.register
+class FilterStruct(types.StructRef):
+    """A named tuple's fields behind one pointer (a numba structref, :func:`as_struct`)."""
+
+
+class FilterStructProxy(structref.StructRefProxy):
+    """A :class:`FilterStruct` held by Python (:func:`as_structs`)."""
+
+
+structref.define_boxing(FilterStruct, FilterStructProxy)
+
+
+def _as_struct(typingctx: Any, tup: Any) -> Any:
+    """A named tuple's fields (:class:`Settings`, :class:`Memory`, :class:`Work`, ``Program``, ``AeroWork``)
+    in a :class:`FilterStruct`, sharing its arrays: a named tuple crosses a compiled call as its every field
+    (about 500 machine words for the five), a structref as one pointer; its fields read as the tuple's."""
+    if not isinstance(tup, types.BaseNamedTuple):
+        return None
+    fields: list[tuple[str, Any]] = list(zip(tup.fields, tup.types, strict=True))  # type: ignore[attr-defined]
+    inst_type = FilterStruct([(name, types.unliteral(t)) for name, t in fields])
+
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        data_type = inst_type.get_data_type()
+        alloc_type = context.data_model_manager[data_type].get_value_type()
+        size = context.get_constant(types.uintp, context.get_abi_sizeof(alloc_type))
+        meminfo = context.nrt.meminfo_alloc_dtor(builder, size, imp_dtor(context, builder.module, inst_type))
+        ptr = builder.bitcast(context.nrt.meminfo_data(builder, meminfo), alloc_type.as_pointer())
+        data = cgutils.create_struct_proxy(data_type)(context, builder, ref=ptr)
+        for i, (name, t) in enumerate(fields):
+            value = builder.extract_value(args[0], i)
+            context.nrt.incref(builder, t, value)
+            setattr(data, name, value)
+        inst = cgutils.create_struct_proxy(inst_type)(context, builder)
+        inst.meminfo = meminfo
+        return inst._getvalue()
+
+    return inst_type(tup), codegen
+
+
+as_struct: Any = intrinsic(_as_struct)
+
+
+@njit(cache=True)
+def as_structs(cfg: Any, mem: Any, prog: Any, aw: Any, wk: Any) -> Any:
+    """:func:`as_struct` of the filter's settings, memory, ADB program and scratches, from Python."""
+    return as_struct(cfg), as_struct(mem), as_struct(prog), as_struct(aw), as_struct(wk)
