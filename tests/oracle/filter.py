@@ -378,25 +378,28 @@ class VadEkf:
                 self.P[k, k] = cfg.sigma_aero_scale[a] ** 2
         return Q_GUARD
 
+    def _velocity_update(self, v_meas: FloatArray, dt: float) -> int:
+        """The INS velocity group (Eq. 19); returns its quality bits."""
+        if not np.all(np.isfinite(v_meas)):
+            return Q_MISSING
+        Hv = np.zeros((3, self.n))
+        Hv[:, st.VEL] = np.eye(3)
+        Hv[:, st.INS_ERR] = np.eye(3)
+        y = v_meas - self.x[st.VEL] - self.x[st.INS_ERR]
+        self.innovation[st.MEAS_VEL] = y
+        return self._group(0, Hv, self.R_v, y, dt)
+
     def update(
         self, u: StepInput, v_meas: FloatArray, f_meas: FloatArray, dt: float, turb_sigma: float = 0.0
     ) -> int:
         """Update with the INS velocity and the specific force (Eq. 19), then the guard against
         the basic VAD; returns quality."""
         cfg = self.config
-        n = self.n
         bits = 0
         self.nis[:] = np.nan
         self.innovation[:] = np.nan
-        if np.all(np.isfinite(v_meas)):
-            Hv = np.zeros((3, n))
-            Hv[:, st.VEL] = np.eye(3)
-            Hv[:, st.INS_ERR] = np.eye(3)
-            y = v_meas - self.x[st.VEL] - self.x[st.INS_ERR]
-            self.innovation[st.MEAS_VEL] = y
-            bits |= self._group(0, Hv, self.R_v, y, dt)
-        else:
-            bits |= Q_MISSING
+        if not cfg.linearise_at_prior:
+            bits |= self._velocity_update(v_meas, dt)
         finite = np.isfinite(f_meas)
         if np.all(finite):
             bits |= self._force_update(u, f_meas, dt)
@@ -404,6 +407,13 @@ class VadEkf:
             bits |= Q_MISSING
             if finite.any():  # e.g. a frozen axis withheld: update with the others
                 bits |= self._force_update(u, f_meas, dt, np.flatnonzero(finite))
+        if cfg.linearise_at_prior:
+            # The force linearised at the prior, the (linear) velocity fused after it; the
+            # first-order force at the posterior then moves with both updates.
+            x_force = self.x.copy()
+            bits |= self._velocity_update(v_meas, dt)
+            if self._cache_f is not None and finite.any():
+                self._cache_f = self._cache_f + self._cache_H @ (self.x - x_force)
         bits |= self.guard(u, v_meas, dt, turb_sigma)
         V = float(np.linalg.norm(tas_body(self.x, u.C_bn, u.wind_n, u.wind_e)))
         if V < cfg.tas_min:

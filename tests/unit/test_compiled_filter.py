@@ -265,6 +265,9 @@ def test_compiled_filter_matches_oracle_on_dtft1(flight: Any, forecast: Any, veh
         {"jacobian_lowpass_s": 0.05, "aero_error_mode": "estimate"},
         {"aero_error_mode": "partial,consider,partial", "aero_partial_weight": (0.3, 0.2, 0.3)},
         {"aero_error_mode": "estimate,consider,estimate", "wind_error_inflation": 1.4, "aero_scale_rw": 1e-3},
+        {"linearise_at_prior": True},
+        {"linearise_at_prior": True, "aero_error_mode": "estimate,consider,estimate",
+         "jacobian_lowpass_s": 0.0},
     ],
 )
 def test_compiled_filter_matches_oracle_variants(
@@ -285,6 +288,13 @@ def test_gates_divergence_and_missing_data_match_oracle(flight: Any, forecast: A
         f[820:840, 2] = np.nan  # two missing: the one left
 
     fast, ref = _both(flight, forecast, vehicle, FilterConfig(), n=900, edit=edit)
+    assert np.any(ref.quality & 2) and np.any(ref.quality & 16) and np.any(ref.quality & 8)
+    assert np.any(ref.quality & 1)
+    assert np.all(np.isfinite(ref.nis[750:800, 1])) and np.all(np.isfinite(ref.nis[820:840, 1]))
+    _assert_same(fast, ref)
+    # the same with the force fused before the velocity (a gated force sample still moves its
+    # first-order posterior force with the velocity update)
+    fast, ref = _both(flight, forecast, vehicle, FilterConfig(linearise_at_prior=True), n=900, edit=edit)
     assert np.any(ref.quality & 2) and np.any(ref.quality & 16) and np.any(ref.quality & 8)
     assert np.any(ref.quality & 1)
     assert np.all(np.isfinite(ref.nis[750:800, 1])) and np.all(np.isfinite(ref.nis[820:840, 1]))

@@ -203,6 +203,19 @@ class FilterConfig:
         Aerodynamic model representation the filter compiles (``table``: the ADB's own
         tables, clamped multilinear, with analytic derivatives, default; ``surrogate``: the
         tanh networks of Sec. IV.B).
+    linearise_at_prior
+        Fuse the specific force (and the ADS units) before the INS velocity at each sample, so
+        that the nonlinear force model is linearised at the predicted state, as in the
+        textbook EKF's joint update; the velocity measurement is linear in the state, so its
+        place in the sequence changes nothing else. Default True. With False (the filter
+        until 22 Dec 2026) the velocity is fused first and moves the state by this sample's
+        INS noise before the force model is linearised there: the force gain and the force
+        innovation then share that noise, and their product biases the update along the
+        valley where drag, lift and dynamic pressure trade. Where the INS noise is a sizeable
+        part of the airspeed (a sailplane at 28 m/s: 0.02 m/s is 0.04 deg of alpha and 0.05
+        m/s^2 of lift, five times the accelerometer's noise) the drag state drifted to -0.6
+        in 15 minutes of calm air with the INS noise the only error
+        (docs/notes/2026-12-22-update-order.md).
     ads_fuse
         Fuse the log's air-data system (``alpha_meas``, ``beta_meas``, ``pt_meas``,
         ``ps_meas``) as measurement units with their own error states, test each sensor's
@@ -308,6 +321,7 @@ class FilterConfig:
     density_scale_m: float = 5000.0
     coriolis: bool = True
     representation: str = field(default="table")
+    linearise_at_prior: bool = True
     ads_fuse: bool = False
     ads_vane_arm_m: float = 0.0
     ads_vane_sigma: float = math.radians(0.3)

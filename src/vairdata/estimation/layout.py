@@ -116,6 +116,7 @@ class Settings(NamedTuple):
     ads_vane_qref: float  # Pa: a vane's variance grows as 1 + ads_vane_qref / qbar
     ads_vane_turb: float  # a vane's ringing in turbulence, 1-sigma per (Dryden sigma / TAS)
     ads_isolation: float  # s a vane's exclusion stays provisional (a pitot alarm re-admits it)
+    force_first: bool  # force (and ADS) updates before the INS velocity's (FilterConfig.linearise_at_prior)
 
 
 def chi2_quantile(p_false: float, dof: int) -> float:
@@ -191,6 +192,7 @@ def settings_from_config(config: Any, wind_sigma: Any, wind_scale_m: Any) -> Set
         ads_vane_qref=float(config.ads_vane_qbar_ref_pa),
         ads_vane_turb=float(config.ads_vane_turbulence_gain),
         ads_isolation=float(config.ads_isolation_s),
+        force_first=bool(getattr(config, "linearise_at_prior", False)),
     )
 
 

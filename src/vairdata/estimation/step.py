@@ -44,6 +44,18 @@ from vairdata.estimation.update import apply_group
 _int64: Any = np.int64
 
 
+@njit(cache=True, inline="always")
+def _velocity_update(dt: float, v_meas: Any, x: Any, P: Any, cfg: Any, mem: Any, wk: Any) -> int:
+    """The INS velocity's update (group 0); returns its quality bits."""
+    bits = 0
+    m = _int64(velocity.measure(x, v_meas, cfg, mem, wk))
+    if m < 3:
+        bits |= Q_MISSING
+    if m > 0:
+        bits |= apply_group(_int64(0), m, dt, x, P, cfg, mem, wk)[1]
+    return bits
+
+
 @njit(cache=True)
 def update(dt: float, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any, mem: Any, prog: Any,
            aw: Any, wk: Any, ads: Any) -> int:  # fmt: skip
@@ -64,11 +76,8 @@ def update(dt: float, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any
     # _int64(...): the group and the row count reach apply_group as plain int64, never as
     # literals (numba compiles a call once per literal argument, and types the inlined
     # measure's ``m = 0`` first as the literal 0: four apply_group compilations, not one)
-    m = _int64(velocity.measure(x, v_meas, cfg, mem, wk))
-    if m < 3:
-        bits |= Q_MISSING
-    if m > 0:
-        bits |= apply_group(_int64(0), m, dt, x, P, cfg, mem, wk)[1]
+    if not cfg.force_first:
+        bits |= _velocity_update(dt, v_meas, x, P, cfg, mem, wk)
     m = _int64(specific_force.measure(x, u, f_meas, dt, cfg, mem, prog, aw, wk))
     if m < 3:
         bits |= Q_MISSING
@@ -80,6 +89,9 @@ def update(dt: float, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any
         if cfg.n_ads:
             air_data_sensors.fuse(dt, u, x, P, cfg, mem, wk)
             applied = applied or (m > 0 and mem.status[M_CACHE] != 0)
+    if cfg.force_first:  # linear in the state: fused last, the nonlinear units saw the prior
+        bits |= _velocity_update(dt, v_meas, x, P, cfg, mem, wk)
+        applied = applied or (m > 0 and mem.status[M_CACHE] != 0)  # the cache follows it
     if applied:  # first-order force at the posterior, reused by the next prediction
         for i in range(3):
             acc = 0.0
