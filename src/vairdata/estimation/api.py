@@ -162,7 +162,9 @@ def estimate(
             if use
             else (np.full(inp.time.shape, config.climatological_wind_sigma),) * 2
         )
-        tas_b, P_tas, wn, we = algebraic_tas(inp, use, sig, config.sigma_v_meas)
+        tas_b, P_tas, wn, we = algebraic_tas(
+            inp, use, sig, config.sigma_v_meas, config.sigma_ins_v0, config.sigma_accel_bias
+        )
         quality = np.where(np.linalg.norm(tas_b, axis=1) < config.tas_min, Q_LOW_TAS, 0).astype(np.int32)
         # Never NaN silently: where the INS velocity is missing (a dropout) the algebraic
         # estimate is NaN, and flagged.
