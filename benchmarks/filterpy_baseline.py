@@ -10,10 +10,11 @@ extra, not a dependency of the package):
 - ``predict()``: ``P = F P F^T + Q``; ``predict_x`` is overridden to apply our nonlinear
   ``f`` (Euler step of Eq. 8 with the force linearisation of the last update moved to
   the posterior, exact Gauss-Markov and Dryden blocks: ``VadEkf.predict``);
-- ``update(z, HJacobian, Hx, R)`` twice per sample, INS velocity then specific force (our
-  two sequential groups). FilterPy 1.4's ``ExtendedKalmanFilter.update`` uses the Joseph
-  form ``(I - K H) P (I - K H)^T + K R K^T`` with ``K = P H^T S^-1``, as ``VadEkf`` does;
-  ``VadEkf`` also symmetrises P after every step, which the driver does too.
+- ``update(z, HJacobian, Hx, R)`` twice per sample, specific force then INS velocity (our
+  two sequential groups, ``linearise_at_prior``; the other order with it off). FilterPy
+  1.4's ``ExtendedKalmanFilter.update`` uses the Joseph form ``(I - K H) P (I - K H)^T +
+  K R K^T`` with ``K = P H^T S^-1``, as ``VadEkf`` does; ``VadEkf`` also symmetrises P
+  after every step, which the driver does too.
 
 What FilterPy cannot express, and so is switched off in the baseline configuration
 (:func:`baseline_config`): Schmidt consider states (their zeroed gain rows: the baseline
@@ -149,10 +150,8 @@ class FilterPyBaseline:
             kf.predict()
             kf.P = 0.5 * (kf.P + kf.P.T)
         self._cache = None
-        if np.all(np.isfinite(v_meas)):
-            Hv = self.Hv
-            kf.update(v_meas, lambda x: Hv, lambda x: Hv @ x, R=self.R_v)
-            kf.P = 0.5 * (kf.P + kf.P.T)
+        if not cfg.linearise_at_prior:
+            self._velocity_update(v_meas)
         if np.all(np.isfinite(f_meas)):
             x_prior = kf.x.copy()
             f_aero, H_aero, _, _ = force_linearisation(x_prior, u, self.aero, 0, cfg.tas_min, self._mean_flow)
@@ -162,7 +161,18 @@ class FilterPyBaseline:
             R_f = np.eye(3) * (cfg.sigma_f_meas**2 + (cfg.f_model_rel * float(np.linalg.norm(f_pred))) ** 2)
             kf.update(f_meas, lambda x: Hf, lambda x: f_pred, R=R_f)
             kf.P = 0.5 * (kf.P + kf.P.T)
+            if cfg.linearise_at_prior:  # the force at the prior, then the (linear) velocity
+                self._velocity_update(v_meas)
             self._cache = (f_aero + H_aero @ (kf.x - x_prior), H_aero)
+        elif cfg.linearise_at_prior:
+            self._velocity_update(v_meas)
+
+    def _velocity_update(self, v_meas: FloatArray) -> None:
+        """The INS velocity group (linear)."""
+        if np.all(np.isfinite(v_meas)):
+            Hv = self.Hv
+            self.kf.update(v_meas, lambda x: Hv, lambda x: Hv @ x, R=self.R_v)
+            self.kf.P = 0.5 * (self.kf.P + self.kf.P.T)
 
 
 def run_filterpy(
