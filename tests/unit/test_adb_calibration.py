@@ -306,3 +306,11 @@ def test_calibrate_then_estimate_with_the_calibrated_adb(
                 str(cal), "--out", str(est_path)]) == 0  # fmt: skip
     est = xr.load_dataset(est_path)
     assert float(est["state_k_z_std"].values[0]) == pytest.approx(result["sigma"][2], rel=0.02)
+    # the Python API takes the same default prior from the calibrated vehicle
+    from vairdata.estimation import estimate
+    from vairdata.io.flight_log import read_flight_log
+    from vairdata.io.forecast import open_forecast
+
+    log = read_flight_log(run / "flight.nc").isel(time=slice(0, 400))
+    est_api = estimate(log, open_forecast(run / "forecast.grib2"), veh, "ekf")
+    assert float(est_api["state_k_z_std"].values[0]) == pytest.approx(result["sigma"][2], rel=0.02)

@@ -130,7 +130,8 @@ def estimate(
         ``ekf`` (advanced VAD), ``smoother`` (EKF + RTS), ``basic`` (V_NED - W_forecast)
         or ``zero-wind`` (V_NED).
     config
-        Filter settings (defaults: :class:`FilterConfig`).
+        Filter settings (default: :class:`FilterConfig`, with a calibrated vehicle's
+        aero-error prior, :meth:`FilterConfig.with_adb_prior`).
 
     Returns
     -------
@@ -141,11 +142,12 @@ def estimate(
     """
     if method not in METHODS:
         raise InputError(f"unknown method {method!r} (ekf|smoother|basic|zero-wind)", field="method")
-    config = config or FilterConfig()
     if isinstance(vehicle, str):
         from vairdata.aero import load_vehicle
 
         vehicle = load_vehicle(vehicle)
+    # a calibrated ADB (``vairdata adb calibrate``) sets the default aero-error prior
+    config = config if config is not None else FilterConfig().with_adb_prior(vehicle)
     if method in ("ekf", "smoother"):
         _warn_below_documented_rate(flight)
     if config.ads_fuse and method != "ekf":
