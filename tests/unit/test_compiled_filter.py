@@ -51,6 +51,22 @@ def forecast(flight: Any) -> Any:
     return GridForecastField.from_grid(flight.forecast_grid)
 
 
+def _central_difference(x: np.ndarray, out: np.ndarray, force: Any, *fargs: Any) -> np.ndarray:
+    """Central differences of a compiled force ``force(x, *fargs)`` that writes its value into
+    ``out``: the (3, n) Jacobian, step ``1e-5 max(1, |x_j|)``."""
+    num = np.empty((out.shape[0], x.shape[0]))
+    for j in range(x.shape[0]):
+        h = 1e-5 * max(1.0, abs(x[j]))
+        xp, xm = x.copy(), x.copy()
+        xp[j] += h
+        xm[j] -= h
+        force(xp, *fargs)
+        f_plus = out.copy()
+        force(xm, *fargs)
+        num[:, j] = (f_plus - out) / (2 * h)
+    return num
+
+
 def _inputs(flight: Any, forecast: Any, vehicle: Any, cfg: FilterConfig) -> FlightInputs:
     return prepare_inputs(flight.flight, forecast, vehicle, cfg)
 
@@ -410,7 +426,7 @@ def test_compiled_force_jacobian_matches_central_differences(
     U = input_matrix(inp, model.control_names)
     _, aw, _ = model.scratch()
     n = model.n
-    f, H, fp, fm = np.zeros(3), np.zeros((3, n)), np.zeros(3), np.zeros(3)
+    f, H, fp = np.zeros(3), np.zeros((3, n)), np.zeros(3)
     for k in rng.choice(np.arange(500, U.shape[0]), 8, replace=False):
         x = np.zeros(n)
         x[st.VEL] = inp.v_meas[k] + rng.normal(0.0, 1.0, 3)
@@ -424,15 +440,7 @@ def test_compiled_force_jacobian_matches_central_differences(
             x[ir] = rng.normal(0.0, 0.1)
         args = (model.settings.n_aero, cfg.tas_min, model.prog, aw)
         specific_force(x, U[k], *args, f, H, True, ir)
-        num = np.empty((3, n))
-        for j in range(n):
-            h = 1e-5 * max(1.0, abs(x[j]))
-            xp, xm = x.copy(), x.copy()
-            xp[j] += h
-            xm[j] -= h
-            specific_force(xp, U[k], *args, fp, H.copy(), False, ir)
-            specific_force(xm, U[k], *args, fm, H.copy(), False, ir)
-            num[:, j] = (fp - fm) / (2 * h)
+        num = _central_difference(x, fp, specific_force, U[k], *args, fp, H.copy(), False, ir)
         specific_force(x, U[k], *args, f, H, True, ir)
         np.testing.assert_allclose(H, num, rtol=1e-5, atol=1e-6 * np.max(np.abs(num)))
         if density_error:  # the force is the exact one times 1 + e_rho
@@ -486,15 +494,7 @@ def test_compiled_force_jacobian_with_scaled_induced_drag(
             specific_force(x0, U[k], *args, fm, H.copy(), False, -1, 0)
             np.testing.assert_allclose(fp, fm, rtol=1e-13, atol=1e-12)
         moved += int(abs(cdi) > 0 and np.linalg.norm(diff) > 1e-6)
-        num = np.empty((3, n))
-        for j in range(n):
-            h = 1e-5 * max(1.0, abs(x[j]))
-            xp, xm = x.copy(), x.copy()
-            xp[j] += h
-            xm[j] -= h
-            specific_force(xp, U[k], *args, fp, H.copy(), False, -1, 1)
-            specific_force(xm, U[k], *args, fm, H.copy(), False, -1, 1)
-            num[:, j] = (fp - fm) / (2 * h)
+        num = _central_difference(x, fp, specific_force, U[k], *args, fp, H.copy(), False, -1, 1)
         specific_force(x, U[k], *args, f, H, True, -1, 1)
         np.testing.assert_allclose(H, num, rtol=1e-5, atol=1e-6 * np.max(np.abs(num)))
     assert moved >= 4  # the X15's drag reads aero/cl-squared: the option changes the force
