@@ -97,7 +97,7 @@ N_BASE: Final = len(BASE_NAMES)
 N_CORE: Final = N_BASE + len(INS_NAMES)
 """States always carried (Eq. 8 and the INS errors)."""
 
-#: Measurement layout (Eq. 19): INS velocity then body specific force.
+#: Measurement layout (Eq. 19): INS velocity, body specific force (fused in the other order, step.py).
 MEAS_NAMES: Final = ("v_n", "v_e", "v_d", "f_x", "f_y", "f_z")
 MEAS_VEL: Final = slice(0, 3)
 MEAS_FORCE: Final = slice(3, 6)

@@ -3,11 +3,13 @@
 One step per sample of the log (the log's rate; the paper's is 100 Hz):
 
 1. predict from the previous sample (:func:`vairdata.estimation.process.predict`);
-2. update with the INS velocity, then with the body specific force (Eq. 19), each a
-   measurement unit (:mod:`vairdata.estimation.measurements`) applied by the shared
-   update (:func:`vairdata.estimation.update.apply_group`): R is block diagonal, so the
-   two groups equal the joint update for a linear model, and the force model is
-   relinearised after the velocity update;
+2. update with the body specific force (Eq. 19), linearised at the prediction, then the
+   ADS units if any, then the INS velocity, each a measurement unit
+   (:mod:`vairdata.estimation.measurements`) applied by the shared update
+   (:func:`vairdata.estimation.update.apply_group`): R is block diagonal and the velocity
+   is linear in the state, so the sequence equals the joint update linearised at the
+   prediction (``FilterConfig.linearise_at_prior``; with it off the velocity comes first
+   and the force is relinearised after it, the filter until 22 Dec 2026);
 3. the guard against the basic VAD (:mod:`vairdata.estimation.guard`).
 
 Every path calls it: ``estimate``'s smoother (its forward pass, which keeps the covariances)
