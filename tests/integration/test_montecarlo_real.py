@@ -46,13 +46,15 @@ def test_tiny_dtft1_campaign_on_two_workers(tmp_path: Path) -> None:
     again = execute_run(spec.run_function, scenario, camp.dispersions, dict(spec.options), 7, 1)
     assert again["seed"] == record["seed"] and again["dispersion"] == record["dispersion"]
     assert again["result"] == record["result"]
-    # The compiled EKF backend gives the same ekf statistics (it has no NIS series).
-    fast = execute_run(
-        spec.run_function, scenario, camp.dispersions, {**spec.options, "ekf_backend": "kernel"}, 7, 1
-    )
+    # The compiled EKF backend gives the same ekf statistics as the public estimate with the
+    # configured turbulence curve (the kernel backend fits none; it has no NIS series).
+    fixed = {**spec.options, "config": {"turbulence_fit": False}}
+    slow = execute_run(spec.run_function, scenario, camp.dispersions, fixed, 7, 1)
+    kernel = {**fixed, "ekf_backend": "kernel"}
+    fast = execute_run(spec.run_function, scenario, camp.dispersions, kernel, 7, 1)
     for q in ("alpha", "beta", "mach", "tas"):
         for stat in ("rms", "max", "within_2sigma"):
-            ref = record["result"]["metrics"]["ekf"][q][stat]
+            ref = slow["result"]["metrics"]["ekf"][q][stat]
             assert fast["result"]["metrics"]["ekf"][q][stat] == pytest.approx(ref, rel=1e-6, abs=1e-12)
     assert "nees_ekf" in fast["result"]["consistency"]
     for name in ("nees_ekf", "nis_velocity", "nis_force"):
