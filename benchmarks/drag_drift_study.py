@@ -97,10 +97,25 @@ def estimate_flight(args: tuple[str, dict[str, dict[str, Any]], float]) -> dict[
     t = np.asarray(log["time"].values, float)
     keep = t >= t[0] + t_start
     out: dict[str, Any] = {"flight": blob["flight"], "adb_error": blob["drawn"]["adb_error"]}
+    tt = np.asarray(truth["time"].values, float)
+    alt = np.asarray(truth["alt"].values, float)[tt >= tt[0] + t_start]
+    out["alt_span_m"] = float(alt.max() - alt.min()) if alt.size else math.nan
+    # the forecast's wind error along the horizontal air-relative track (the basic VAD's TAS error)
+    sel = tt >= tt[0] + t_start
+    an = np.asarray(truth["v_n"].values - truth["wind_n"].values, float)[sel]
+    ae = np.asarray(truth["v_e"].values - truth["wind_e"].values, float)[sel]
+    norm = np.maximum(np.hypot(an, ae), 1e-9)
+    along = (np.asarray(truth["wind_error_n"].values, float)[sel] * an
+             + np.asarray(truth["wind_error_e"].values, float)[sel] * ae) / norm  # fmt: skip
+    out["along_wind_error_rms"] = float(np.sqrt(np.mean(along**2))) if along.size else math.nan
+    out["along_wind_error_mean"] = float(np.mean(along)) if along.size else math.nan
 
     def figures(est: Any) -> dict[str, Any]:
         stats = evaluate(est, truth, t_start)
         row = {q: float(stats[q]["rms"]) for q in ("alpha", "beta", "mach", "tas")}
+        for q in ("alpha", "beta", "mach", "tas"):
+            if f"{q}_std" in est:
+                row[f"sigma_{q}"] = float(np.sqrt(np.nanmean(np.square(est[f"{q}_std"].values[keep]))))
         for q in ("alpha", "beta", "mach"):
             if f"{q}_std" in est:
                 err = np.asarray(est[q].values, float) - np.interp(t, truth["time"].values, truth[q].values)
@@ -170,6 +185,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--t-start", type=float, default=15.0)
     ap.add_argument("--per-flight", action="store_true")
+    ap.add_argument("--json", type=Path, default=None, help="also write every flight's figures here")
     args = ap.parse_args()
 
     matrix = flight_matrix(args.vehicles.split(","), args.families.split(","), args.seeds)
@@ -188,6 +204,10 @@ def main() -> None:
         rows = list(pool.map(estimate_flight, [(p, variants, args.t_start) for p in paths]))
     for name in variants:
         print(summarise(rows, name))
+    if args.json is not None:
+        import json
+
+        args.json.write_text(json.dumps(rows, indent=1, default=float))
     if args.per_flight:
         for r in rows:
             f = r["flight"]

@@ -426,7 +426,7 @@ def test_compiled_force_jacobian_matches_central_differences(
     U = input_matrix(inp, model.control_names)
     _, aw, _ = model.scratch()
     n = model.n
-    f, H, fp = np.zeros(3), np.zeros((3, n)), np.zeros(3)
+    f, H, fp, dm = np.zeros(3), np.zeros((3, n)), np.zeros(3), np.zeros(3)
     for k in rng.choice(np.arange(500, U.shape[0]), 8, replace=False):
         x = np.zeros(n)
         x[st.VEL] = inp.v_meas[k] + rng.normal(0.0, 1.0, 3)
@@ -439,15 +439,15 @@ def test_compiled_force_jacobian_matches_central_differences(
         if density_error:
             x[ir] = rng.normal(0.0, 0.1)
         args = (model.settings.n_aero, cfg.tas_min, model.prog, aw)
-        specific_force(x, U[k], *args, f, H, True, ir)
-        num = _central_difference(x, fp, specific_force, U[k], *args, fp, H.copy(), False, ir)
-        specific_force(x, U[k], *args, f, H, True, ir)
+        specific_force(x, U[k], *args, f, H, True, ir, 0, 0.0, dm)
+        num = _central_difference(x, fp, specific_force, U[k], *args, fp, H.copy(), False, ir, 0, 0.0, dm)
+        specific_force(x, U[k], *args, f, H, True, ir, 0, 0.0, dm)
         np.testing.assert_allclose(H, num, rtol=1e-5, atol=1e-6 * np.max(np.abs(num)))
         if density_error:  # the force is the exact one times 1 + e_rho
             f0 = np.zeros(3)
             x0 = x.copy()
             x0[ir] = 0.0
-            specific_force(x0, U[k], *args, f0, H.copy(), False, ir)
+            specific_force(x0, U[k], *args, f0, H.copy(), False, ir, 0, 0.0, dm)
             np.testing.assert_allclose(f, f0 * (1.0 + x[ir]), rtol=1e-12)
 
 
@@ -469,7 +469,7 @@ def test_compiled_force_jacobian_with_scaled_induced_drag(
     U = input_matrix(inp, model.control_names)
     _, aw, _ = model.scratch()
     n = model.n
-    f, H, fp, fm, f_add = np.zeros(3), np.zeros((3, n)), np.zeros(3), np.zeros(3), np.zeros(3)
+    f, H, fp, fm, f_add, dm = (np.zeros(3), np.zeros((3, n)), *(np.zeros(3) for _ in range(4)))
     args = (model.settings.n_aero, cfg.tas_min, model.prog, aw)
     moved = 0
     for k in rng.choice(np.arange(500, U.shape[0]), 8, replace=False):
@@ -478,23 +478,115 @@ def test_compiled_force_jacobian_with_scaled_induced_drag(
         x[st.WIND_ERR] = rng.normal(0.0, 2.0, 2)
         x[st.TURB] = rng.normal(0.0, 1.0, 5)
         x[st.AERO] = rng.normal(0.0, 0.15, 3)
-        specific_force(x, U[k], *args, f_add, H.copy(), False, -1, 0)
-        specific_force(x, U[k], *args, f, H, True, -1, 1)
+        specific_force(x, U[k], *args, f_add, H.copy(), False, -1, 0, 0.0, dm)
+        specific_force(x, U[k], *args, f, H, True, -1, 1, 0.0, dm)
         cdi = float(aw.scratch[SC_IND])
         diff = f - f_add  # qbar S / m k_x C_Di ((1 + k_z)^2 - 1) along the drag: linear in k_x
         x2 = x.copy()
         x2[st.K_X] *= 2.0
-        specific_force(x2, U[k], *args, fp, H.copy(), False, -1, 1)
-        specific_force(x2, U[k], *args, fm, H.copy(), False, -1, 0)
+        specific_force(x2, U[k], *args, fp, H.copy(), False, -1, 1, 0.0, dm)
+        specific_force(x2, U[k], *args, fm, H.copy(), False, -1, 0, 0.0, dm)
         np.testing.assert_allclose(fp - fm, 2.0 * diff, rtol=1e-9, atol=1e-12)
         for j in (st.K_X, st.K_Z):  # no change where k_x or k_z is zero
             x0 = x.copy()
             x0[j] = 0.0
-            specific_force(x0, U[k], *args, fp, H.copy(), False, -1, 1)
-            specific_force(x0, U[k], *args, fm, H.copy(), False, -1, 0)
+            specific_force(x0, U[k], *args, fp, H.copy(), False, -1, 1, 0.0, dm)
+            specific_force(x0, U[k], *args, fm, H.copy(), False, -1, 0, 0.0, dm)
             np.testing.assert_allclose(fp, fm, rtol=1e-13, atol=1e-12)
         moved += int(abs(cdi) > 0 and np.linalg.norm(diff) > 1e-6)
-        num = _central_difference(x, fp, specific_force, U[k], *args, fp, H.copy(), False, -1, 1)
-        specific_force(x, U[k], *args, f, H, True, -1, 1)
+        num = _central_difference(x, fp, specific_force, U[k], *args, fp, H.copy(), False, -1, 1, 0.0, dm)
+        specific_force(x, U[k], *args, f, H, True, -1, 1, 0.0, dm)
         np.testing.assert_allclose(H, num, rtol=1e-5, atol=1e-6 * np.max(np.abs(num)))
     assert moved >= 4  # the X15's drag reads aero/cl-squared: the option changes the force
+
+
+@pytest.mark.parametrize("aero_error", [False, True])
+def test_mach_derivative_and_its_statistical_linearisation(
+    flight: Any, forecast: Any, vehicle: Any, aero_error: bool, rng: np.random.Generator
+) -> None:
+    """``mach_statistical_linearisation`` on the X15's tables (linear between Mach breakpoints).
+
+    1. The analytic d f / d Mach at fixed airspeed (``dfdm``, with the aero-error and induced-drag
+       terms) matches central differences of the compiled force in its Mach argument.
+    2. With a vanishing Mach uncertainty the force update's Jacobian and noise are those of the
+       plain linearisation (a secant inside one table segment is its slope, no curvature).
+    3. With sigma_M spanning breakpoints the Mach column is the secant over +-sqrt(3) sigma_M
+       along d Mach / d x and the noise grows by (f+ + f- - 2 f0)^2 / 18 per axis, evaluated here
+       from the force at those Mach numbers.
+    """
+    from vairdata.estimation import state as st
+    from vairdata.estimation.layout import U_A, U_T, U_TSIG, new_memory, new_work
+    from vairdata.estimation.measurements.specific_force import measure, specific_force, tas_body
+
+    results = []
+    for slr in (False, True):
+        cfg = FilterConfig(aero_error=aero_error, mach_statistical_linearisation=slr)
+        inp = _inputs(flight, forecast, vehicle, cfg)
+        model = CompiledModel(vehicle, cfg, inp.wind_sigma, inp.wind_scale_m)
+        U = input_matrix(inp, model.control_names)
+        n = model.n
+        results.append((cfg, inp, model, U, n))
+    (_, inp, model0, U, n), (cfg1, _, model1, _, _) = results
+    _, aw, _ = model1.scratch()
+    args = (model1.settings.n_aero, cfg1.tas_min, model1.prog, aw)
+    f, H, fp, fm, dm, dm_ = (np.zeros(3), np.zeros((3, n)), *(np.zeros(3) for _ in range(4)))
+    spread = 0
+    for k in rng.choice(np.arange(500, U.shape[0]), 8, replace=False):
+        x = np.zeros(n)
+        x[st.VEL] = inp.v_meas[k]
+        x[st.WIND_ERR] = rng.normal(0.0, 2.0, 2)
+        if aero_error:
+            x[st.AERO] = rng.normal(0.0, 0.08, 3)
+        u = U[k]
+        specific_force(x, u, *args, f, H, True, -1, 0, 0.0, dm)
+        eps = 1e-7
+        specific_force(x, u, *args, fp, H.copy(), False, -1, 0, eps, dm_)
+        specific_force(x, u, *args, fm, H.copy(), False, -1, 0, -eps, dm_)
+        num = (fp - fm) / (2 * eps)
+        np.testing.assert_allclose(dm, num, rtol=1e-5, atol=1e-7 * max(1.0, np.abs(dm).max()))
+
+        P = np.diag(np.full(n, 1e-18))
+        u_small = u.copy()
+        u_small[U_TSIG] = 0.0
+        out = []
+        for model in (model0, model1):
+            mem, wk = new_memory(n), new_work(n)
+            _, aw_m, _ = model.scratch()
+            m = measure(x.copy(), P, u_small, np.zeros(3), 0.01, model.settings, mem, model.prog, aw_m, wk)
+            out.append((m, mem.cache_H.copy(), np.diag(wk.R).copy()))
+        assert out[0][0] == out[1][0] == 3
+        np.testing.assert_allclose(out[1][1], out[0][1], rtol=1e-6, atol=1e-9 * np.abs(out[0][1]).max())
+        np.testing.assert_allclose(out[1][2], out[0][2], rtol=1e-9)
+
+        # a Mach sigma of 0.03 through the airspeed states
+        mem, wk = new_memory(n), new_work(n)
+        _, aw_m, _ = model1.scratch()
+        P = np.eye(n) * 1e-12
+        sig_v = 0.03 * u[U_A]
+        P[st.DELTA_N, st.DELTA_N] = P[st.DELTA_E, st.DELTA_E] = sig_v**2
+        measure(x.copy(), P, u_small, np.zeros(3), 0.01, model1.settings, mem, model1.prog, aw_m, wk)
+        H1, R1 = mem.cache_H.copy(), np.diag(wk.R).copy()
+        mem0, wk0 = new_memory(n), new_work(n)
+        _, aw0, _ = model0.scratch()
+        measure(x.copy(), P, u_small, np.zeros(3), 0.01, model0.settings, mem0, model0.prog, aw0, wk0)
+        H0, R0 = mem0.cache_H.copy(), np.diag(wk0.R).copy()
+        uvw = np.zeros(3)
+        tas_body(x, u, uvw)
+        V = np.linalg.norm(uvw)
+        g = np.zeros(n)
+        g[:3] = np.array([uvw @ u[0:9].reshape(3, 3)[:, j] for j in range(3)]) / V
+        g[st.DELTA_N], g[st.DELTA_E] = -g[0], -g[1]
+        g[st.DU : st.DW + 1] = uvw / V
+        sig_m = np.sqrt(g @ P @ g) / u[U_A]
+        h = np.sqrt(3.0) * sig_m
+        f0 = np.zeros(3)
+        specific_force(x, u, *args, f0, H.copy(), True, -1, 0, 0.0, dm)
+        specific_force(x, u, *args, fp, H.copy(), False, -1, 0, h, dm_)
+        specific_force(x, u, *args, fm, H.copy(), False, -1, 0, -h, dm_)
+        slope = (fp - fm) / (2 * h)
+        expect_H = H0 + np.outer((slope - dm) / u[U_A], g)
+        np.testing.assert_allclose(H1, expect_H, rtol=1e-9, atol=1e-9 * np.abs(H0).max())
+        np.testing.assert_allclose(R1 - R0, (fp + fm - 2 * f0) ** 2 / 18.0, rtol=1e-6, atol=1e-15)
+        spread += int(np.max(np.abs(R1 - R0)) > 0)
+        assert u[U_T] > 0
+    assert spread >= 1  # some states straddle a breakpoint of the X15's Mach tables

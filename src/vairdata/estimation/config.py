@@ -222,6 +222,16 @@ class FilterConfig:
         m/s^2 of lift, five times the accelerometer's noise) the drag state drifted to -0.6
         in 15 minutes of calm air with the INS noise the only error
         (docs/notes/2026-12-22-update-order.md).
+    mach_statistical_linearisation
+        Linearise the force model's Mach dependence over the Mach uncertainty rather than at
+        the estimate: the force is evaluated at ``M +- sqrt(3) sigma_M`` (the 3-point
+        Gauss-Hermite rule; ``sigma_M`` from the state covariance and the forecast
+        temperature's sigma), the Mach column of the force Jacobian takes the secant slope
+        between them and the force noise gains their curvature, ``(f+ + f- - 2 f0)^2 / 18``
+        per axis (statistical linear regression). The ADB's tables are linear between
+        breakpoints: at a kink within the Mach uncertainty (the transonic drag rise) the
+        slope at the estimate is not the slope the truth sees, and the filter would gain
+        airspeed information it does not have (docs/notes/2026-12-22-mach-slr.md).
     ads_fuse
         Fuse the log's air-data system (``alpha_meas``, ``beta_meas``, ``pt_meas``,
         ``ps_meas``) as measurement units with their own error states, test each sensor's
@@ -328,6 +338,7 @@ class FilterConfig:
     coriolis: bool = True
     representation: str = field(default="table")
     linearise_at_prior: bool = True
+    mach_statistical_linearisation: bool = False
     ads_fuse: bool = False
     ads_vane_arm_m: float = 0.0
     ads_vane_sigma: float = math.radians(0.3)

@@ -126,6 +126,7 @@ class Settings(NamedTuple):
     ads_isolation: float  # s a vane's exclusion stays provisional (a pitot alarm re-admits it)
     induced_scaled: int  # 1: the drag scale 1 + k_x multiplies the induced drag's change too
     force_first: int  # 1: force (and ADS) updates before the INS velocity (FilterConfig.linearise_at_prior)
+    mach_slr: int  # 1: the force's Mach dependence linearised over sigma_M (mach_statistical_linearisation)
 
 
 def chi2_quantile(p_false: float, dof: int) -> float:
@@ -203,6 +204,7 @@ def settings_from_config(config: Any, wind_sigma: Any, wind_scale_m: Any) -> Set
         ads_isolation=float(config.ads_isolation_s),
         induced_scaled=int(bool(getattr(config, "aero_error_induced_drag_scaled", False))),
         force_first=int(bool(getattr(config, "linearise_at_prior", True))),
+        mach_slr=int(bool(getattr(config, "mach_statistical_linearisation", False))),
     )
 
 
@@ -290,6 +292,11 @@ class Work(NamedTuple):
     air_row: FloatArray  # (9,) airdata.AIR_COLUMNS
     ads_row: FloatArray  # (4,) this sample's ADS readings (NaN: none), filled by the driver
     ads_grad: FloatArray  # (5,) a sensor model's gradient
+    f_plus: FloatArray  # (3,) force at the mean flow with Mach + h (Mach linearisation)
+    f_minus: FloatArray  # (3,) ... Mach - h
+    dfdm: FloatArray  # (3,) d f / d Mach at the mean flow (airspeed fixed)
+    g_mach: FloatArray  # (n,) d TAS / d x at the mean flow (Mach linearisation)
+    f_var: FloatArray  # (3,) the Mach linearisation's error variance per axis
 
 
 def new_work(n: int) -> Work:
@@ -300,7 +307,7 @@ def new_work(n: int) -> Work:
         Hm=z((3, n)), R=z((3, 3)), y=z(3), HP=z((3, n)), S=z((3, 3)), S_inv=z((3, 3)), K=z((n, 3)),
         KS=z((n, 3)), x_prior=z(n), x_mean=z(n), f_mean=z(3), terms=z(12), rows=np.zeros(3, dtype=np.int64),
         tas_vec=z(3), tas_cov=z((3, 3)), tas_jac=z((3, st.DW + 1)), air_row=z(9), ads_row=np.full(4, np.nan),
-        ads_grad=z(5),
+        ads_grad=z(5), f_plus=z(3), f_minus=z(3), dfdm=z(3), g_mach=z(n), f_var=z(3),
     )  # fmt: skip
 
 

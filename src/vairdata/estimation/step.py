@@ -77,7 +77,7 @@ def update(dt: float, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any
     # measure's ``m = 0`` first as the literal 0: four apply_group compilations, not one)
     if not cfg.force_first:
         bits |= _velocity_update(dt, v_meas, x, P, cfg, mem, wk)
-    m = _int64(specific_force.measure(x, u, f_meas, dt, cfg, mem, prog, aw, wk))
+    m = _int64(specific_force.measure(x, P, u, f_meas, dt, cfg, mem, prog, aw, wk))
     if m < 3:
         bits |= Q_MISSING
     applied = False

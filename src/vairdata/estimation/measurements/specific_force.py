@@ -49,6 +49,8 @@ from vairdata.estimation.layout import (
     U_R,
     U_RHO,
     U_SM,
+    U_T,
+    U_TSIG,
     U_WE,
     U_WN,
 )
@@ -67,14 +69,16 @@ def tas_body(x: Any, u: Any, out: Any) -> None:
 @njit(cache=True)
 def specific_force(
     x: Any, u: Any, n_aero: int, v_min: float, prog: Any, aw: Any, f: Any, H: Any,
-    jacobian: bool | np.bool_ = True, i_rho: int = -1, induced_scaled: int = 0,
+    jacobian: bool | np.bool_, i_rho: int, induced_scaled: int, dmach: float, dfdm: Any,
 ) -> None:  # fmt: skip
-    """Predicted aerodynamic specific force into f (3,) and, with ``jacobian``, d f / d x into H (3, n).
+    """Predicted aerodynamic specific force into f (3,) and, with ``jacobian``, d f / d x into H (3, n)
+    and the force's Mach derivative at fixed airspeed into ``dfdm`` (3,).
 
     Denominators of the air-data Jacobian are held at ``v_min`` (finite at release);
     ``i_rho``: the index of the density error ``e_rho`` (-1: not carried); ``induced_scaled``
     (``FilterConfig.aero_error_induced_drag_scaled``): the induced drag's change is times
-    ``1 + k_x`` too.
+    ``1 + k_x`` too; ``dmach``: added to the Mach number the ADB is evaluated at (the Mach
+    linearisation's points, :func:`measure`; 0 otherwise).
     """
     uvw, J, ao, sc = aw.uvw, aw.J, aw.coef, aw.scratch
     tas_body(x, u, uvw)
@@ -94,7 +98,7 @@ def specific_force(
     a_s = u[U_A]
     eval_force_coefficients(
         prog.code, prog.pool, prog.ipool, prog.frame, prog.term_scale, prog.span, prog.chord,
-        prog.uses_clsq, alpha, beta, V / a_s, V, u[U_ALT], u[U_P], u[U_Q], u[U_R], u[U_CTRL:],
+        prog.uses_clsq, alpha, beta, V / a_s + dmach, V, u[U_ALT], u[U_P], u[U_Q], u[U_R], u[U_CTRL:],
         prog.others, aw.regs, aw.grads, aw.vars, sc, aw.iscratch, ao, 4 if jacobian else 0,
     )  # fmt: skip
     rho_half = u[U_RHO] * (1.0 + x[i_rho]) if i_rho >= 0 else u[U_RHO]
@@ -153,15 +157,24 @@ def specific_force(
         dcv0 += ca * cbt * vv
         dcv1 += sbt * vv
         dcv2 += sa * cbt * vv
+        # the Mach part alone (airspeed fixed), as the airspeed's above
+        w0 = ca * ao[3, 0] + sa * ao[3, 2]
+        w2 = -sa * ao[3, 0] + ca * ao[3, 2]
+        vv = -fac * sc[SC_IND + 3]
+        dcm0 = ca * s0 * w0 - sa * s2 * w2 + ca * cbt * vv
+        dcm1 = s1 * ao[3, 1] + sbt * vv
+        dcm2 = sa * s0 * w0 + ca * s2 * w2 + sa * cbt * vv
     else:
         ce0, ce1, ce2 = c0, c1, c2
         dca0, dca1, dca2 = ao[1, 0], ao[1, 1], ao[1, 2]
         dcb0, dcb1, dcb2 = ao[2, 0], ao[2, 1], ao[2, 2]
         dcv0, dcv1, dcv2 = dva, dvb, dvc
+        dcm0, dcm1, dcm2 = ao[3, 0], ao[3, 1], ao[3, 2]
     sq = sm * qbar
     f[0], f[1], f[2] = sq * ce0, sq * ce1, sq * ce2
     if not jacobian:
         return
+    dfdm[0], dfdm[1], dfdm[2] = sq * dcm0, sq * dcm1, sq * dcm2
     dq = 2.0 * rho_half * V
     H[:, :] = 0.0
     ce = (ce0, ce1, ce2)
@@ -263,17 +276,75 @@ def linearise(
     # np.bool_: a run-time flag, so that both calls share one compilation (a literal True and
     # a literal False would compile specific_force twice)
     specific_force(
-        xm, u, cfg.n_aero, cfg.tas_min, prog, aw, fm, H, np.bool_(True), cfg.i_rho, cfg.induced_scaled
-    )
+        xm, u, cfg.n_aero, cfg.tas_min, prog, aw, fm, H, np.bool_(True), cfg.i_rho, cfg.induced_scaled,
+        0.0, wk.dfdm,
+    )  # fmt: skip
     if cfg.lowpass_s > 0.0:
         _lowpass_terms(xm, u, fm, H, dt, cfg, mem, update_lowpass, aw, wk.terms)
     specific_force(
-        x, u, cfg.n_aero, cfg.tas_min, prog, aw, f, H, np.bool_(False), cfg.i_rho, cfg.induced_scaled
-    )
+        x, u, cfg.n_aero, cfg.tas_min, prog, aw, f, H, np.bool_(False), cfg.i_rho, cfg.induced_scaled,
+        0.0, wk.dfdm,
+    )  # fmt: skip
 
 
 @njit(cache=True, inline="always")
-def measure(x: Any, u: Any, f_meas: Any, dt: float, cfg: Any, mem: Any, prog: Any, aw: Any, wk: Any) -> int:
+def _mach_linearisation(
+    u: Any, P: Any, cfg: Any, prog: Any, aw: Any, wk: Any, H: Any, var: Any
+) -> None:  # fmt: skip
+    """The Mach column of ``H`` (at the mean flow ``wk.x_mean``, force ``wk.f_mean``) by
+    statistical linear regression over the Mach uncertainty, and each axis's linearisation
+    error variance into ``var`` (3,) (``FilterConfig.mach_statistical_linearisation``).
+
+    ``sigma_M^2 = g^T P g / a^2 + (M sigma_T / 2T)^2`` (``g = d TAS / d x``; the forecast
+    temperature's sigma moves the Mach lookup too); with ``h = sqrt(3) sigma_M`` the 3-point
+    Gauss-Hermite rule gives the slope ``(f(M+h) - f(M-h)) / 2h``, which replaces the
+    analytic ``d f / d M`` along ``d M / d x = g / a``, and the residual variance
+    ``(f(M+h) + f(M-h) - 2 f(M))^2 / 18``.
+    """
+    xm, g, uvw = wk.x_mean, wk.g_mach, wk.uvw
+    tas_body(xm, u, uvw)
+    V = math.sqrt(uvw[0] ** 2 + uvw[1] ** 2 + uvw[2] ** 2)
+    for i in range(3):
+        var[i] = 0.0
+    if V < cfg.tas_min:
+        return
+    a_s = u[U_A]
+    for j in range(g.shape[0]):
+        g[j] = 0.0
+    for j in range(3):
+        g[j] = (uvw[0] * u[j] + uvw[1] * u[3 + j] + uvw[2] * u[6 + j]) / V
+    g[st.DELTA_N], g[st.DELTA_E] = -g[0], -g[1]
+    for i in range(3):
+        g[st.DU + i] = uvw[i] / V
+    idx = (0, 1, 2, st.DELTA_N, st.DELTA_E, st.DU, st.DV, st.DW)
+    var_v = 0.0
+    for a in idx:
+        for b in idx:
+            var_v += g[a] * P[a, b] * g[b]
+    mach = V / a_s
+    sig_m2 = max(var_v, 0.0) / (a_s * a_s) + (0.5 * mach * u[U_TSIG] / u[U_T]) ** 2
+    h = math.sqrt(3.0 * sig_m2)
+    if not h > 1e-9:
+        return
+    fp, fm_, f0, dfdm = wk.f_plus, wk.f_minus, wk.f_mean, wk.dfdm
+    d0, d1, d2 = dfdm[0], dfdm[1], dfdm[2]  # the next calls do not touch dfdm (no Jacobian)
+    no, na, vmin, ir, ind = np.bool_(False), cfg.n_aero, cfg.tas_min, cfg.i_rho, cfg.induced_scaled
+    specific_force(xm, u, na, vmin, prog, aw, fp, H, no, ir, ind, h, dfdm)
+    specific_force(xm, u, na, vmin, prog, aw, fm_, H, no, ir, ind, -h, dfdm)
+    d = (d0, d1, d2)
+    for i in range(3):
+        c = fp[i] + fm_[i] - 2.0 * f0[i]
+        var[i] = c * c / 18.0
+        ds = ((fp[i] - fm_[i]) / (2.0 * h) - d[i]) / a_s  # slope change, per m/s of TAS
+        if ds != 0.0:
+            for a in idx:
+                H[i, a] += ds * g[a]
+
+
+@njit(cache=True, inline="always")
+def measure(
+    x: Any, P: Any, u: Any, f_meas: Any, dt: float, cfg: Any, mem: Any, prog: Any, aw: Any, wk: Any
+) -> int:  # fmt: skip
     """Innovation, Jacobian and noise of the finite accelerometer axes into ``wk.y``, ``wk.Hm``,
     ``wk.R`` (rows ``wk.rows``); returns their number.
 
@@ -293,6 +364,11 @@ def measure(x: Any, u: Any, f_meas: Any, dt: float, cfg: Any, mem: Any, prog: An
         wk.x_prior[i] = x[i]
     linearise(x, u, cfg, mem, dt, True, prog, aw, wk, fa, Hc)
     mem.status[M_CACHE] = 1
+    var = wk.f_var  # the Mach linearisation's error variance per axis (0 without it)
+    for i in range(3):
+        var[i] = 0.0
+    if cfg.mach_slr:
+        _mach_linearisation(u, P, cfg, prog, aw, wk, Hc, var)
     fp0, fp1, fp2 = fa[0] + x[st.B_X], fa[1] + x[st.B_Y], fa[2] + x[st.B_Z]
     rf = cfg.sigma_f**2 + (cfg.f_model_rel * math.sqrt(fp0 * fp0 + fp1 * fp1 + fp2 * fp2)) ** 2
     fp = (fp0, fp1, fp2)
@@ -305,6 +381,6 @@ def measure(x: Any, u: Any, f_meas: Any, dt: float, cfg: Any, mem: Any, prog: An
         for j in range(n):
             wk.Hm[r, j] = Hc[i, j]
         wk.Hm[r, st.B_X + i] = 1.0
-        wk.R[r, r] = rf
+        wk.R[r, r] = rf + var[i]
         wk.y[r] = f_meas[i] - fp[i]
     return m
