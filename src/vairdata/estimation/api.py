@@ -420,17 +420,18 @@ def _consider_smoother(
 
     An RTS pass straight over a consider (Schmidt) forward pass was found unstable (alpha
     errors of 1.8 deg on dtft1 with a 10 % consider prior). So the smoother runs a second
-    forward pass in which the consider axes are conditioned on the ADB (their prior set to
-    ~0, the estimated axes estimated as in the filter), smooths it (RTS) and adds its
-    correction ``x_smoothed - x_filtered``, mapped to the body TAS vector, to the consider
-    EKF's output; the stated covariance is the consider EKF's plus that pass's change of
-    covariance (the variance it removes), floored at 1 % of the filter's. Returns the
-    ``(N, 3)`` shift of ``tas_body`` and the ``(N, 3, 3)`` change of its covariance.
+    forward pass in which every aero axis is estimated under the filter's own prior (the
+    consider axes too), smooths it (RTS) and adds its correction ``x_smoothed -
+    x_filtered``, mapped to the body TAS vector, to the consider EKF's output; the stated
+    covariance is the consider EKF's plus that pass's change of covariance (the variance it
+    removes), floored at 1 % of the filter's. Returns the ``(N, 3)`` shift of ``tas_body``
+    and the ``(N, 3, 3)`` change of its covariance.
+
+    Until 22 Dec 2026 the second pass conditioned the consider axes on the ADB (their prior
+    ~0): its correction then assumed an exact lift, and on flights whose lift was off it
+    doubled the smoother's Mach error (docs/notes/2026-12-22-consider-smoother-pass.md).
     """
-    prior = tuple(
-        s if not c else 1e-6 for s, c in zip(config.sigma_aero_scale, config.aero_consider_axes, strict=True)
-    )
-    cfg_s = config.replace(aero_error_mode="estimate", sigma_aero_scale=prior)
+    cfg_s = config.replace(aero_error_mode="estimate")
     model_s = CompiledModel(vehicle, cfg_s, inp.wind_sigma, inp.wind_scale_m)
     run_s = run_filter(model_s, inp.time, U, inp.v_meas, inp.f_meas, keep=True)
     xs, Ps = rts_smooth(run_s)
