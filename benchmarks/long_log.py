@@ -2,7 +2,8 @@
 
 Run::
 
-    PYTHONPATH=src .venv/bin/python benchmarks/long_log.py [--hours 3] [--work DIR] [--repeat 3]
+    PYTHONPATH=src .venv/bin/python benchmarks/long_log.py [--hours 3] [--work DIR] [--repeat 3] \
+        [--configs default fit_off]
 
 The flight: one continuous JSBSim flight simulated by ``vairdata.simulation.simulate``
 (no tiles): JSBSim's ``sgs126`` sailplane (Schweizer SGS 1-26, unpowered, so the filter's
@@ -18,13 +19,21 @@ repo's writers (``simulate.write_result``); the first ten minutes are written as
 log (``write_flight_log``).
 
 Then ``vairdata estimate --method ekf`` (the default configuration: turbulence fit on) runs
-in a child process on the ten-minute log (``--repeat`` times, the median of CPU time) and
-on the long log; each child's peak resident memory and CPU and wall time come from
-``os.wait4``. The issue's target: at most 2 GB on the 3-hour log, and
-``t_long / (N_long / N_10min t_10min)`` at most 1.15 (18 for exactly 3 h). Both are measured
-twice: with the default settings and with the turbulence fit off (:data:`CONFIGS`). A first
-ten-minute run warms numba's cache (not counted). The generated files are kept in
-``--work`` and reused by a later run (``--regenerate`` to redo them).
+in a child process on each log; each child's peak resident memory and CPU (user + sys) and
+wall time come from ``os.wait4``. The issue's target: at most 2 GB on the 3-hour log, and
+``t_long / (N_long / N_10min t_10min)`` at most 1.15 (18 for exactly 3 h). Two 10-minute
+references are measured, because the fit's number of passes depends on the log:
+
+* the first ten minutes (``--repeat`` times, the median of CPU time): above 20 km, where the
+  moderate curve is zero, so the fit has nothing to fit and runs no pass;
+* like for like: 10-minute slices of the turbulent part of the same flight
+  (:data:`SLICES_MIN`, once each; the median), each fitted as the whole log is.
+
+A 1-hour log (the first hour) is estimated too. Everything is measured twice: with the
+default settings and with the turbulence fit off (:data:`CONFIGS`). A first ten-minute run
+warms numba's cache (not counted). A run that fails is reported with its exit code and last
+line, not counted in a median. The generated files are kept in ``--work`` and reused by a
+later run (``--regenerate`` to redo them). Figures: docs/notes/2026-12-22-long-log-linearity.md.
 """
 
 from __future__ import annotations
@@ -39,6 +48,8 @@ import sys
 import time
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 RATE_HZ = 100.0
 TEN_MIN = int(600 * RATE_HZ)
@@ -77,6 +88,35 @@ def generate(work: Path, hours: float) -> None:
     write_flight_log(result.flight.isel(time=slice(0, TEN_MIN)), work / "flight_10min.nc", force=True)
 
 
+#: Starts (min) of the like-for-like 10-minute slices: the turbulent part (below 20 km from
+#: about 45 min on). The filter diverges on the slice from 60 min (NaN states 276 s in, also
+#: with the fit off): kept, and reported as a failure.
+SLICES_MIN = (60, 90, 120, 150, 170)
+PREFIX_MIN = 60
+
+
+def derived_logs(work: Path) -> dict[str, Path]:
+    """The logs cut from ``flight.nc``: the 1-hour prefix and the slices (name -> path)."""
+    logs = {f"first {PREFIX_MIN} min": work / f"flight_{PREFIX_MIN}min.nc"}
+    logs.update({f"slice {m}-{m + 10} min": work / f"slice_{m}min.nc" for m in SLICES_MIN})
+    return logs
+
+
+def derive(work: Path) -> None:
+    """Write :func:`derived_logs` from ``flight.nc`` (through the repo's reader and writer)."""
+    from vairdata.io.flight_log import read_flight_log, write_flight_log
+
+    flight = read_flight_log(work / "flight.nc")
+    n = int(RATE_HZ * 60)
+    write_flight_log(
+        flight.isel(time=slice(0, PREFIX_MIN * n)), work / f"flight_{PREFIX_MIN}min.nc", force=True
+    )
+    for m in SLICES_MIN:
+        write_flight_log(
+            flight.isel(time=slice(m * n, m * n + TEN_MIN)), work / f"slice_{m}min.nc", force=True
+        )
+
+
 def run_estimate(flight: Path, forecast: Path, out: Path, config: Path | None) -> dict[str, float]:
     """``vairdata estimate`` in a child process: its peak RSS (GB), CPU and wall seconds.
 
@@ -96,74 +136,118 @@ def run_estimate(flight: Path, forecast: Path, out: Path, config: Path | None) -
         _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - w0
     proc.returncode = code = os.waitstatus_to_exitcode(status)
+    res: dict[str, Any] = {"peak_rss_gb": usage.ru_maxrss / 1e6, "cpu_s": usage.ru_utime + usage.ru_stime,
+                           "wall_s": wall, "exit": code}  # fmt: skip
     if code != 0:
-        raise SystemExit(f"estimate failed ({code}): {err.read_text(errors='replace').strip()}")
-    return {"peak_rss_gb": usage.ru_maxrss / 1e6, "cpu_s": usage.ru_utime + usage.ru_stime, "wall_s": wall}
+        lines = err.read_text(errors="replace").strip().splitlines()
+        res["error"] = lines[-1] if lines else ""
+    else:
+        import xarray as xr  # in the child's wake: the parent stays small while children run
+
+        with xr.open_dataset(out) as ds:
+            res["samples"] = int(ds.sizes["time"])
+            res["fit_passes"] = int(ds.attrs.get("turbulence_fit_passes", 0))
+            res["fitted"] = float(ds.attrs.get("turbulence_scale_fitted", float("nan")))
+            res["applied"] = (
+                f"{ds.attrs.get('turbulence_class', '-')} x {ds.attrs.get('turbulence_scale', 1.0):.3g}"
+            )
+            res["nan_alpha"] = int(np.isnan(ds["alpha"].values).sum())
+    return res
 
 
 CONFIGS = {"default": None, "fit_off": "turbulence_fit = false\n"}
 """Filter settings measured: the default (the turbulence fit's number of passes depends on the
-log: the first ten minutes, above 20 km, have no turbulence to fit, the 3 hours several
-passes, each on 20 Hz block means: a fifth of a 100 Hz pass) and the fit off (one pass each:
-the scaling of the filter itself)."""
+log: the first ten minutes, above 20 km, have no turbulence to fit) and the fit off (one pass
+each: the scaling of the filter itself)."""
+
+
+def _row(name: str, r: dict[str, Any]) -> str:
+    if r["exit"] != 0:
+        return f"  {name:<22} failed (exit {r['exit']}, {r['cpu_s']:.1f} s CPU): {r.get('error', '')[:90]}"
+    return (f"  {name:<22} {r['samples']:>9} samples  {r['cpu_s']:7.1f} s CPU  {r['wall_s']:7.1f} s wall  "
+            f"{r['peak_rss_gb']:.2f} GB  fit passes {r['fit_passes']:>2}  {r['applied']}  "
+            f"CPU per sample {1e6 * r['cpu_s'] / r['samples']:.0f} us"
+            + (f"  NaN alpha on {r['nan_alpha']} samples" if r["nan_alpha"] else ""))  # fmt: skip
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=3.0, help="longest flight to simulate (h)")
     ap.add_argument("--work", type=Path, default=Path("long-log-bench"), help="folder for the files")
-    ap.add_argument("--repeat", type=int, default=3, help="ten-minute runs (median)")
+    ap.add_argument("--repeat", type=int, default=3, help="runs of the first ten minutes (median)")
     ap.add_argument("--regenerate", action="store_true", help="simulate again even if the files exist")
     ap.add_argument("--generate-only", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--derive-only", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    ap.add_argument("--configs", nargs="+", choices=list(CONFIGS), default=list(CONFIGS), help="settings")
     args = ap.parse_args()
     work = args.work
     work.mkdir(parents=True, exist_ok=True)
     if args.generate_only:
         generate(work, args.hours)
         return
+    if args.derive_only:
+        derive(work)
+        return
     long_log, short_log, forecast = work / "flight.nc", work / "flight_10min.nc", work / "forecast.grib2"
     if args.regenerate or not (long_log.exists() and short_log.exists() and forecast.exists()):
         subprocess.run([sys.executable, __file__, "--generate-only", "--hours", str(args.hours), "--work",
                         str(work)], check=True)  # fmt: skip
+    derived = derived_logs(work)
+    if args.regenerate or not all(p.exists() for p in derived.values()):  # in a child: the parent stays small
+        subprocess.run([sys.executable, __file__, "--derive-only", "--work", str(work)], check=True)
     res: dict[str, Any] = {"load_average_start": [round(x, 2) for x in os.getloadavg()]}
-    for name, text in CONFIGS.items():
+    for name in args.configs:
+        text = CONFIGS[name]
         cfg = None
         if text is not None:
             cfg = work / f"{name}.toml"
             cfg.write_text(text)
-        short_out, long_out = work / f"est_10min_{name}.nc", work / f"est_long_{name}.nc"
-        run_estimate(short_log, forecast, short_out, cfg)  # warms numba's cache
-        shorts = [run_estimate(short_log, forecast, short_out, cfg) for _ in range(max(1, args.repeat))]
-        short = sorted(shorts, key=lambda r: r["cpu_s"])[len(shorts) // 2]
-        long = run_estimate(long_log, forecast, long_out, cfg)
-        res[name] = {"long": long, "10min": short, "10min_cpu_s_all": [r["cpu_s"] for r in shorts],
-                     "10min_wall_s_median": statistics.median(r["wall_s"] for r in shorts)}  # fmt: skip
-    import xarray as xr  # after the children: the parent stays small while they run
 
-    with xr.open_dataset(long_log) as ds:
-        n_long = int(ds.sizes["time"])
-    with xr.open_dataset(short_log) as ds:
-        n_short = int(ds.sizes["time"])
-    scale = n_long / n_short
-    res.update(samples_long=n_long, hours_long=n_long / RATE_HZ / 3600.0, samples_10min=n_short)
-    print(f"long log: {n_long} samples ({res['hours_long']:.2f} h); ten minutes: {n_short}")
-    for name in CONFIGS:
-        r = res[name]
-        for which in ("long", "10min"):
-            with xr.open_dataset(work / f"est_{which}_{name}.nc") as ds:
-                r[which]["fit_passes"] = int(ds.attrs.get("turbulence_fit_passes", 0))
-        r["ratio_cpu"] = r["long"]["cpu_s"] / (scale * r["10min"]["cpu_s"])
-        r["ratio_wall"] = r["long"]["wall_s"] / (scale * r["10min_wall_s_median"])
-        lo, sh = r["long"], r["10min"]
-        print(f"[{name}] peak RSS: long {lo['peak_rss_gb']:.2f} GB, 10 min {sh['peak_rss_gb']:.2f} GB; "
-              f"turbulence-fit passes (20 Hz block means) + final pass: long {lo['fit_passes']} + 1, "
-              f"10 min {sh['fit_passes']} + 1")
-        print(f"[{name}] time: long {lo['cpu_s']:.1f} s CPU ({lo['wall_s']:.1f} s wall); "
-              f"10 min {sh['cpu_s']:.2f} s CPU ({r['10min_wall_s_median']:.2f} s wall)")
-        print(f"[{name}] t_long / ({scale:.2f} t_10min): {r['ratio_cpu']:.3f} (CPU), "
-              f"{r['ratio_wall']:.3f} (wall)")
+        def est(log: Path, tag: str, cfg: Path | None = cfg, name: str = name) -> dict[str, Any]:
+            return run_estimate(log, forecast, work / f"est_{tag}_{name}.nc", cfg)
+
+        est(short_log, "10min")  # warms numba's cache
+        shorts = [est(short_log, "10min") for _ in range(max(1, args.repeat))]
+        ok = [r for r in shorts if r["exit"] == 0]
+        first = sorted(ok, key=lambda r: r["cpu_s"])[len(ok) // 2] if ok else shorts[0]
+        runs = {"first 10 min": first}
+        runs.update({label: est(path, path.stem) for label, path in derived.items()})
+        runs["whole log"] = est(long_log, "long")
+        slices = [r for label, r in runs.items() if label.startswith("slice") and r["exit"] == 0]
+        res[name] = {
+            "runs": runs,
+            "first_10min_cpu_s_all": [r["cpu_s"] for r in shorts],
+            "slices_cpu_s_median": statistics.median(r["cpu_s"] for r in slices) if slices else None,
+        }
+        lo = runs["whole log"]
+        if lo["exit"] == 0:
+            scale = lo["samples"] / TEN_MIN
+            res[name]["ratio_first_10min"] = lo["cpu_s"] / (scale * first["cpu_s"])
+            if slices:
+                res[name]["ratio_slices"] = lo["cpu_s"] / (scale * res[name]["slices_cpu_s_median"])
     res["load_average_end"] = [round(x, 2) for x in os.getloadavg()]
+    for name in args.configs:
+        r = res[name]
+        print(f"[{name}]")
+        for label, run in r["runs"].items():
+            print(_row(label, run))
+        lo = r["runs"]["whole log"]
+        if "ratio_first_10min" in r:
+            n = lo["samples"] / TEN_MIN
+            print(
+                f"  t_long / ({n:.2f} t_10min), CPU: against the first ten minutes "
+                f"{r['ratio_first_10min']:.3f}",
+                end="",
+            )
+            if "ratio_slices" in r:
+                print(
+                    f"; against the median turbulent slice ({r['slices_cpu_s_median']:.1f} s) "
+                    f"{r['ratio_slices']:.3f}",
+                    end="",
+                )
+            print()
+    print(f"load average: start {res['load_average_start']}, end {res['load_average_end']}")
     if args.json is not None:
         args.json.write_text(json.dumps(res, indent=2))
 

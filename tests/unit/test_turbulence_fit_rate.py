@@ -141,3 +141,40 @@ def test_a_diverging_block_pass_falls_back_to_the_log_rate() -> None:
     assert abs(math.log(scale / 1.5)) < 0.02
     with pytest.raises(FloatingPointError):  # without a pass at the log's rate: an internal error
         fit_turbulence_scale(diverging, base, 0.05)
+
+
+def test_a_block_pass_diverging_late_ends_the_search_at_its_best_point() -> None:
+    """Where a block-means pass diverges after some passes, the full-rate refinement starts
+    from the search's evaluated point with the smallest ``|log r|`` and takes at most
+    ``MAX_REFINE_PASSES`` passes at the log's rate (was: a whole search there, issue 25)."""
+    from types import SimpleNamespace
+
+    from vairdata.estimation import state as st
+    from vairdata.estimation.turbulence_fit import MAX_REFINE_PASSES, fit_turbulence_scale
+
+    n = 1000
+    base = np.full(n, 1.0)
+    block_calls: list[float] = []
+    full_calls: list[float] = []
+
+    def states(amplitude: np.ndarray) -> object:
+        x = np.zeros((amplitude.shape[0], st.DW + 1))
+        x[:, st.DU : st.DW + 1] = amplitude[:, None]
+        return SimpleNamespace(x=x, P_diag=np.zeros_like(x))
+
+    def block_pass(sigma: np.ndarray) -> object:  # r = 1.69 / s: passes at s = 1, 1.3, then 1.69
+        block_calls.append(float(sigma[0]))
+        out = states(1.3 * np.sqrt(sigma))
+        if len(block_calls) == 3:
+            out.x[-1, st.DU] = np.nan  # type: ignore[attr-defined]
+        return out
+
+    def full_pass(sigma: np.ndarray) -> object:  # at the log's rate: r = (1.6 / s)^2
+        full_calls.append(float(sigma[0]))
+        return states(np.full(sigma.shape, 1.6))
+
+    scale, passes = fit_turbulence_scale(block_pass, base[::5], 0.05, (full_pass, base))
+    assert len(block_calls) == 3 and 1 <= len(full_calls) <= MAX_REFINE_PASSES
+    assert passes == len(block_calls) + len(full_calls)
+    assert math.isclose(full_calls[0], block_calls[1])  # the block pass closest to its root (1.3)
+    assert abs(math.log(scale / 1.6)) < 0.02

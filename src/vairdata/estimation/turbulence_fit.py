@@ -36,15 +36,16 @@ power of the Dryden states, whose band is ``V / L`` (``tau = L / V``, Eq. 7): be
 same gust information as its samples. On the built-in missions the block means' root is
 within 10 % of the full-rate one; on the 3-hour sgs126 glide it was 1.65 against 2.0 (the
 filter on block means, with 5 times longer steps and a noise sqrt(5) smaller, is not the
-same filter), hence the refinement, and where a block pass diverges the search runs at the
-log's rate (:func:`fit_turbulence_scale`). So the fit costs a fifth of a final pass per
-search pass on a 100 Hz log and at most three full passes per factor (eight where a block
-pass diverged): linear in the log's length whatever the number of passes the search needs
-(issue 25: docs/notes/2026-12-22-turbulence-fit-rate.md).
+same filter), hence the refinement; where a block pass diverges the search ends at its best
+point so far, refined the same way (:func:`fit_turbulence_scale`). So the fit costs a fifth
+of a final pass per search pass on a 100 Hz log and at most three full passes per factor:
+at most 2 x (8 / 5 + 3) passes' worth at 100 Hz on a 100 Hz log, linear in its length (issue 25:
+docs/notes/2026-12-22-turbulence-fit-rate.md, docs/notes/2026-12-22-long-log-linearity.md).
 """
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable
 from typing import Any
@@ -56,6 +57,7 @@ from vairdata.atmosphere.turbulence import Severity, dryden_sigma
 from vairdata.estimation import state as st
 
 FloatArray = NDArray[np.float64]
+log = logging.getLogger(__name__)
 
 #: Range of the fitted scale of the intensity curve. Below a tenth of the curve (about the
 #: light class at these altitudes) the statistic goes flat (``r -> 1`` as the states stop
@@ -104,6 +106,8 @@ def fit_turbulence_scale(
     full
         ``(run_pass, base_sigma)`` at the log's own rate: the root found with ``run_pass``
         is refined there in at most :data:`MAX_REFINE_PASSES` passes (:func:`_refine`).
+        Where a pass of ``run_pass`` diverges (non-finite states), the search's evaluated
+        point with the smallest ``|log r|`` (``s = 1`` if none) is refined instead.
 
     Returns
     -------
@@ -116,16 +120,29 @@ def fit_turbulence_scale(
     lo, hi = math.log(SCALE_MIN), math.log(SCALE_MAX)
     g = _statistic(run_pass, base_sigma, floor)
     use_full = full is not None and _fits(full[1])
+    seen: list[tuple[float, float]] = []  # the search's (log s, g) before a pass diverged
+
+    def g_seen(log_s: float) -> float:
+        value = g(math.exp(log_s))
+        seen.append((log_s, value))
+        return value
+
     try:
-        scale, passes = _bracketed_root(lambda log_s: g(math.exp(log_s)), lo, hi)
+        scale, passes = _bracketed_root(g_seen, lo, hi)
     except FloatingPointError:
         if full is None or not use_full:
             raise
         # The block means' filter diverged: its prediction steps are k times longer and its
         # noise sqrt(k) smaller, so it is less robust than the log's (measured: the 3-hour
-        # glide on the severe curve). The search then runs at the log's own rate.
-        g_full = _statistic(full[0], full[1], floor)
-        return _bracketed_root(lambda log_s: g_full(math.exp(log_s)), lo, hi)
+        # glide, both classes). The search ends there, at its evaluated point with the
+        # smallest |g| (s = 1 if none), and is refined at the log's own rate as any block
+        # root is: at most MAX_REFINE_PASSES passes there (a whole search at the log's rate
+        # took 8 and 5 passes for the two classes on the glide, its statistic steep and not
+        # monotone there).
+        log.debug("turbulence fit: a pass on block means diverged after %d passes; refined at the log's rate",
+                  len(seen))  # fmt: skip
+        scale = math.exp(min(seen, key=lambda p: abs(p[1]))[0]) if seen else 1.0
+        passes = len(seen) + 1
     if full is None or not use_full:
         return scale, passes
     g_full = _statistic(full[0], full[1], floor)
