@@ -52,6 +52,32 @@ def _time_llvm(acc: dict[str, dict[str, float]]) -> None:
     wrap(lowering.Lower, "lower", "lower")
 
 
+def _time_inlines(acc: dict[str, list[float]]) -> None:
+    """Wrap numba's IR inliner (``inline="always"``) with a CPU timer per inlined function (self:
+    without the inlines nested in it), and a count of its inlined copies."""
+    from numba.core import inline_closurecall as icc
+
+    orig = icc.InlineWorker.inline_function
+    depth: list[float] = []
+
+    def timed(self: Any, caller_ir: Any, block: Any, i: int, function: Any, *a: Any, **k: Any) -> Any:
+        t0 = time.process_time()
+        depth.append(0.0)
+        try:
+            return orig(self, caller_ir, block, i, function, *a, **k)
+        finally:
+            dt = time.process_time() - t0
+            nested = depth.pop()
+            if depth:
+                depth[-1] += dt
+            name = f"{function.__module__.replace('vairdata.', '')}.{function.__qualname__}"
+            rec = acc.setdefault(name, [0.0, 0])
+            rec[0] += dt - nested
+            rec[1] += 1
+
+    icc.InlineWorker.inline_function = timed
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("flight")
@@ -104,6 +130,8 @@ def main() -> None:
 
     llvm: dict[str, dict[str, float]] = defaultdict(lambda: defaultdict(float))
     _time_llvm(llvm)
+    inlines: dict[str, list[float]] = {}
+    _time_inlines(inlines)
     ev.register("numba:compile", Compiles())
     ev.register("numba:run_pass", Passes())
     from vairdata.cli.main import main as cli_main
@@ -138,12 +166,16 @@ def main() -> None:
     keys = ("lower", "fpass", "modopt", "mcode", "kinstr")
     for name, t in sorted(llvm.items(), key=lambda kv: -sum(kv[1][k] for k in keys[:4]))[:16]:
         print(" ".join(f"{t[k]:6.2f}" for k in keys), f" {name[:90]}")
+    print(f'\n{"self CPU s":>10} {"copies":>6}  inlined function (inline="always")')
+    for name, (t, n) in sorted(inlines.items(), key=lambda kv: -kv[1][0])[:12]:
+        print(f"{t:10.2f} {n:6d}  {name}")
     tot = {k: sum(t[k] for t in llvm.values()) for k in ("lower", "fpass", "modopt", "mcode")}
     print("total", {k: round(v, 1) for k, v in tot.items()})
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"process_cpu_s": c_total, "process_wall_s": w_total, "compile_cpu_s": compile_cpu,
-                       "compilations": records, "passes": passes}, fh, indent=1)  # fmt: skip
+                       "compilations": records, "passes": passes, "llvm": llvm, "inlines": inlines},
+                      fh, indent=1)  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -40,6 +40,7 @@ from typing import Any
 from numba import njit
 
 from vairdata.estimation import state as st
+from vairdata.estimation.jitcall import call
 from vairdata.estimation.layout import M_CACHE, U_G, U_OM, U_RGROW, U_RSIG, U_TURB, U_VD, U_WGROW, U_WSCALE
 from vairdata.estimation.layout import int64 as _int64
 from vairdata.estimation.measurements.specific_force import linearise, tas_body
@@ -106,7 +107,7 @@ def predict(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, prog: Any, aw
             for j in range(n):
                 Hv[i, j] = mem.cache_H[i, j]
     else:
-        linearise(x, u, cfg, mem, dt, False, prog, aw, wk, fv, Hv)
+        call(linearise, (x, u, cfg, mem, dt, False, prog, aw, wk, fv, Hv))
     # a = C_nb f + (0,0,g) - omega x V ; A_v = C_nb H - skew(omega) on VEL
     for i in range(3):
         a[i] = u[i] * fv[0] + u[3 + i] * fv[1] + u[6 + i] * fv[2]

@@ -36,6 +36,7 @@ from numba import njit
 
 from vairdata.estimation import guard
 from vairdata.estimation.airdata import state_air_data
+from vairdata.estimation.jitcall import call
 from vairdata.estimation.layout import M_CACHE, M_QUALITY, Q_LOW_TAS, Q_MISSING, as_struct
 from vairdata.estimation.layout import int64 as _int64
 from vairdata.estimation.measurements import air_data_sensors, specific_force, velocity
@@ -51,7 +52,7 @@ def _velocity_update(dt: float, v_meas: Any, x: Any, P: Any, cfg: Any, mem: Any,
     if m < 3:
         bits |= Q_MISSING
     if m > 0:
-        bits |= apply_group(_int64(0), m, dt, x, P, cfg, mem, wk)[1]
+        bits |= call(apply_group, (_int64(0), m, dt, x, P, cfg, mem, wk))[1]
     return bits
 
 
@@ -72,25 +73,28 @@ def update(dt: float, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any
         mem.innovation[i] = math.nan
         mem.innovation_std[i] = math.nan
     mem.status[M_CACHE] = 0  # the cached linearisation belongs to this sample's force update
-    # _int64(...): the group and the row count reach apply_group as plain int64, never as
-    # literals (numba compiles a call once per literal argument, and types the inlined
-    # measure's ``m = 0`` first as the literal 0: four apply_group compilations, not one)
-    if not cfg.force_first:
-        bits |= _velocity_update(dt, v_meas, x, P, cfg, mem, wk)
-    m = _int64(specific_force.measure(x, u, f_meas, dt, cfg, mem, prog, aw, wk))
-    if m < 3:
-        bits |= Q_MISSING
+    # the compiled callees are reached through their addresses (jitcall.call: each is compiled
+    # once, not again inside every caller), with plain int64 arguments (_int64: never literals)
+    m = 0
     applied = False
-    if m > 0:
-        applied, b = apply_group(_int64(1), m, dt, x, P, cfg, mem, wk)
-        bits |= b
-    if ads is not None:  # the ADS units (before the force is moved to the posterior: their update too)
-        if cfg.n_ads:
-            air_data_sensors.fuse(dt, u, x, P, cfg, mem, wk)
-            applied = applied or (m > 0 and mem.status[M_CACHE] != 0)
-    if cfg.force_first:  # linear in the state: fused last, the nonlinear units saw the prior
-        bits |= _velocity_update(dt, v_meas, x, P, cfg, mem, wk)
-        applied = applied or (m > 0 and mem.status[M_CACHE] != 0)  # the cache follows it
+    # the velocity in phase 0, or in phase 1 after the force: one inlined copy of its update
+    for phase in range(2):
+        if phase == cfg.force_first:
+            bits |= _velocity_update(dt, v_meas, x, P, cfg, mem, wk)
+            if phase:  # linear in the state: fused last, the nonlinear units saw the prior
+                applied = applied or (m > 0 and mem.status[M_CACHE] != 0)  # the cache follows it
+        if phase:
+            break
+        m = _int64(specific_force.measure(x, u, f_meas, dt, cfg, mem, prog, aw, wk))
+        if m < 3:
+            bits |= Q_MISSING
+        if m > 0:
+            applied, b = call(apply_group, (_int64(1), m, dt, x, P, cfg, mem, wk))
+            bits |= b
+        if ads is not None:  # the ADS units (before the force is moved to the posterior: their update too)
+            if cfg.n_ads:
+                call(air_data_sensors.fuse, (dt, u, x, P, cfg, mem, wk))
+                applied = applied or (m > 0 and mem.status[M_CACHE] != 0)
     if applied:  # first-order force at the posterior, reused by the next prediction
         for i in range(3):
             acc = 0.0
@@ -105,7 +109,7 @@ def update(dt: float, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any
     return bits
 
 
-@njit(cache=True, inline="always")  # a library of its own would compile predict and update again
+@njit(cache=True, inline="always")
 def step(first: bool, dt: float, u_prev: Any, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any,
          mem: Any, prog: Any, aw: Any, wk: Any, ads: Any) -> int:  # fmt: skip
     """One sample: predict over ``dt`` from ``u_prev`` (unless ``first``), then update (``ads``:
@@ -115,8 +119,8 @@ def step(first: bool, dt: float, u_prev: Any, u: Any, v_meas: Any, f_meas: Any, 
         for i in range(x.shape[0]):
             mem.F[i, i] = 1.0
     else:
-        predict(dt, u_prev, x, P, cfg, mem, prog, aw, wk)
-    return update(dt, u, v_meas, f_meas, x, P, cfg, mem, prog, aw, wk, ads)
+        call(predict, (dt, u_prev, x, P, cfg, mem, prog, aw, wk))
+    return call(update, (dt, u, v_meas, f_meas, x, P, cfg, mem, prog, aw, wk, ads))
 
 
 @njit(cache=True, inline="always")
@@ -155,7 +159,7 @@ def run_log(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nomi
             _load_ads(ads_meas, k, wk)
         dt = dt_nominal if k == 0 else time[k] - time[k - 1]
         if k > 0:
-            predict(dt, U[k - 1], x, P, cfg, mem, prog, aw, wk)
+            call(predict, (dt, U[k - 1], x, P, cfg, mem, prog, aw, wk))
         else:
             mem.F[:, :] = 0.0
             for i in range(x.shape[0]):
@@ -167,7 +171,7 @@ def run_log(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_nomi
                 for j in range(n):
                     P_pred[k, i, j] = P[i, j]
                     F_out[k, i, j] = mem.F[i, j]
-        quality[k] = update(dt, U[k], v_meas[k], f_meas[k], x, P, cfg, mem, prog, aw, wk, ads_meas)
+        quality[k] = call(update, (dt, U[k], v_meas[k], f_meas[k], x, P, cfg, mem, prog, aw, wk, ads_meas))
         for i in range(n):
             x_out[k, i] = x[i]
             for j in range(n):
@@ -211,7 +215,7 @@ def run_compact(time: Any, U: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, dt_
         for i in range(n):
             x_out[k, i] = x[i]
             Pd_out[k, i] = P[i, i]
-        state_air_data(x, P, U[k], q, air_out[k], wk)
+        call(state_air_data, (x, P, U[k], q, air_out[k], wk))
         if extras:
             for i in range(3):
                 tas_out[k, i] = wk.tas_vec[i]

@@ -135,14 +135,35 @@ def apply_group(g: int, m: int, dt: float, x: Any, P: Any, cfg: Any, mem: Any, w
     While the alpha vane and the pitot are fused (neither excluded, each fused within the last
     :data:`ADS_FUSED_S`), the aero-error gain shares are ``cfg.ads_gain_weight``.
     """
-    _innovation_covariance(m, P, wk)
-    nis = 0.0
-    for r in range(m):
-        for c in range(m):
-            nis += wk.y[r] * wk.S_inv[r, c] * wk.y[c]
-    mem.nis[g] = nis
-    for r in range(m):
-        mem.innovation_std[(3 * g + wk.rows[r]) if g < 2 else 4 + g] = math.sqrt(wk.S[r, r])
+    bits = 0
+    while True:  # a second pass only after the divergence recovery re-opened P (one inlined copy)
+        _innovation_covariance(m, P, wk)
+        if bits:
+            break
+        nis = 0.0
+        for r in range(m):
+            for c in range(m):
+                nis += wk.y[r] * wk.S_inv[r, c] * wk.y[c]
+        mem.nis[g] = nis
+        for r in range(m):
+            mem.innovation_std[(3 * g + wk.rows[r]) if g < 2 else 4 + g] = math.sqrt(wk.S[r, r])
+        if g >= 2:  # a wide gate during the sensor's warm-up: its error states converge first
+            warm = mem.ads[g - 2, ADS_F_TIME] < cfg.ads_fdi[0]
+            gate = ADS_WARMUP_GATE * cfg.ads_gate if warm else cfg.ads_gate
+            if not (nis <= gate):
+                mem.rejected[g] += dt
+                return False, 0
+            mem.rejected[g] = 0.0
+            break
+        if nis <= cfg.gates[m]:
+            mem.rejected[g] = 0.0
+            break
+        mem.rejected[g] += dt
+        if mem.rejected[g] < cfg.recovery_s:
+            return False, Q_GATE_V if g == 0 else Q_GATE_F
+        _reopen(P, cfg)
+        mem.rejected[g] = 0.0
+        bits = Q_DIVERGED
     fused = cfg.n_ads > 0 and (mem.ads_bits[0] & 5) == 0
     if fused:
         for s in (0, 2):
@@ -150,24 +171,6 @@ def apply_group(g: int, m: int, dt: float, x: Any, P: Any, cfg: Any, mem: Any, w
                 fused = False
     weighted = cfg.ads_weighted if fused else cfg.weighted
     gain_weight = cfg.ads_gain_weight if fused else cfg.gain_weight
-    bits = 0
-    if g >= 2:  # a wide gate during the sensor's warm-up: its error states converge first
-        warm = mem.ads[g - 2, ADS_F_TIME] < cfg.ads_fdi[0]
-        gate = ADS_WARMUP_GATE * cfg.ads_gate if warm else cfg.ads_gate
-        if not (nis <= gate):
-            mem.rejected[g] += dt
-            return False, 0
-        mem.rejected[g] = 0.0
-    elif nis <= cfg.gates[m]:
-        mem.rejected[g] = 0.0
-    else:
-        mem.rejected[g] += dt
-        if mem.rejected[g] < cfg.recovery_s:
-            return False, Q_GATE_V if g == 0 else Q_GATE_F
-        _reopen(P, cfg)
-        _innovation_covariance(m, P, wk)
-        mem.rejected[g] = 0.0
-        bits = Q_DIVERGED
     # (one call site: each inlined copy of the Joseph update would be typed and lowered again)
     _joseph(m, x, P, cfg, wk, weighted, gain_weight)
     return True, bits

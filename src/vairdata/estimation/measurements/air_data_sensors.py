@@ -52,6 +52,7 @@ from numba import njit
 
 from vairdata.constants import GAMMA_AIR, R_AIR
 from vairdata.estimation import state as st
+from vairdata.estimation.jitcall import call
 from vairdata.estimation.layout import ADS_F_SINCE, ADS_F_USED, U_A, U_PS, U_Q, U_R, U_RHO, U_T, U_TURB
 from vairdata.estimation.layout import int64 as _int64
 from vairdata.estimation.measurements.specific_force import tas_body
@@ -251,7 +252,7 @@ def fuse(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, wk: Any) -> None
                 ms[c] += a * d
                 ms[c + 1] = (1.0 - a) * (ms[c + 1] + a * d * d)
         # plain int64 arguments (never literal): the specialisation step.update's groups compiled
-        if apply_group(_int64(2 + s), _int64(1), dt, x, P, cfg, mem, wk)[0]:
+        if call(apply_group, (_int64(2 + s), _int64(1), dt, x, P, cfg, mem, wk))[0]:
             ms[F_SINCE] = 0.0
             if lagged:
                 ms[F_HPOST] = reading(s, x, u, cfg, wk.uvw, wk.ads_grad, wk.Hm[0])

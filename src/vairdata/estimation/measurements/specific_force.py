@@ -38,6 +38,7 @@ from numba import njit
 
 from vairdata.estimation import state as st
 from vairdata.estimation.aero_eval import SC_IND, eval_force_coefficients
+from vairdata.estimation.jitcall import call
 from vairdata.estimation.layout import (
     M_CACHE,
     M_LP_SET,
@@ -92,11 +93,11 @@ def specific_force(
     J[1, 0], J[1, 1], J[1, 2] = -ww / uw2, 0.0, uu / uw2
     J[2, 0], J[2, 1], J[2, 2] = -vv * uu / (V2r * uw), uw / V2r, -vv * ww / (V2r * uw)
     a_s = u[U_A]
-    eval_force_coefficients(
+    call(eval_force_coefficients, (
         prog.code, prog.pool, prog.ipool, prog.frame, prog.term_scale, prog.span, prog.chord,
         prog.uses_clsq, alpha, beta, V / a_s, V, u[U_ALT], u[U_P], u[U_Q], u[U_R], u[U_CTRL:],
         prog.others, aw.regs, aw.grads, aw.vars, sc, aw.iscratch, ao, 4 if jacobian else 0,
-    )  # fmt: skip
+    ))  # fmt: skip
     rho_half = u[U_RHO] * (1.0 + x[i_rho]) if i_rho >= 0 else u[U_RHO]
     qbar = rho_half * V * V
     sm = u[U_SM]
@@ -248,7 +249,7 @@ def _lowpass_terms(
         mem.status[M_LP_SET] = 1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def linearise(
     x: Any, u: Any, cfg: Any, mem: Any, dt: float, update_lowpass: bool, prog: Any, aw: Any, wk: Any,
     f: Any, H: Any,
@@ -260,15 +261,16 @@ def linearise(
         xm[i] = x[i]
     for i in range(5):
         xm[st.DU + i] = 0.0
-    # np.bool_: a run-time flag, so that both calls share one compilation (a literal True and
-    # a literal False would compile specific_force twice)
-    specific_force(
-        xm, u, cfg.n_aero, cfg.tas_min, prog, aw, fm, H, np.bool_(True), cfg.i_rho, cfg.induced_scaled
+    # through its address (jitcall.call): one compilation of specific_force, not one in each caller
+    call(
+        specific_force,
+        (xm, u, cfg.n_aero, cfg.tas_min, prog, aw, fm, H, np.bool_(True), cfg.i_rho, cfg.induced_scaled),
     )
     if cfg.lowpass_s > 0.0:
         _lowpass_terms(xm, u, fm, H, dt, cfg, mem, update_lowpass, aw, wk.terms)
-    specific_force(
-        x, u, cfg.n_aero, cfg.tas_min, prog, aw, f, H, np.bool_(False), cfg.i_rho, cfg.induced_scaled
+    call(
+        specific_force,
+        (x, u, cfg.n_aero, cfg.tas_min, prog, aw, f, H, np.bool_(False), cfg.i_rho, cfg.induced_scaled),
     )
 
 
@@ -291,7 +293,7 @@ def measure(x: Any, u: Any, f_meas: Any, dt: float, cfg: Any, mem: Any, prog: An
     fa, Hc = mem.cache_f, mem.cache_H
     for i in range(n):
         wk.x_prior[i] = x[i]
-    linearise(x, u, cfg, mem, dt, True, prog, aw, wk, fa, Hc)
+    call(linearise, (x, u, cfg, mem, dt, True, prog, aw, wk, fa, Hc))
     mem.status[M_CACHE] = 1
     fp0, fp1, fp2 = fa[0] + x[st.B_X], fa[1] + x[st.B_Y], fa[2] + x[st.B_Z]
     rf = cfg.sigma_f**2 + (cfg.f_model_rel * math.sqrt(fp0 * fp0 + fp1 * fp1 + fp2 * fp2)) ** 2
