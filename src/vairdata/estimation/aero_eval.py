@@ -15,6 +15,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from vairdata.estimation.jitcall import call_as
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
@@ -248,6 +250,94 @@ def _table_net(
 
 
 @njit(cache=True)
+def _other_op(
+    op: int, dst: int, a: int, b: int, cc: int, pool: FloatArray, ipool: IntArray, rv: FloatArray,
+    rg: FloatArray, xs: FloatArray, parts: FloatArray, sc: FloatArray, ngrad: int,
+) -> tuple[int, int, int, float, float]:  # fmt: skip
+    """One of :func:`eval_force_coefficients`'s less common operators (powers, atan2, unary
+    functions, min/max, comparisons and logic, if-then, switch, interpolation, tanh tables): sets
+    ``rv[dst]`` and returns the gradient row's ``(rows, ga, gb, wa, wb)`` as the caller's loop
+    reads them. Reached through its address (:func:`~vairdata.estimation.jitcall.call_as`), it is
+    compiled only for a program that uses one of them."""
+    rows, ga, gb, wa, wb = 0, a, b, 1.0, 1.0
+    if op == OP_POW:
+        x, y = rv[a], rv[b]
+        out_v = x**y if (x > 0 or y == math.floor(y)) else math.nan
+        dxp = y * (x ** (y - 1.0)) if (x > 0 or y == math.floor(y)) else math.nan
+        lg = math.log(x) if x > 0 else 0.0
+        rows, wa, wb = 2, dxp, out_v * lg
+        rv[dst] = out_v
+    elif op == OP_ATAN2:
+        yy, xx = rv[a], rv[b]
+        r2 = xx * xx + yy * yy
+        r2 = r2 if r2 > 0 else 1.0
+        rows, wa, wb = 2, xx / r2, -yy / r2
+        rv[dst] = math.atan2(yy, xx)
+    elif op == OP_UNARY:
+        y, dy = _unary(b, rv[a])
+        rows, wa = 1, dy
+        rv[dst] = y
+    elif op == OP_MIN or op == OP_MAX:
+        pick_b = rv[b] < rv[a] if op == OP_MIN else rv[b] > rv[a]
+        ga = b if pick_b else a
+        rv[dst] = rv[ga]
+        rows = 1
+    elif op == OP_CMP:
+        x, y = rv[a], rv[b]
+        res = (x < y, x <= y, x > y, x >= y, x == y, x != y)[cc]
+        rv[dst] = 1.0 if res else 0.0
+    elif op == OP_AND or op == OP_OR:
+        ba, bb = _binary(rv[a]), _binary(rv[b])
+        res = (ba and bb) if op == OP_AND else (ba or bb)
+        rv[dst] = 1.0 if res else 0.0
+    elif op == OP_NOT:
+        rv[dst] = 0.0 if _binary(rv[a]) else 1.0
+    elif op == OP_IFTHEN:
+        ga = b if _binary(rv[a]) else cc
+        rv[dst] = rv[ga]
+        rows = 1
+    elif op == OP_SWITCH:
+        j = int(rv[a] + 0.5)
+        if j < 0 or j >= cc:
+            raise ValueError("switch index selects a value outside the supplied values")
+        ga = ipool[b + j]
+        rv[dst] = rv[ga]
+        rows = 1
+    elif op == OP_INTERP1:
+        x = rv[a]
+        k = cc
+        cnt = 0
+        for j in range(k):
+            if rv[ipool[b + 2 * j]] <= x:
+                cnt += 1
+        seg = min(max(cnt, 1), k - 1)
+        x0, x1 = rv[ipool[b + 2 * (seg - 1)]], rv[ipool[b + 2 * seg]]
+        y0, y1 = rv[ipool[b + 2 * (seg - 1) + 1]], rv[ipool[b + 2 * seg + 1]]
+        span1 = x1 - x0 if x1 != x0 else 1.0
+        t = (x - x0) / span1
+        first, last = rv[ipool[b]], rv[ipool[b + 2 * (k - 1)]]
+        if x <= first:
+            y, slope = rv[ipool[b + 1]], 0.0
+        elif x >= last:
+            y, slope = rv[ipool[b + 2 * (k - 1) + 1]], 0.0
+        else:
+            y, slope = y0 + t * (y1 - y0), (y1 - y0) / span1
+        rv[dst] = y
+        rows, wa = 1, slope
+    elif op == OP_TABLE_NET:
+        for k in range(cc):
+            xs[k] = rv[ipool[b + k]]
+        rv[dst] = _table_net(pool, ipool, a, xs, ipool[a], parts, sc)
+        rows = -1
+        for m in range(ngrad):
+            acc = 0.0
+            for k in range(cc):
+                acc += rg[ipool[b + k], m] * parts[k]
+            rg[dst, m] = acc
+    return rows, ga, gb, wa, wb
+
+
+@njit(cache=True)
 def eval_force_coefficients(
     code: IntArray,
     pool: FloatArray,
@@ -348,100 +438,36 @@ def eval_force_coefficients(
             safe = w if w != 0.0 else 1.0
             rows, wa, wb = 2, 1.0 / safe, -v / safe**2
             rv[dst] = v / safe if w != 0.0 else math.inf
-        elif op == OP_POW:
-            x, y = rv[a], rv[b]
-            out_v = x**y if (x > 0 or y == math.floor(y)) else math.nan
-            dxp = y * (x ** (y - 1.0)) if (x > 0 or y == math.floor(y)) else math.nan
-            lg = math.log(x) if x > 0 else 0.0
-            rows, wa, wb = 2, dxp, out_v * lg
-            rv[dst] = out_v
-        elif op == OP_ATAN2:
-            yy, xx = rv[a], rv[b]
-            r2 = xx * xx + yy * yy
-            r2 = r2 if r2 > 0 else 1.0
-            rows, wa, wb = 2, xx / r2, -yy / r2
-            rv[dst] = math.atan2(yy, xx)
-        elif op == OP_UNARY:
-            y, dy = _unary(b, rv[a])
-            rows, wa = 1, dy
-            rv[dst] = y
-        elif op == OP_MIN or op == OP_MAX:
-            pick_b = rv[b] < rv[a] if op == OP_MIN else rv[b] > rv[a]
-            ga = b if pick_b else a
-            rv[dst] = rv[ga]
-            rows = 1
-        elif op == OP_CMP:
-            x, y = rv[a], rv[b]
-            res = (x < y, x <= y, x > y, x >= y, x == y, x != y)[cc]
-            rv[dst] = 1.0 if res else 0.0
-        elif op == OP_AND or op == OP_OR:
-            ba, bb = _binary(rv[a]), _binary(rv[b])
-            res = (ba and bb) if op == OP_AND else (ba or bb)
-            rv[dst] = 1.0 if res else 0.0
-        elif op == OP_NOT:
-            rv[dst] = 0.0 if _binary(rv[a]) else 1.0
-        elif op == OP_IFTHEN:
-            ga = b if _binary(rv[a]) else cc
-            rv[dst] = rv[ga]
-            rows = 1
-        elif op == OP_SWITCH:
-            j = int(rv[a] + 0.5)
-            if j < 0 or j >= cc:
-                raise ValueError("switch index selects a value outside the supplied values")
-            ga = ipool[b + j]
-            rv[dst] = rv[ga]
-            rows = 1
-        elif op == OP_INTERP1:
-            x = rv[a]
-            k = cc
-            cnt = 0
-            for j in range(k):
-                if rv[ipool[b + 2 * j]] <= x:
-                    cnt += 1
-            seg = min(max(cnt, 1), k - 1)
-            x0, x1 = rv[ipool[b + 2 * (seg - 1)]], rv[ipool[b + 2 * seg]]
-            y0, y1 = rv[ipool[b + 2 * (seg - 1) + 1]], rv[ipool[b + 2 * seg + 1]]
-            span1 = x1 - x0 if x1 != x0 else 1.0
-            t = (x - x0) / span1
-            first, last = rv[ipool[b]], rv[ipool[b + 2 * (k - 1)]]
-            if x <= first:
-                y, slope = rv[ipool[b + 1]], 0.0
-            elif x >= last:
-                y, slope = rv[ipool[b + 2 * (k - 1) + 1]], 0.0
-            else:
-                y, slope = y0 + t * (y1 - y0), (y1 - y0) / span1
-            rv[dst] = y
-            rows, wa = 1, slope
-        elif op == OP_TABLE_LIN or op == OP_TABLE_NET:
+        elif op == OP_TABLE_LIN:
             for k in range(cc):
                 xs[k] = rv[ipool[b + k]]
-            d = ipool[a]
-            if op == OP_TABLE_LIN:
-                val = _table_linear(pool, ipool, a, xs, d, parts, sc, si)
-            else:
-                val = _table_net(pool, ipool, a, xs, d, parts, sc)
-            rv[dst] = val
+            rv[dst] = _table_linear(pool, ipool, a, xs, ipool[a], parts, sc, si)
             rows = -1
             for m in range(ngrad):
                 acc = 0.0
                 for k in range(cc):
                     acc += rg[ipool[b + k], m] * parts[k]
                 rg[dst, m] = acc
-        else:  # accumulations: no register written (dst is 0)
+        elif op == OP_ACCUM:  # accumulations: no register written (dst is 0)
             rows = -1
-            if op == OP_ACCUM:
-                c[b] += rv[a]
-                for m in range(ngrad):
-                    g[b * 4 + m] += rg[a, m]
-            elif op == OP_ACCUM_IND:
-                sc[SC_IND] += rv[a]
-                for m in range(ngrad):
-                    sc[SC_IND + 1 + m] += rg[a, m]
-            elif op == OP_CLSQ:
-                cl = c[2] * term_scale
-                var[V_CLSQ, 0] = cl * cl
-                for m in range(ngrad):
-                    var[V_CLSQ, 1 + m] = 2.0 * cl * g[2 * 4 + m] * term_scale
+            c[b] += rv[a]
+            for m in range(ngrad):
+                g[b * 4 + m] += rg[a, m]
+        elif op == OP_ACCUM_IND:
+            rows = -1
+            sc[SC_IND] += rv[a]
+            for m in range(ngrad):
+                sc[SC_IND + 1 + m] += rg[a, m]
+        elif op == OP_CLSQ:
+            rows = -1
+            cl = c[2] * term_scale
+            var[V_CLSQ, 0] = cl * cl
+            for m in range(ngrad):
+                var[V_CLSQ, 1 + m] = 2.0 * cl * g[2 * 4 + m] * term_scale
+        else:  # the other operators: compiled where a program uses them
+            rows, ga, gb, wa, wb = call_as(
+                _other_op, (op, dst, a, b, cc, pool, ipool, rv, rg, xs, parts, sc, ngrad), (0, 0, 0, 0.0, 0.0)
+            )
         if rows == 0:
             for m in range(ngrad):
                 rg[dst, m] = 0.0

@@ -6,11 +6,13 @@ calls a dispatcher's compiled function through its address instead: the caller h
 declaration-free indirect call, and each function is optimised and emitted once. The address
 is looked up (compiling or loading the callee from numba's cache) at the call's first run, by
 the callee's module and name and the argument types the caller was typed with, and kept in
-the caller's module.
+the caller's module. :func:`call_as` declares the return type instead of compiling the callee
+while the caller is typed, so that a callee a run never reaches is never compiled.
 """
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 from typing import Any
 
@@ -20,36 +22,42 @@ from numba.core.typing import signature
 from numba.extending import intrinsic
 
 
-def _address(key: tuple[str, str, tuple[Any, ...]]) -> int:
-    """The compiled entry point of ``module.qualname`` for ``argtypes`` (numba's calling convention)."""
-    module, qualname, argtypes = key
+def _address(key: tuple[str, str, tuple[Any, ...], Any]) -> int:
+    """The compiled entry point (numba's calling convention) of ``module.qualname`` for
+    ``argtypes``, checked to return ``restype``."""
+    module, qualname, argtypes, restype = key
     disp: Any = importlib.import_module(module)
     for part in qualname.split("."):
         disp = getattr(disp, part)
     if argtypes not in disp.overloads:
         disp.compile(argtypes)  # loaded from numba's cache, or compiled
     cres = disp.overloads[argtypes]
+    if cres.signature.return_type != restype:
+        raise TypeError(f"{qualname}{argtypes} returns {cres.signature.return_type}, declared {restype}")
     return int(cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name))
 
 
-def _call(typingctx: Any, fn: Any, args: Any) -> Any:
-    """``call(fn, (a, b, ...))``: ``fn(a, b, ...)`` through the address of its compiled code."""
+def _typer(fn: Any, args: Any, like: Any) -> Any:
+    """The intrinsic of ``fn(*args)`` through its address; its return type: ``like``'s, else
+    the callee's, compiled now."""
     if not isinstance(fn, types.Dispatcher) or not isinstance(args, types.BaseTuple):
         return None
     disp = fn.dispatcher
     given: tuple[Any, ...] = tuple(args.types)  # type: ignore[attr-defined]
     argtypes = tuple(types.unliteral(t) for t in given)
-    disp.compile(argtypes)
-    cres = disp.overloads[argtypes]
-    restype = cres.signature.return_type
-    key = (disp.py_func.__module__, disp.py_func.__qualname__, argtypes)
+    if like is None:
+        disp.compile(argtypes)
+        restype = disp.overloads[argtypes].signature.return_type
+    else:
+        restype = types.unliteral(like)
+    key = (disp.py_func.__module__, disp.py_func.__qualname__, argtypes, restype)
+    name = "vairdata.addr." + disp.py_func.__qualname__ + "." + hashlib.sha1(repr(key).encode()).hexdigest()
 
     def codegen(context: Any, builder: Any, sig: Any, llargs: Any) -> Any:
         vals = [context.cast(builder, builder.extract_value(llargs[1], i), t, a)
                 for i, (t, a) in enumerate(zip(given, argtypes, strict=True))]  # fmt: skip
         voidptr = cgutils.voidptr_t
         mod = builder.module
-        name = "vairdata.addr." + cres.fndesc.llvm_func_name
         slot = mod.globals.get(name)
         if slot is None:
             slot = cgutils.add_global_variable(mod, voidptr, name)
@@ -76,7 +84,22 @@ def _call(typingctx: Any, fn: Any, args: Any) -> Any:
             context.call_conv.return_status_propagate(builder, status)
         return out
 
-    return signature(restype, fn, args), codegen
+    return codegen, restype
+
+
+def _call(typingctx: Any, fn: Any, args: Any) -> Any:
+    """``call(fn, (a, b, ...))``: ``fn(a, b, ...)`` through the address of its compiled code
+    (compiled, or loaded from the cache, while the caller is typed)."""
+    found = _typer(fn, args, None)
+    return None if found is None else (signature(found[1], fn, args), found[0])
+
+
+def _call_as(typingctx: Any, fn: Any, args: Any, like: Any) -> Any:
+    """``call_as(fn, (a, b, ...), like)``: as :func:`call`, declared to return the type of ``like``
+    (a value, e.g. ``0.0``): ``fn`` is compiled at the call's first run, if ever."""
+    found = _typer(fn, args, like)
+    return None if found is None else (signature(found[1], fn, args, like), found[0])
 
 
 call: Any = intrinsic(_call)
+call_as: Any = intrinsic(_call_as)
