@@ -52,6 +52,7 @@ height differs by less than 2 m at 30 km (tested).
 from __future__ import annotations
 
 import logging
+import math
 import warnings
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
@@ -459,7 +460,7 @@ def _sample_kernel(  # pragma: no cover - compiled; tested through GridForecastF
     wts = np.empty(8)
     for n in range(t_s.shape[0]):
         tq, la, lo_q, z = t_s[n], lat[n], lon[n], alt[n]
-        if not (np.isfinite(tq) and np.isfinite(la) and np.isfinite(lo_q) and np.isfinite(z)):
+        if not (math.isfinite(tq) and math.isfinite(la) and math.isfinite(lo_q) and math.isfinite(z)):
             status[n] = 6
             continue
         # time
@@ -520,11 +521,11 @@ def _sample_kernel(  # pragma: no cover - compiled; tested through GridForecastF
                     c += 1
         # gravity at the latitude: Somigliana and WGS84 geocentric radius (a field uniform
         # in latitude, e.g. a sounding, converts at its own latitude: uniform in height)
-        rl = np.deg2rad(lats[0] if nlat == 1 else la)
-        sl2 = np.sin(rl) ** 2
-        cl, sl = np.cos(rl), np.sin(rl)
-        g0 = g_e * (1.0 + k_som * sl2) / np.sqrt(1.0 - e2 * sl2)
-        rad = np.sqrt(
+        rl = math.radians(lats[0] if nlat == 1 else la)
+        sl2 = math.sin(rl) ** 2
+        cl, sl = math.cos(rl), math.sin(rl)
+        g0 = g_e * (1.0 + k_som * sl2) / math.sqrt(1.0 - e2 * sl2)
+        rad = math.sqrt(
             ((a_ax * a_ax * cl) ** 2 + (b_ax * b_ax * sl) ** 2) / ((a_ax * cl) ** 2 + (b_ax * sl) ** 2)
         )
         phi_v = g0 * rad * z / (rad + z)
@@ -594,13 +595,13 @@ def _sample_kernel(  # pragma: no cover - compiled; tested through GridForecastF
         if t_v <= 0.0:
             status[n] = 7
             continue
-        fx = -(xk / (r_air * tt0)) * (np.log1p(y) / y if abs(y) > 1e-10 else 1.0 - 0.5 * y)
+        fx = -(xk / (r_air * tt0)) * (math.log1p(y) / y if abs(y) > 1e-10 else 1.0 - 0.5 * y)
         y1 = a * dphi / tt0
-        f1 = -(dphi / (r_air * tt0)) * (np.log1p(y1) / y1 if abs(y1) > 1e-10 else 1.0 - 0.5 * y1)
+        f1 = -(dphi / (r_air * tt0)) * (math.log1p(y1) / y1 if abs(y1) > 1e-10 else 1.0 - 0.5 * y1)
         dlnp = lnp[k + 1] - lnp[k]
         eps = dlnp - f1
         lnp_v = lnp[k] + fx + eps * xk / dphi
-        p_v = np.exp(lnp_v)
+        p_v = math.exp(lnp_v)
         dlnp_dphi = -1.0 / (r_air * t_v) + eps / dphi
         out[2, n] = t_v
         out[3, n] = p_v
