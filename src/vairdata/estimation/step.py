@@ -85,7 +85,7 @@ def update(dt: float, u: Any, v_meas: Any, f_meas: Any, x: Any, P: Any, cfg: Any
                 applied = applied or (m > 0 and mem.status[M_CACHE] != 0)  # the cache follows it
         if phase:
             break
-        m = _int64(specific_force.measure(x, u, f_meas, dt, cfg, mem, prog, aw, wk))
+        m = _int64(specific_force.measure(x, P, u, f_meas, dt, cfg, mem, prog, aw, wk))
         if m < 3:
             bits |= Q_MISSING
         if m > 0:
