@@ -249,6 +249,19 @@ def _table_net(
     return (acc + pool[so]) * scale + pool[so + 2]
 
 
+@njit(cache=True, inline="always")
+def _chain_rows(
+    rg: FloatArray, ipool: IntArray, b: int, cc: int, dst: int, parts: FloatArray, ngrad: int
+) -> None:
+    """A table's gradient row: ``rg[dst] = sum_k parts[k] rg[ipool[b + k]]`` (the chain rule
+    through its ``cc`` inputs)."""
+    for m in range(ngrad):
+        acc = 0.0
+        for k in range(cc):
+            acc += rg[ipool[b + k], m] * parts[k]
+        rg[dst, m] = acc
+
+
 @njit(cache=True)
 def _other_op(
     op: int, dst: int, a: int, b: int, cc: int, pool: FloatArray, ipool: IntArray, rv: FloatArray,
@@ -329,11 +342,7 @@ def _other_op(
             xs[k] = rv[ipool[b + k]]
         rv[dst] = _table_net(pool, ipool, a, xs, ipool[a], parts, sc)
         rows = -1
-        for m in range(ngrad):
-            acc = 0.0
-            for k in range(cc):
-                acc += rg[ipool[b + k], m] * parts[k]
-            rg[dst, m] = acc
+        _chain_rows(rg, ipool, b, cc, dst, parts, ngrad)
     return rows, ga, gb, wa, wb
 
 
@@ -443,11 +452,7 @@ def eval_force_coefficients(
                 xs[k] = rv[ipool[b + k]]
             rv[dst] = _table_linear(pool, ipool, a, xs, ipool[a], parts, sc, si)
             rows = -1
-            for m in range(ngrad):
-                acc = 0.0
-                for k in range(cc):
-                    acc += rg[ipool[b + k], m] * parts[k]
-                rg[dst, m] = acc
+            _chain_rows(rg, ipool, b, cc, dst, parts, ngrad)
         elif op == OP_ACCUM:  # accumulations: no register written (dst is 0)
             rows = -1
             c[b] += rv[a]
