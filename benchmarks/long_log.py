@@ -89,8 +89,8 @@ def generate(work: Path, hours: float) -> None:
 
 
 #: Starts (min) of the like-for-like 10-minute slices: the turbulent part (below 20 km from
-#: about 45 min on). The filter diverges on the slice from 60 min (NaN states 276 s in, also
-#: with the fit off): kept, and reported as a failure.
+#: about 45 min on). Until 22 Dec 2026 the filter diverged to NaN on the slices from 60 and
+#: 170 min (docs/notes/2026-12-22-mid-flight-slices.md): kept, a failure is reported.
 SLICES_MIN = (60, 90, 120, 150, 170)
 PREFIX_MIN = 60
 

@@ -245,7 +245,14 @@ class VadEkf:
         IKH = self._I - K @ Hm
         P = IKH @ P @ IKH.T + K @ R @ K.T
         self.P = 0.5 * (P + P.T)
-        self.x = self.x + K @ y
+        self.x = self._bounded(self.x + K @ y)
+
+    def _bounded(self, x: FloatArray) -> FloatArray:
+        """The mean with its aero-error scales kept at ``1 + k >= 0`` (no coefficient turns sign)."""
+        if self.n_aero:
+            x = x.copy()
+            x[st.AERO] = np.maximum(x[st.AERO], -1.0)
+        return x
 
     def _gate(self, g: int, nis: float, dt: float, gate: float | None = None) -> tuple[bool, int]:
         """NIS gate of group g (0 velocity, 1 force): (accept, quality bits)."""
@@ -330,7 +337,7 @@ class VadEkf:
                 y = (f_meas - f_i)[sel] - Hf @ (x_prior - xi)  # linearised about xi
             K = np.linalg.solve(Hf @ P_prior @ Hf.T + R_f, Hf @ P_prior).T
             self._weigh_gain(K)  # the Joseph form below holds for any gain
-            xi = x_prior + K @ y
+            xi = self._bounded(x_prior + K @ y)
         IKH = self._I - K @ Hf
         P = IKH @ P_prior @ IKH.T + K @ R_f @ K.T
         self.P = 0.5 * (P + P.T)

@@ -341,6 +341,29 @@ def test_guard_against_the_basic_vad_matches_oracle(flight: Any, forecast: Any, 
     assert not np.any(off.quality & 128)
 
 
+def test_aero_error_scales_never_turn_a_coefficient_round(flight: Any, forecast: Any, vehicle: Any) -> None:
+    """A measured drag that turns into thrust (the x accelerometer's sign flipped after 2 s),
+    with a wide k_x prior so that the force update can follow it: until 22 Dec 2026 k_x went
+    to -1.77, the model's drag became a thrust growing with the dynamic pressure, and on the
+    sgs126 glide slices of benchmarks/long_log.py the prediction then blew up to NaN while
+    both measurements were gated. Now every update keeps ``1 + k >= 0``
+    (``update.K_MIN``): k_x stops at -1, exactly, and the oracle agrees sample by sample."""
+    from vairdata.estimation.update import K_MIN
+
+    cfg = FilterConfig(sigma_aero_scale=(1.0, 0.1, 0.07))
+
+    def edit(v: np.ndarray, f: np.ndarray) -> None:
+        f[200:, 0] *= -1.0
+
+    fast, ref = _both(flight, forecast, vehicle, cfg, n=1500, edit=edit)
+    _assert_same(fast, ref)
+    k_x = fast.x[:, 16]
+    assert K_MIN == -1.0
+    assert np.all(k_x >= K_MIN)
+    assert np.count_nonzero(k_x == K_MIN) > 100  # the bound holds it, it is not just never reached
+    assert np.all(np.isfinite(fast.x)) and np.all(np.isfinite(fast.P))
+
+
 def test_compiled_filter_stores_what_the_smoother_needs(flight: Any, forecast: Any, vehicle: Any) -> None:
     fast, ref = _both(flight, forecast, vehicle, FilterConfig(aero_error=False), n=600, keep=True)
     assert _errors(fast.x_pred, fast.P_pred, ref.x_pred, ref.P_pred) < (TOL, TOL)

@@ -101,3 +101,37 @@ def test_one_nan_accelerometer_axis_is_the_same_on_every_path(runs: list[Any]) -
     )
     assert not np.allclose(ref["alpha"].values[gap], clean["alpha"].values[gap], rtol=0, atol=0)
     assert np.max(np.abs(ref["alpha"].values[gap] - clean["alpha"].values[gap])) < np.radians(0.2)
+
+
+@pytest.mark.slow
+def test_a_glide_cut_mid_flight_stays_finite() -> None:
+    """A log that starts where an unaided INS has drifted: the sgs126 glide at 17.2 km (the
+    60-70 min slice of benchmarks/long_log.py), 5 min, its vertical velocity 80 m/s off
+    (that slice's INS error), estimated from the filter's prior (INS error 0 +- 0.05 m/s).
+    The filter cannot follow it (most samples flagged); until 22 Dec 2026 its drag error k_x
+    went to -3.8, i.e. a thrust, and on the 10-minute slices the prediction then ran away to
+    NaN. Now the aero-error scales stay at ``1 + k >= 0`` and every output is finite."""
+    from vairdata.atmosphere.forecast_field import GridForecastField
+    from vairdata.simulation import scenario as sc
+    from vairdata.simulation.simulate import simulate
+
+    s = sc.scenario_from_dict({
+        "name": "glider-mid-flight", "description": "sgs126 at 17.2 km (tests/unit/test_long_runs.py)",
+        "seed": 1, "vehicle": {"name": "sgs126"},
+        "launch": {"time_utc": "2021-06-15T06:00:00Z", "lat_deg": 46.0, "lon_deg": 8.0, "alt_m": 17200.0,
+                   "mach": 0.18, "pitch_deg": 0.0, "alpha_deg": 5.0, "heading_deg": 90.0},
+        "stop": {"max_time_s": 300.0, "min_alt_m": 30.0}, "simulation": {"rate_hz": 100.0},
+        "guidance": {"phases": [{"name": "glide", "alpha_deg": 5.0, "duration_s": 1e9,
+                                 "bank_deg": [[0.0, 15.0], [1e9, 15.0]]}]},
+        "weather": {"forecast": {"grid_half_width_deg": 3.0}},
+    }, "test")  # fmt: skip
+    r = simulate(s, seed=1)
+    flight = r.flight.copy()
+    flight["v_d"] = flight["v_d"] - 80.0
+    vehicle = load_vehicle("sgs126")
+    cfg = FilterConfig(turbulence_fit=False).with_adb_prior(vehicle)
+    est = estimate(flight, GridForecastField.from_grid(r.forecast_grid), vehicle, "ekf", cfg)
+    assert float(est["state_k_x"].min()) >= -1.0
+    for name in ("alpha", "beta", "mach", "tas", "wind_n", "wind_e"):
+        assert np.all(np.isfinite(est[name].values)) and np.all(np.isfinite(est[f"{name}_std"].values)), name
+    assert np.count_nonzero(est["quality"].values) > 0.2 * est.sizes["time"]

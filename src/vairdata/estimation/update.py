@@ -12,7 +12,12 @@ Any measurement unit (:mod:`vairdata.estimation.measurements`) leaves ``m <= 3``
 3. applies the gain ``K = P H^T S^-1`` with the rows of the consider (0) and partial-update
    (0 < w < 1) aero-error states scaled by their share (a partial-update Schmidt-Kalman
    filter, Brink 2017), and the Joseph-form covariance of that gain, evaluated as
-   ``P - K (H P) - (K (H P))^T + K S K^T`` (the same matrix for any gain, in O(n^2 m)).
+   ``P - K (H P) - (K (H P))^T + K S K^T`` (the same matrix for any gain, in O(n^2 m));
+4. keeps the aero-error scales in the force model's domain, ``k >= K_MIN = -1`` (the mean
+   projected onto the bound, the covariance kept): with ``1 + k < 0`` a coefficient turns
+   sign, the drag becomes a thrust growing with the dynamic pressure, and a prediction
+   with both groups gated runs away to inf and NaN within a second (the sgs126 glide's
+   mid-flight slices, docs/notes/2026-12-22-mid-flight-slices.md).
 """
 
 from __future__ import annotations
@@ -29,6 +34,8 @@ from vairdata.estimation.layout import ADS_F_SINCE, ADS_F_TIME, ADS_F_USED, Q_DI
 ADS_FUSED_S = 1.0
 #: The ADS gate is this many times wider during a sensor's warm-up.
 ADS_WARMUP_GATE = 10.0
+#: Lowest relative error of a stability-axis force coefficient: ``1 + k = 0``, no force along it.
+K_MIN = -1.0
 
 
 @njit(cache=True, inline="always")
@@ -123,6 +130,10 @@ def _joseph(m: int, x: Any, P: Any, cfg: Any, wk: Any, weighted: int, gain_weigh
         for r in range(m):
             acc += K[i, r] * y[r]
         x[i] += acc
+    if cfg.n_aero:  # the aero-error scales stay in the model's domain (K_MIN)
+        for a in range(3):
+            if x[st.K_X + a] < K_MIN:
+                x[st.K_X + a] = K_MIN
 
 
 @njit(cache=True)
