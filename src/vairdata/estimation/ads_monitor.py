@@ -59,14 +59,12 @@ time in s since the log's first sample. ``ads_checked_<column>`` counts the bloc
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
-from typing import Any
+from dataclasses import dataclass, field
 
 import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
 
-from vairdata.errors import InputError
 from vairdata.estimation.airdata import total_pressure
 
 FloatArray = NDArray[np.float64]
@@ -126,19 +124,6 @@ class MonitorConfig:
     )
     """Smallest short-term scatter of each tested residual: rad for the vanes, Mach for the
     pitot, relative for the static port."""
-
-
-def monitor_config(settings: dict[str, Any] | None, source: str = "<settings>") -> MonitorConfig:
-    """A :class:`MonitorConfig` from a mapping; unknown keys or bad values are an InputError."""
-    if not settings:
-        return MonitorConfig()
-    known = {f.name for f in fields(MonitorConfig)}
-    for key, value in settings.items():
-        if key not in known:
-            raise InputError("unknown ADS monitor setting", source, key)
-        if key != "floor" and (not isinstance(value, int | float) or isinstance(value, bool) or value < 0):
-            raise InputError(f"must be a number >= 0, got {value!r}", source, key)
-    return MonitorConfig(**settings)
 
 
 @dataclass
