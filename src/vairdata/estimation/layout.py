@@ -295,7 +295,6 @@ class Work(NamedTuple):
     f_plus: FloatArray  # (3,) force at the mean flow with Mach + h (Mach linearisation)
     f_minus: FloatArray  # (3,) ... Mach - h
     dfdm: FloatArray  # (3,) d f / d Mach at the mean flow (airspeed fixed)
-    g_mach: FloatArray  # (n,) d TAS / d x at the mean flow (Mach linearisation)
     f_var: FloatArray  # (3,) the Mach linearisation's error variance per axis
 
 
@@ -307,7 +306,7 @@ def new_work(n: int) -> Work:
         Hm=z((3, n)), R=z((3, 3)), y=z(3), HP=z((3, n)), S=z((3, 3)), S_inv=z((3, 3)), K=z((n, 3)),
         KS=z((n, 3)), x_prior=z(n), x_mean=z(n), f_mean=z(3), terms=z(12), rows=np.zeros(3, dtype=np.int64),
         tas_vec=z(3), tas_cov=z((3, 3)), tas_jac=z((3, st.DW + 1)), air_row=z(9), ads_row=np.full(4, np.nan),
-        ads_grad=z(5), f_plus=z(3), f_minus=z(3), dfdm=z(3), g_mach=z(n), f_var=z(3),
+        ads_grad=z(5), f_plus=z(3), f_minus=z(3), dfdm=z(3), f_var=z(3),
     )  # fmt: skip
 
 

@@ -38,6 +38,7 @@ from numba import njit
 
 from vairdata.estimation import state as st
 from vairdata.estimation.aero_eval import SC_IND, eval_force_coefficients
+from vairdata.estimation.airdata import tas_from_state
 from vairdata.estimation.jitcall import call
 from vairdata.estimation.layout import (
     M_CACHE,
@@ -303,26 +304,19 @@ def _mach_linearisation(
     analytic ``d f / d M`` along ``d M / d x = g / a``, and the residual variance
     ``(f(M+h) + f(M-h) - 2 f(M))^2 / 18``.
     """
-    xm, g, uvw = wk.x_mean, wk.g_mach, wk.uvw
-    tas_body(xm, u, uvw)
-    V = math.sqrt(uvw[0] ** 2 + uvw[1] ** 2 + uvw[2] ** 2)
+    xm, tas, J = wk.x_mean, wk.tas_vec, wk.tas_jac
+    tas_from_state(xm, P, u, tas, wk.tas_cov, J)  # Eq. 15-16, its Jacobian and covariance
+    V = math.sqrt(tas[0] ** 2 + tas[1] ** 2 + tas[2] ** 2)
     for i in range(3):
         var[i] = 0.0
     if V < cfg.tas_min:
         return
     a_s = u[U_A]
-    for j in range(g.shape[0]):
-        g[j] = 0.0
-    for j in range(3):
-        g[j] = (uvw[0] * u[j] + uvw[1] * u[3 + j] + uvw[2] * u[6 + j]) / V
-    g[st.DELTA_N], g[st.DELTA_E] = -g[0], -g[1]
+    var_v = 0.0  # g^T P g, g = d |TAS| / d x = TAS^T J / V
     for i in range(3):
-        g[st.DU + i] = uvw[i] / V
-    idx = (0, 1, 2, st.DELTA_N, st.DELTA_E, st.DU, st.DV, st.DW)
-    var_v = 0.0
-    for a in idx:
-        for b in idx:
-            var_v += g[a] * P[a, b] * g[b]
+        for j in range(3):
+            var_v += tas[i] * wk.tas_cov[i, j] * tas[j]
+    var_v /= V * V
     mach = V / a_s
     sig_m2 = max(var_v, 0.0) / (a_s * a_s) + (0.5 * mach * u[U_TSIG] / u[U_T]) ** 2
     h = math.sqrt(3.0 * sig_m2)
@@ -339,8 +333,8 @@ def _mach_linearisation(
         var[i] = c * c / 18.0
         ds = ((fp[i] - fm_[i]) / (2.0 * h) - d[i]) / a_s  # slope change, per m/s of TAS
         if ds != 0.0:
-            for a in idx:
-                H[i, a] += ds * g[a]
+            for a in range(J.shape[1]):
+                H[i, a] += ds * (tas[0] * J[0, a] + tas[1] * J[1, a] + tas[2] * J[2, a]) / V
 
 
 @njit(cache=True, inline="always")
