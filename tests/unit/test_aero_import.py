@@ -168,3 +168,60 @@ def test_reference_to_an_undefined_function_is_a_missing_table(tmp_path: Path) -
     path = _write(tmp_path, "<property>aero/function/kCLge</property>")
     with pytest.raises(InputError, match=r"reads 'aero/function/kCLge', which no function defines"):
         load_vehicle(path)
+
+
+def _axis_controls(xml: Path) -> dict[str, set[str]]:
+    """The ``fcs/...`` properties each axis of a JSBSim file reads, by plain ElementTree
+    (an independent reading: no function references followed, as the axes of these
+    vehicles name their surfaces directly)."""
+    import xml.etree.ElementTree as ET
+
+    axes: dict[str, set[str]] = {}
+    for axis in ET.parse(xml).getroot().iter("axis"):
+        props = {(p.text or "").strip() for p in axis.iter("property")}
+        axes[str(axis.get("name"))] = {p for p in props if p.startswith("fcs/")}
+    return axes
+
+
+def test_controls_only_the_moments_read_are_listed_apart() -> None:
+    """The sgs126's aileron and rudder enter ROLL and YAW only (its XML): they are not
+    among the force model's controls, but listed as moment controls (issue 25)."""
+    xml = Path(jsbsim.get_default_root_dir()) / "aircraft" / "sgs126" / "sgs126.xml"
+    axes = _axis_controls(xml)
+    forces = set().union(*(axes[a] for a in ("DRAG", "SIDE", "LIFT")))
+    moments = set().union(*(axes[a] for a in ("ROLL", "PITCH", "YAW")))
+    assert "fcs/rudder-pos-rad" in moments - forces  # what the test relies on
+    v = load_vehicle("sgs126")
+    assert v.control_names == ("delta_elevator",)
+    assert set(v.moment_controls) == {"delta_left_aileron", "delta_rudder"}
+    assert not set(v.moment_controls) & set(v.control_names)
+    assert load_vehicle("X15").moment_controls == ()  # its side force reads the aileron
+
+
+def test_moment_controls_survive_an_adb_file(tmp_path: Path) -> None:
+    from vairdata.aero.adb_file import read_adb, write_adb
+
+    path = tmp_path / "sgs126.nc"
+    write_adb(load_vehicle("sgs126"), path)
+    assert read_adb(path).moment_controls == ("delta_left_aileron", "delta_rudder")
+
+
+def test_a_log_without_a_moment_control_is_noted_not_refused(caplog: pytest.LogCaptureFixture) -> None:
+    """The filter uses no moments: a log lacking a control only the moments read passes the
+    check, with a note at -v (INFO); lacking the force model's control it is bad input."""
+    import logging
+
+    import xarray as xr
+
+    from vairdata.io.flight_log import check_vehicle_columns
+
+    v = load_vehicle("sgs126")
+    n = 3
+    ds = xr.Dataset({k: ("time", np.zeros(n)) for k in ("p", "q", "r", "delta_elevator")})
+    with caplog.at_level(logging.INFO, logger="vairdata.io.flight_log"):
+        check_vehicle_columns(ds, v, "f.nc")
+    notes = [r.getMessage() for r in caplog.records]
+    assert any("delta_rudder" in m and "moments" in m for m in notes), notes
+    assert any("delta_left_aileron" in m for m in notes), notes
+    with pytest.raises(InputError, match="delta_elevator"):
+        check_vehicle_columns(ds.drop_vars("delta_elevator"), v, "f.nc")

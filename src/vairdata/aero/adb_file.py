@@ -87,6 +87,7 @@ def to_dataset(vehicle: Vehicle) -> xr.Dataset:
         terms=dumps(parts["terms"]),
         functions=dumps(parts["functions"]),
         controls=dumps(parts["controls"]),
+        moment_controls=dumps(parts.get("moment_controls", [])),
         others=dumps(parts["others"]),
         source=parts["source"],
     )
@@ -176,6 +177,7 @@ def from_dataset(ds: xr.Dataset, path: str | Path = "<dataset>") -> Vehicle:
         "terms": js("terms", []),
         "functions": js("functions", {}),
         "controls": js("controls", {}),
+        "moment_controls": js("moment_controls", []),
         "others": js("others", {}),
         "source": ds.attrs.get("source", ""),
         "mass_note": ds.attrs.get("mass_note", ""),

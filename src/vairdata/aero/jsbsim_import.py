@@ -594,6 +594,8 @@ class _Importer:
         functions = {k: v for k, v in self.functions.items() if k in used_funcs}
         tables = {k: v for k, v in self.tables.items() if k in used_tables}
         controls = {k: v for k, v in self.controls.items() if f"ctrl:{k}" in used_leaves}
+        # controls only the moment axes read: not needed by the filter (it uses no moments)
+        moment_controls = sorted(k for k in self.controls if k not in controls)
         others = {k: v for k, v in self.others.items() if f"other:{k}" in used_leaves}
         ft2 = FT_TO_M**2
         return {
@@ -609,6 +611,7 @@ class _Importer:
             "functions": functions,
             "tables": tables,
             "controls": dict(sorted(controls.items())),
+            "moment_controls": moment_controls,
             "others": dict(sorted(others.items())),
             "source": _source_name(self.path),
         }

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import json
 import logging
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -102,6 +102,9 @@ class Vehicle:
         Contract names (``delta_*``) of the control deflections the forces use.
     control_properties
         Contract control name -> JSBSim ``fcs/`` property.
+    moment_controls
+        Contract names of controls that only the vehicle's moments read (the filter uses
+        no moments, so a log may lack them).
     other_inputs
         Other JSBSim properties the forces read -> default value used when absent.
     """
@@ -123,6 +126,7 @@ class Vehicle:
         others: dict[str, float],
         source: str = "",
         mass_note: str = "",
+        moment_controls: Sequence[str] = (),
     ) -> None:
         if force_frame not in FORCE_FRAMES:
             raise ValueError(f"force_frame must be one of {FORCE_FRAMES}")
@@ -138,6 +142,7 @@ class Vehicle:
         self.tables = tables
         self.control_properties = dict(controls)
         self.control_names: tuple[str, ...] = tuple(controls)
+        self.moment_controls: tuple[str, ...] = tuple(str(c) for c in moment_controls if c not in controls)
         self.other_inputs = dict(others)
         self.source = source
         self.mass_note = mass_note
@@ -426,6 +431,7 @@ class Vehicle:
             "terms": self.terms,
             "functions": {k: v.to_json() for k, v in self.functions.items()},
             "controls": self.control_properties,
+            "moment_controls": list(self.moment_controls),
             "others": self.other_inputs,
             "source": self.source,
             "mass_note": self.mass_note,
@@ -488,6 +494,9 @@ def _rotate_body_from_wind(
 def vehicle_from_parts(parts: Mapping[str, Any], tables: dict[str, TableEntry]) -> Vehicle:
     """Build a :class:`Vehicle` from the importer's or the reader's plain pieces."""
     functions = {k: (v if isinstance(v, Node) else from_json(v)) for k, v in dict(parts["functions"]).items()}
+    moment_controls = parts.get("moment_controls", ())
+    if not isinstance(moment_controls, (list, tuple)) or not all(isinstance(c, str) for c in moment_controls):
+        raise TypeError("moment_controls must be a list of control names")
     return Vehicle(
         name=str(parts["name"]),
         reference_area_m2=float(parts["reference_area_m2"]),
@@ -503,6 +512,7 @@ def vehicle_from_parts(parts: Mapping[str, Any], tables: dict[str, TableEntry]) 
         others={k: float(v) for k, v in dict(parts["others"]).items()},
         source=str(parts.get("source", "")),
         mass_note=str(parts.get("mass_note", "")),
+        moment_controls=moment_controls,
     )
 
 

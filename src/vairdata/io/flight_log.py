@@ -160,6 +160,11 @@ def check_vehicle_columns(
                 f"missing control: the vehicle's force model reads it; give the column, or say what to "
                 f"assume (--assume {name}=0, rad)", path, name,
             )  # fmt: skip
+    if controls:
+        for name in getattr(vehicle, "moment_controls", ()):
+            if name not in ds.variables:
+                log.info("%s: no column %r; only the vehicle's moments read it and the filter uses no "
+                         "moments, so it is not needed", path or "flight log", name)  # fmt: skip
 
 
 def _expected_units(name: str) -> str | None:
