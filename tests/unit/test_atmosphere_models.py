@@ -48,6 +48,36 @@ def test_pressure_altitude_inverts_the_standard_atmosphere() -> None:
     np.testing.assert_allclose(h_pressure, alt * 6356766.0 / (6356766.0 + alt), atol=0.5)
 
 
+@pytest.mark.parametrize(
+    ("h_geopotential_m", "p_pa"),
+    # US Standard Atmosphere 1976 (NOAA-S/T 76-1562), Table I: pressures at layer bases
+    # and inside the isothermal layer (15 km), geopotential heights
+    [(0.0, 101325.0), (11000.0, 22632.06), (15000.0, 12044.6), (20000.0, 5474.889),
+     (32000.0, 868.0187), (47000.0, 110.9063), (51000.0, 66.93887), (71000.0, 3.956420)],
+)  # fmt: skip
+def test_pressure_altitude_matches_the_published_table(h_geopotential_m: float, p_pa: float) -> None:
+    # the table's pressures carry 5-7 digits: 0.1 m of height
+    assert float(standard.pressure_altitude(p_pa)) == pytest.approx(h_geopotential_m, abs=0.1)
+
+
+def test_pressure_altitude_is_the_exact_inverse_everywhere() -> None:
+    """Round trip through the forward model on a fine grid across every layer (no Newton
+    tolerance, no sample left unconverged), and the inverse falls monotonically."""
+    import warnings
+
+    from ambiance import Atmosphere
+
+    h = np.linspace(-4990.0, 79990.0, 200_001)
+    p = Atmosphere(standard.geometric_from_geopotential(h)).pressure
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        back = standard.pressure_altitude(p)
+    np.testing.assert_allclose(back, h, rtol=0, atol=1e-6)
+    grid = standard.pressure_altitude(np.geomspace(177_000.0, 1.0, 10_001))
+    assert np.all(np.diff(grid) > 0)
+    assert standard.pressure_altitude(np.full((2, 3), 101325.0)).shape == (2, 3)
+
+
 def test_standard_atmosphere_rejects_out_of_range_altitude() -> None:
     with pytest.raises(InputError, match="outside"):
         standard.standard_atmosphere(120e3)

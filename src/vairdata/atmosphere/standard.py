@@ -12,10 +12,11 @@ tests.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
-from ambiance import Atmosphere
+from ambiance import CONST, Atmosphere
 from numpy.typing import ArrayLike, NDArray
 
 from vairdata.errors import InputError
@@ -96,6 +97,13 @@ def pressure_altitude(pressure_pa: ArrayLike) -> FloatArray:
     1013.25 hPa indicates and what the ISA tables tabulate; use
     :func:`geometric_from_geopotential` for the geometric equivalent.
 
+    The closed-form inverse of ``ambiance``'s layers (its base heights, temperatures,
+    lapse rates and base pressures; hydrostatic equation with a constant lapse rate
+    ``beta`` in each layer): ``H = H_b + T_b / beta ((p / p_b)^(-beta R / g_0) - 1)``, and
+    ``H = H_b - R T_b / g_0 ln(p / p_b)`` where ``beta = 0``. (``Atmosphere.from_pressure``
+    inverts by a Newton search: about 25 us a sample, and some samples of a long log did not
+    converge in its 50 iterations.) Above 80 km the top layer is extended.
+
     Parameters
     ----------
     pressure_pa
@@ -104,5 +112,23 @@ def pressure_altitude(pressure_pa: ArrayLike) -> FloatArray:
     p = np.asarray(pressure_pa, dtype=float)
     if not np.all(np.isfinite(p)) or np.any(p <= 0):
         raise InputError("pressure must be finite and positive", field="pressure")
-    atm = Atmosphere.from_pressure(p.ravel())
-    return np.asarray(atm.H, dtype=float).reshape(p.shape)
+    h_b, t_b, beta, p_b = _layers()
+    # the layer: the last whose base pressure is at least p (p_b falls with height)
+    i = np.clip(np.searchsorted(-p_b, -p, side="right") - 1, 0, p_b.size - 1)
+    ratio = p / p_b[i]
+    b = beta[i]
+    lapse = b != 0.0
+    safe_b = np.where(lapse, b, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gradient = t_b[i] / safe_b * (ratio ** (-safe_b * CONST.R / CONST.g_0) - 1.0)
+    isothermal = -CONST.R * t_b[i] / CONST.g_0 * np.log(ratio)
+    return np.asarray(h_b[i] + np.where(lapse, gradient, isothermal), dtype=float)
+
+
+@functools.lru_cache(maxsize=1)
+def _layers() -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """``ambiance``'s layers, bottom up: base geopotential height (m), base temperature (K),
+    lapse rate (K/m), base pressure (Pa)."""
+    rows = [CONST.LAYER_DICTS[k] for k in sorted(CONST.LAYER_DICTS)]
+    h_b, t_b, beta, p_b = (np.array([float(r[key]) for r in rows]) for key in ("H_base", "T", "beta", "p"))
+    return h_b, t_b, beta, p_b
