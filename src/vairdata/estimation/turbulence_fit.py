@@ -147,6 +147,8 @@ def fit_turbulence_scale(
         return scale, passes
     g_full = _statistic(full[0], full[1], floor)
     log_s, more = _refine(lambda log_s: g_full(math.exp(log_s)), math.log(scale), lo, hi)
+    log.debug("turbulence fit: block means' root %.4g (%d passes), at the log's rate %.4g (%d)",
+              scale, passes, math.exp(log_s), more)  # fmt: skip
     return math.exp(log_s), passes + more
 
 
