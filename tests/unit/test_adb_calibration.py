@@ -194,6 +194,19 @@ def test_calibrated_adb_sets_the_filter_prior(x15: Any) -> None:
     assert calibration_config(own, veh, {"sigma_aero_scale"}).sigma_aero_scale == (0.2, 0.2, 0.2)
 
 
+def test_a_monte_carlo_run_takes_the_calibrated_prior(x15: Any) -> None:
+    """A campaign's filter, like `vairdata estimate`, starts from a calibrated ADB's
+    covariance unless its settings name their own sigma_aero_scale."""
+    from vairdata.montecarlo.runner import filter_config
+
+    veh = apply_scale_factors(x15, _calibration())
+    assert filter_config({}, veh).sigma_aero_scale == FilterConfig().with_adb_prior(veh).sigma_aero_scale
+    assert filter_config({}, x15) == FilterConfig()
+    own = {"config": {"sigma_aero_scale": [0.2, 0.2, 0.2]}}
+    assert filter_config(own, veh).sigma_aero_scale == (0.2, 0.2, 0.2)
+    assert filter_config({"config": {"sigma_v_meas": 0.2}}, veh).sigma_v_meas == 0.2
+
+
 def test_recalibration_replaces_the_factors(rng: np.random.Generator, x15: Any) -> None:
     src = x15
     once = apply_scale_factors(src, _calibration((1.1, 1.0, 1.2)))

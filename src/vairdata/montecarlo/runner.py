@@ -59,6 +59,17 @@ def _vehicle(name: str) -> Any:
     return _VEHICLES[name]
 
 
+def filter_config(options: dict[str, Any], vehicle: Any) -> Any:
+    """The filter settings of a run: ``options["config"]`` (a FilterConfig mapping), with a
+    calibrated ADB's covariance as the aero-error prior unless the mapping sets
+    ``sigma_aero_scale`` (as ``vairdata estimate`` does: ``FilterConfig.with_adb_prior``)."""
+    from vairdata.estimation.config import FilterConfig
+
+    mapping = dict(options.get("config") or {})
+    config = FilterConfig.from_mapping(mapping)
+    return config if "sigma_aero_scale" in mapping else config.with_adb_prior(vehicle)
+
+
 def _series(t: np.ndarray, values: np.ndarray, t0: float, step: float) -> dict[str, Any]:
     """Samples of ``values`` at the first sample at or after each ``t0 + k step``."""
     if t.size == 0:
@@ -179,14 +190,12 @@ def run_one(scenario: dict[str, Any], run_index: int, seed: int, options: dict[s
     """
     from vairdata.atmosphere.forecast_error import GaussMarkovWindError
     from vairdata.estimation.api import estimate
-    from vairdata.estimation.config import FilterConfig
     from vairdata.estimation.metrics import evaluate
     from vairdata.io.forecast import open_forecast
     from vairdata.simulation.scenario import scenario_from_dict
     from vairdata.simulation.simulate import simulate
 
     methods = list(options.get("methods") or METHODS)
-    config = FilterConfig.from_mapping(dict(options.get("config") or {}))
     t_start = float(options.get("t_start", 15.0))
     step = float(options.get("consistency_step_s", 0.5))
 
@@ -204,6 +213,7 @@ def run_one(scenario: dict[str, Any], run_index: int, seed: int, options: dict[s
         )
     forecast = open_forecast(sim.forecast_grid, wind_error_model=model)
     vehicle = _vehicle(str(options.get("vehicle") or scen["vehicle.name"]))
+    config = filter_config(options, vehicle)
 
     t = np.asarray(sim.flight["time"].values, float)
     t0 = float(t[0]) + t_start
