@@ -10,8 +10,11 @@ The flight: one continuous JSBSim flight simulated by ``vairdata.simulation.simu
 force model is the whole story: vairdata has no thrust model) released at 30 km, Mach 0.3,
 gliding at 5 deg angle of attack in a 15 deg banked circle through moderate Dryden
 turbulence down to 30 m above sea level, at 100 Hz. The thin air high up makes the glide
-fast (110 m/s at 25 km) and slow low down (20 m/s). The built-in limit of a scenario's
-``stop.max_time_s`` (1000 s) is widened here, in this process only, to the asked duration.
+fast (110 m/s at 25 km) and slow low down (20 m/s). Its inertial sensors (``--ins``,
+:data:`INS_SENSORS`) are navigation grade by default: the scenario's MEMS set is made for the
+minutes of a drop, and over hours its unaided INS drifts far beyond what the filter assumes.
+The built-in limit of a scenario's ``stop.max_time_s`` (1000 s) is widened here, in this
+process only, to the asked duration.
 Measured: 3 h take sgs126 from 30 km to 5.9 km (1,080,001 samples, simulated in 3-6 min,
 3.7 GB for the simulation itself); a longer ``--hours`` ends where it reaches 30 m. The flight
 log and its forecast (GRIB2, 3 deg around the launch point, hourly) are written by the
@@ -55,8 +58,22 @@ RATE_HZ = 100.0
 TEN_MIN = int(600 * RATE_HZ)
 
 
-def glider_scenario(hours: float) -> Any:
-    """The long glide (module docstring), ``hours`` at most."""
+#: Inertial sensors of the flight (``--ins``): ``navigation`` (the default) a navigation-grade
+#: set (accelerometer bias 25 ug, AHRS bias 0.005 deg, gyro 0.01 deg/h), whose unaided
+#: velocity error stays within a few m/s over 3 h, as a long flight's navigation must; ``mems``
+#: the DTFT's MEMS set of the scenario defaults (0.015 m/s^2, 0.05 deg, 3 deg/h), made for
+#: minutes of flight: unaided it drifts by 80-227 m/s vertically in 1-3 h, and the filter,
+#: told its INS was just aligned, cannot follow (alpha RMS 0.2 rad on the 3-hour glide;
+#: docs/notes/2026-12-22-mid-flight-slices.md).
+INS_SENSORS: dict[str, dict[str, Any]] = {
+    "navigation": {"accelerometer": {"bias_sigma_m_s2": 2.5e-4}, "ahrs": {"bias_sigma_deg": 0.005},
+                   "gyro": {"bias_sigma_deg_h": 0.01}},
+    "mems": {},
+}  # fmt: skip
+
+
+def glider_scenario(hours: float, ins: str = "navigation") -> Any:
+    """The long glide (module docstring), ``hours`` at most, with the inertial set ``ins``."""
     from vairdata.simulation import scenario as sc
 
     spec = sc.SCHEMA["stop"]["max_time_s"]  # widened in this process only (module docstring)
@@ -73,16 +90,17 @@ def glider_scenario(hours: float) -> Any:
         "guidance": {"phases": [{"name": "glide", "alpha_deg": 5.0, "duration_s": 1e9,
                                  "bank_deg": [[0.0, 0.0], [20.0, 15.0], [600.0, 15.0], [620.0, -15.0]]}]},
         "weather": {"forecast": {"grid_half_width_deg": 3.0}},
+        "sensors": INS_SENSORS[ins],
     }, "benchmarks/long_log.py")  # fmt: skip
 
 
-def generate(work: Path, hours: float) -> None:
+def generate(work: Path, hours: float, ins: str) -> None:
     """Simulate the flight and write ``flight.nc``, ``forecast.grib2`` and ``flight_10min.nc``."""
     from vairdata.io.flight_log import write_flight_log
     from vairdata.simulation.simulate import simulate, write_result
 
     t0 = time.perf_counter()
-    result = simulate(glider_scenario(hours), seed=1)
+    result = simulate(glider_scenario(hours, ins), seed=1)
     print(f"simulated {result.flight.sizes['time']} samples in {time.perf_counter() - t0:.0f} s", flush=True)
     write_result(result, work, force=True)
     write_flight_log(result.flight.isel(time=slice(0, TEN_MIN)), work / "flight_10min.nc", force=True)
@@ -174,6 +192,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=3.0, help="longest flight to simulate (h)")
     ap.add_argument("--work", type=Path, default=Path("long-log-bench"), help="folder for the files")
+    ap.add_argument("--ins", choices=list(INS_SENSORS), default="navigation",
+                    help="the flight's inertial sensors (INS_SENSORS; a new --work or --regenerate)")
     ap.add_argument("--repeat", type=int, default=3, help="runs of the first ten minutes (median)")
     ap.add_argument("--regenerate", action="store_true", help="simulate again even if the files exist")
     ap.add_argument("--generate-only", action="store_true", help=argparse.SUPPRESS)
@@ -184,7 +204,7 @@ def main() -> None:
     work = args.work
     work.mkdir(parents=True, exist_ok=True)
     if args.generate_only:
-        generate(work, args.hours)
+        generate(work, args.hours, args.ins)
         return
     if args.derive_only:
         derive(work)
@@ -192,7 +212,7 @@ def main() -> None:
     long_log, short_log, forecast = work / "flight.nc", work / "flight_10min.nc", work / "forecast.grib2"
     if args.regenerate or not (long_log.exists() and short_log.exists() and forecast.exists()):
         subprocess.run([sys.executable, __file__, "--generate-only", "--hours", str(args.hours), "--work",
-                        str(work)], check=True)  # fmt: skip
+                        str(work), "--ins", args.ins], check=True)  # fmt: skip
     derived = derived_logs(work)
     if args.regenerate or not all(p.exists() for p in derived.values()):  # in a child: the parent stays small
         subprocess.run([sys.executable, __file__, "--derive-only", "--work", str(work)], check=True)
