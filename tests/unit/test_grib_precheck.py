@@ -87,3 +87,27 @@ def test_a_failed_check_is_not_remembered(tmp_path: Path, grid: xr.Dataset, chil
     text.write_text("not a forecast\n")
     gc.start_grib_check(text)
     assert children == ["bad.grib2", "bad.grib2"]
+
+
+def test_the_childs_headers_are_the_reads_own(tmp_path: Path, children: list[str]) -> None:
+    """The pre-check's child reads each message's header keys (full decode) for the read,
+    which then does not scan them (headers only): the same keys, values and types, for every
+    kind of GRIB file the read takes, and none (``None``) once the file was checked."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "forecast_fixtures", Path(__file__).parents[1] / "forecast_fixtures.py"
+    )
+    assert spec is not None and spec.loader is not None
+    fx: Any = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fx)
+    files = fx.write_all(tmp_path)
+    kinds = [name for name, p in files.items() if gc.sniff_format(Path(p).read_bytes()[:4096]) == "grib"]
+    assert {"ensemble", "ensemble_grib1", "reduced_gg"} <= set(kinds)
+    for name in kinds:
+        got = gc.grib_check_messages(files[name])
+        own = fc._grib_headers(files[name])
+        assert got is not None and len(got) == len(own) > 0, name
+        for a, b in zip(got, own, strict=True):
+            assert list(a) == list(b) and all(type(a[k]) is type(b[k]) and a[k] == b[k] for k in a), name
+        assert gc.grib_check_messages(files[name]) is None  # checked: the read scans itself

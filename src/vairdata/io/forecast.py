@@ -52,7 +52,7 @@ from vairdata.atmosphere.forecast_field import (
 )
 from vairdata.constants import G0, R_AIR
 from vairdata.errors import InputError
-from vairdata.io.grib_check import GRIB_PARAM_IDS, grib_check_messages, sniff_format
+from vairdata.io.grib_check import GRIB_PARAM_IDS, grib_check_messages, grib_header, sniff_format
 
 __all__ = [
     "COORDINATE_ALIASES",
@@ -424,12 +424,12 @@ _ASK_LEVELS = (
     "ask MARS for levtype=pl with levelist=1000/925/.../1 (CDS: the 'reanalysis-era5-pressure-levels' "
     "dataset) to get pressure levels"
 )
-_HEADER_KEYS = ("paramId", "shortName", "typeOfLevel", "level", "gridType", "dataType")
 Member = int | str | None
 
 
 def _grib_headers(path: PathType) -> list[dict[str, Any]]:
-    """One dict of header keys per message (no values decoded), with its file offset."""
+    """One dict of header keys per message (no values decoded), with its file offset
+    (:func:`~vairdata.io.grib_check.grib_header`)."""
     import eccodes
 
     headers: list[dict[str, Any]] = []
@@ -439,16 +439,7 @@ def _grib_headers(path: PathType) -> list[dict[str, Any]]:
             if h is None:
                 break
             try:
-                d: dict[str, Any] = {}
-                for key in _HEADER_KEYS:
-                    d[key] = eccodes.codes_get(h, key) if eccodes.codes_is_defined(h, key) else None
-                defined = eccodes.codes_is_defined(h, "number")
-                d["number"] = int(eccodes.codes_get(h, "number")) if defined else 0
-                d["offset"] = int(eccodes.codes_get(h, "offset"))
-                d["edition"] = int(eccodes.codes_get(h, "edition"))
-                for key in ("validityDate", "validityTime", "dataDate", "dataTime"):
-                    d[key] = int(eccodes.codes_get(h, key))
-                headers.append(d)
+                headers.append(grib_header(eccodes, h))
             finally:
                 eccodes.codes_release(h)
     return headers
@@ -714,9 +705,9 @@ def _read_grib(
     """
     import eccodes
 
-    grib_check_messages(path)
+    checked = grib_check_messages(path)  # the child read the headers as it checked them
     try:
-        headers = _grib_headers(path)
+        headers = checked if checked is not None else _grib_headers(path)
     except InputError:
         raise
     except Exception as exc:

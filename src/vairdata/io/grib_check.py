@@ -5,11 +5,15 @@ so :func:`grib_check_messages` decodes every message in a child process first. T
 imports nothing heavy, so that :func:`start_grib_check` can start the child at the very
 beginning of a command (``vairdata estimate``) and the check runs while the command imports
 its libraries and reads the flight log; a file that passed is not checked again in the
-same process.
+same process. The child also reads each message's header keys (:func:`grib_header`) and
+hands them to the read, which then does not scan the file's headers again (1 s for the
+demo's 272 messages).
 """
 
 from __future__ import annotations
 
+import inspect
+import json
 import logging
 import os
 import stat
@@ -33,7 +37,32 @@ def sniff_format(head: bytes) -> str | None:
     return None
 
 
+def grib_header(eccodes: Any, h: Any, known: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The header keys of GRIB message ``h`` that the read selects by, with its file offset.
+
+    ``known``: keys already read from ``h`` (``paramId`` and ``shortName`` cost ecCodes
+    about 1 ms each per message), taken as they are. The one definition: the read's own
+    header scan calls it, and the pre-check's child runs its source (so it names no global
+    and imports nothing).
+    """
+    known = {} if known is None else known
+    d: dict[str, Any] = {}
+    for key in ("paramId", "shortName", "typeOfLevel", "level", "gridType", "dataType"):
+        if key in known:
+            d[key] = known[key]
+        else:
+            d[key] = eccodes.codes_get(h, key) if eccodes.codes_is_defined(h, key) else None
+    defined = eccodes.codes_is_defined(h, "number")
+    d["number"] = int(eccodes.codes_get(h, "number")) if defined else 0
+    d["offset"] = int(eccodes.codes_get(h, "offset"))
+    d["edition"] = int(eccodes.codes_get(h, "edition"))
+    for key in ("validityDate", "validityTime", "dataDate", "dataTime"):
+        d[key] = int(eccodes.codes_get(h, key))
+    return d
+
+
 _GRIB_CHECK = """
+import json
 import sys
 import eccodes
 
@@ -42,6 +71,7 @@ keys = ("edition", "paramId", "typeOfLevel", "totalLength")
 level_keys = ("level", "dataDate", "dataTime", "endStep", "gridType")
 grid_keys = ("Ni", "Nj", "jPointsAreConsecutive")
 k = 0
+headers = [] if "grib_header" in globals() else None
 with open(sys.argv[1], "rb") as handle:
     while True:
         try:
@@ -53,9 +83,13 @@ with open(sys.argv[1], "rb") as handle:
             break
         k += 1
         try:
-            for key in keys:
-                eccodes.codes_get(h, key)
-            level_type, param = eccodes.codes_get(h, "typeOfLevel"), eccodes.codes_get(h, "paramId")
+            got = {key: eccodes.codes_get(h, key) for key in keys}
+            level_type, param = got["typeOfLevel"], got["paramId"]
+            if headers is not None:
+                try:  # a key the read cannot take: it scans the headers itself and reports it
+                    headers.append(grib_header(eccodes, h, got))
+                except Exception:
+                    headers = None
             if level_type in ("isobaricInhPa", "isobaricInPa") and param in wanted:
                 grid_type = eccodes.codes_get(h, "gridType")
                 for key in level_keys:
@@ -81,6 +115,7 @@ with open(sys.argv[1], "rb") as handle:
             sys.exit(3)
         finally:
             eccodes.codes_release(h)
+print(json.dumps(headers))
 """
 
 
@@ -104,8 +139,12 @@ def _start_check_child(path: PathType) -> Any:
     import sys
 
     ids = ",".join(str(p) for p in sorted(GRIB_PARAM_IDS))
+    try:
+        script = "from __future__ import annotations\n" + inspect.getsource(grib_header) + _GRIB_CHECK
+    except (OSError, TypeError):  # no source at hand: the check alone, the read scans the headers
+        script = _GRIB_CHECK
     return subprocess.Popen(
-        [sys.executable, "-c", _GRIB_CHECK, str(path), ids],
+        [sys.executable, "-c", script, str(path), ids],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
 
@@ -137,7 +176,7 @@ def start_grib_check(path: PathType | None) -> None:
         return
 
 
-def grib_check_messages(path: PathType) -> None:
+def grib_check_messages(path: PathType) -> list[dict[str, Any]] | None:
     """Refuse a GRIB file with a corrupted message before cfgrib (or ecCodes here) sees it.
 
     On some corrupted messages ecCodes crashes the interpreter (a segmentation fault in
@@ -149,10 +188,14 @@ def grib_check_messages(path: PathType) -> None:
     decode of the fields read (a child process and the values once more), once per file
     and process: a file that passed is not checked again unless it changes (path, inode,
     size or modification time), and :func:`start_grib_check` can start it ahead.
+
+    Returns the child's :func:`grib_header` of every message, in file order, or ``None``
+    (already checked, no child, or a header the child could not read): then the caller
+    reads the headers itself.
     """
     key = _grib_identity(path)
     if key is not None and key in _GRIB_CHECKED:
-        return
+        return None
     child = _GRIB_PENDING.pop(key, None) if key is not None else None
     try:
         if child is None:
@@ -160,11 +203,15 @@ def grib_check_messages(path: PathType) -> None:
         stdout, _ = child.communicate()
     except OSError as exc:  # cannot start a child: fall back to cfgrib's own checks
         log.debug("GRIB pre-check skipped (%s)", exc)
-        return
+        return None
     if child.returncode == 0:
         if key is not None:
             _GRIB_CHECKED.add(key)
-        return
+        try:
+            headers = json.loads(stdout.strip().splitlines()[-1])
+        except (ValueError, IndexError):
+            return None
+        return headers if isinstance(headers, list) else None
     if child.returncode == 3 and "\t" in stdout:
         number, detail = stdout.strip().split("\t", 1)
         raise InputError(f"corrupted GRIB message {number} ({detail})", path)
