@@ -91,8 +91,9 @@ def test_a_failed_check_is_not_remembered(tmp_path: Path, grid: xr.Dataset, chil
 
 def test_the_childs_headers_are_the_reads_own(tmp_path: Path, children: list[str]) -> None:
     """The pre-check's child reads each message's header keys (full decode) for the read,
-    which then does not scan them (headers only): the same keys, values and types, for every
-    kind of GRIB file the read takes, and none (``None``) once the file was checked."""
+    which then does not scan them (headers only): the same keys (but the variable names,
+    read for an error's inventory only), values and types, for every kind of GRIB file the
+    read takes, and none (``None``) once the file was checked."""
     import importlib.util
 
     spec = importlib.util.spec_from_file_location(
@@ -109,5 +110,7 @@ def test_the_childs_headers_are_the_reads_own(tmp_path: Path, children: list[str
         own = fc._grib_headers(files[name])
         assert got is not None and len(got) == len(own) > 0, name
         for a, b in zip(got, own, strict=True):
-            assert list(a) == list(b) and all(type(a[k]) is type(b[k]) and a[k] == b[k] for k in a), name
+            assert list(a) == [k for k in b if k != "shortName"], name
+            assert all(type(a[k]) is type(b[k]) and a[k] == b[k] for k in a), name
+        assert fc.grib_inventory(got, files[name]) == fc.grib_inventory(own), name
         assert gc.grib_check_messages(files[name]) is None  # checked: the read scans itself

@@ -445,8 +445,12 @@ def _grib_headers(path: PathType) -> list[dict[str, Any]]:
     return headers
 
 
-def grib_inventory(headers: Sequence[dict[str, Any]]) -> str:
-    """What a GRIB file holds, in one line: variables per level type (and level count)."""
+def grib_inventory(headers: Sequence[dict[str, Any]], path: PathType | None = None) -> str:
+    """What a GRIB file holds, in one line: variables per level type (and level count).
+
+    Headers without ``shortName`` (the pre-check's) are read again from ``path`` with it."""
+    if path is not None and any("shortName" not in d for d in headers):
+        headers = _grib_headers(path)
     by_type: dict[str, dict[str, set[Any]]] = {}
     for d in headers:
         by_type.setdefault(str(d["typeOfLevel"]), {}).setdefault(str(d["shortName"]), set()).add(d["level"])
@@ -472,7 +476,9 @@ def _grib_select(
 
     Returns ``(messages, members, how)``, ``how`` one of ``"one"``, ``"mean"``, ``"spread"``.
     """
-    holds = grib_inventory(headers)
+    def holds() -> str:  # for the error messages only
+        return grib_inventory(headers, path)
+
     wanted = [d for d in headers if GRIB_PARAM_IDS.get(int(d["paramId"] or 0)) is not None]
     on_pl = [d for d in wanted if d["typeOfLevel"] in _PRESSURE_LEVEL_TYPES]
     if not on_pl:
@@ -481,26 +487,26 @@ def _grib_select(
         if model_levels:
             raise InputError(
                 f"u, v, t are on model levels (typeOfLevel={model_levels[0]['typeOfLevel']}, levtype=ml), "
-                f"not pressure levels; {_ASK_LEVELS}; the file holds {holds}",
+                f"not pressure levels; {_ASK_LEVELS}; the file holds {holds()}",
                 path,
                 "typeOfLevel",
             )
         raise InputError(
-            f"none of u, v, t, z, gh on pressure levels (isobaricInhPa); the file holds {holds}", path, "u"
+            f"none of u, v, t, z, gh on pressure levels (isobaricInhPa); the file holds {holds()}", path, "u"
         )
     grids = sorted({str(d["gridType"]) for d in on_pl})
     for grid_type in grids:
         if grid_type == "sh":
             raise InputError(
                 f"spectral fields (gridType=sh, spherical harmonics) are not read; {_ASK_GRID}; "
-                f"the file holds {holds}",
+                f"the file holds {holds()}",
                 path,
                 "gridType",
             )
         if grid_type not in _GRID_TYPES:
             raise InputError(
                 f"grid type {grid_type!r} is not read (regular_ll, regular_gg, reduced_gg); {_ASK_GRID}; "
-                f"the file holds {holds}",
+                f"the file holds {holds()}",
                 path,
                 "gridType",
             )
@@ -516,7 +522,9 @@ def _grib_select(
     else:
         on_pl = [d for d in on_pl if d["dataType"] not in ("es", "ep")]
     if not on_pl:
-        raise InputError(f"only ensemble statistics (dataType es/ep), no field; the file holds {holds}", path)
+        raise InputError(
+            f"only ensemble statistics (dataType es/ep), no field; the file holds {holds()}", path
+        )
     members = sorted({int(d["number"]) for d in on_pl})
     how = "one"
     if member is None or member == "mean":
@@ -714,7 +722,9 @@ def _read_grib(
         raise InputError(f"corrupted or unreadable GRIB ({_one_line(exc)})", path) from None
     if not headers:
         raise InputError("no GRIB messages", path)
-    holds = grib_inventory(headers)
+    def holds() -> str:  # for the error messages only
+        return grib_inventory(headers, path)
+
     selected, members, how = _grib_select(headers, path, member)
     for d in selected:
         d["var"] = GRIB_PARAM_IDS[int(d["paramId"])]
@@ -724,7 +734,7 @@ def _read_grib(
     present = {d["var"] for d in selected}
     for name in ("u", "v", "t"):
         if name not in present:
-            raise InputError(f"{name} missing on pressure levels; the file holds {holds}", path, name)
+            raise InputError(f"{name} missing on pressure levels; the file holds {holds()}", path, name)
     geo = "z" if "z" in present else ("gh" if "gh" in present else None)
     used = ["u", "v", "t"] + ([geo] if geo else [])
     # the latest run of each valid time
@@ -743,7 +753,7 @@ def _read_grib(
         log.info("%s: variables on different levels; the %d common levels are used", path, levels.size)
     if levels.size < 2:
         raise InputError(
-            f"fewer than 2 pressure levels common to {', '.join(used)}; the file holds {holds}",
+            f"fewer than 2 pressure levels common to {', '.join(used)}; the file holds {holds()}",
             path,
             "pressure_level",
         )
@@ -778,7 +788,7 @@ def _read_grib(
                         or int(eccodes.codes_get(h, "numberOfDataPoints")) != geometry.npoints
                     ):
                         raise InputError(
-                            f"{d['shortName']} at {d['hpa']:g} hPa is on another grid than the first field",
+                            f"{d['var']} at {d['hpa']:g} hPa is on another grid than the first field",
                             path,
                             "gridType",
                         )

@@ -7,7 +7,8 @@ beginning of a command (``vairdata estimate``) and the check runs while the comm
 its libraries and reads the flight log; a file that passed is not checked again in the
 same process. The child also reads each message's header keys (:func:`grib_header`) and
 hands them to the read, which then does not scan the file's headers again (1 s for the
-demo's 272 messages).
+demo's 272 messages; the names of the variables, for an error message's inventory of the
+file, are read only when one is raised).
 """
 
 from __future__ import annotations
@@ -37,17 +38,21 @@ def sniff_format(head: bytes) -> str | None:
     return None
 
 
-def grib_header(eccodes: Any, h: Any, known: dict[str, Any] | None = None) -> dict[str, Any]:
+def grib_header(
+    eccodes: Any, h: Any, known: dict[str, Any] | None = None, names: bool = True
+) -> dict[str, Any]:
     """The header keys of GRIB message ``h`` that the read selects by, with its file offset.
 
     ``known``: keys already read from ``h`` (``paramId`` and ``shortName`` cost ecCodes
-    about 1 ms each per message), taken as they are. The one definition: the read's own
-    header scan calls it, and the pre-check's child runs its source (so it names no global
-    and imports nothing).
+    about 1 ms each per message), taken as they are. ``names=False`` leaves out
+    ``shortName``, which only the error messages' inventory of the file shows. The one
+    definition: the read's own header scan calls it, and the pre-check's child runs its
+    source (so it names no global and imports nothing).
     """
     known = {} if known is None else known
     d: dict[str, Any] = {}
-    for key in ("paramId", "shortName", "typeOfLevel", "level", "gridType", "dataType"):
+    keys = ("paramId", "shortName", "typeOfLevel", "level", "gridType", "dataType")
+    for key in keys if names else tuple(k for k in keys if k != "shortName"):
         if key in known:
             d[key] = known[key]
         else:
@@ -87,7 +92,7 @@ with open(sys.argv[1], "rb") as handle:
             level_type, param = got["typeOfLevel"], got["paramId"]
             if headers is not None:
                 try:  # a key the read cannot take: it scans the headers itself and reports it
-                    headers.append(grib_header(eccodes, h, got))
+                    headers.append(grib_header(eccodes, h, got, names=False))
                 except Exception:
                     headers = None
             if level_type in ("isobaricInhPa", "isobaricInPa") and param in wanted:
@@ -189,9 +194,9 @@ def grib_check_messages(path: PathType) -> list[dict[str, Any]] | None:
     and process: a file that passed is not checked again unless it changes (path, inode,
     size or modification time), and :func:`start_grib_check` can start it ahead.
 
-    Returns the child's :func:`grib_header` of every message, in file order, or ``None``
-    (already checked, no child, or a header the child could not read): then the caller
-    reads the headers itself.
+    Returns the child's :func:`grib_header` of every message (without ``shortName``), in
+    file order, or ``None`` (already checked, no child, or a header the child could not
+    read): then the caller reads the headers itself.
     """
     key = _grib_identity(path)
     if key is not None and key in _GRIB_CHECKED:
