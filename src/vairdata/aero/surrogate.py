@@ -33,8 +33,6 @@ import zlib
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
-from scipy.optimize import least_squares
 
 from vairdata.aero.tables import GridTable, grid_points, midpoints
 
@@ -67,18 +65,29 @@ class TanhNet:
     def __post_init__(self) -> None:
         self.lo = np.array([b[0] for b in self.breakpoints], dtype=float)
         self.hi = np.array([b[-1] for b in self.breakpoints], dtype=float)
-        # Each map as piecewise-cubic coefficients: u = c0 + t (c1 + t (c2 + t c3)), t = x - x_i
-        self._maps: list[tuple[Arr, Arr] | None] = []
-        for bp in self.breakpoints:
-            if bp.size < 2:
-                self._maps.append(None)
-                continue
-            target = np.linspace(-1.0, 1.0, bp.size)
-            if bp.size == 2:
-                c = np.array([[0.0], [0.0], [2.0 / (bp[1] - bp[0])], [-1.0]])
-            else:
-                c = np.asarray(PchipInterpolator(bp, target).c)  # (4, n-1), highest power first
-            self._maps.append((np.asarray(bp, dtype=float), c))
+        self._map_cache: list[tuple[Arr, Arr] | None] | None = None
+
+    @property
+    def _maps(self) -> list[tuple[Arr, Arr] | None]:
+        """Each input's map as piecewise-cubic coefficients: u = c0 + t (c1 + t (c2 + t c3)),
+        t = x - x_i; built at the first use (loading a vehicle does not need
+        ``scipy.interpolate``, 0.3 s of import)."""
+        if self._map_cache is None:
+            from scipy.interpolate import PchipInterpolator
+
+            maps: list[tuple[Arr, Arr] | None] = []
+            for bp in self.breakpoints:
+                if bp.size < 2:
+                    maps.append(None)
+                    continue
+                target = np.linspace(-1.0, 1.0, bp.size)
+                if bp.size == 2:
+                    c = np.array([[0.0], [0.0], [2.0 / (bp[1] - bp[0])], [-1.0]])
+                else:
+                    c = np.asarray(PchipInterpolator(bp, target).c)  # (4, n-1), highest power first
+                maps.append((np.asarray(bp, dtype=float), c))
+            self._map_cache = maps
+        return self._map_cache
 
     def normalise(self, xs: list[Arr]) -> tuple[Arr, Arr]:
         """Normalised inputs u (N, d) and du/dx (N, d) (zero where an input is clamped)."""
@@ -196,6 +205,8 @@ def _fit_one(
         return np.vstack([J * wts[:, None], reg])
 
     method = "lm" if u.shape[0] + theta0.size - 1 >= theta0.size else "trf"
+    from scipy.optimize import least_squares
+
     res = least_squares(residual, theta0, jac=jac, method=method, max_nfev=max_nfev, x_scale="jac")
     V, b1, w2, b2 = _unpack(np.asarray(res.x), H, d)
     return _pack(slope_max * np.tanh(V), b1, w2, b2)

@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 Arr = np.ndarray
 
@@ -107,6 +106,8 @@ class GridTable:
     # --- spline -------------------------------------------------------------------------
     def _node_slopes(self) -> list[Arr | None]:
         if self._slopes is None:
+            from scipy.interpolate import PchipInterpolator  # 0.3 s of import: only where used
+
             self._slopes = [
                 None
                 if bp.size == 1
