@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -51,7 +51,7 @@ from vairdata.errors import InputError
 from vairdata.estimation import layout as K  # noqa: N812
 from vairdata.estimation.airdata import N_OUT, OUTPUTS, state_air_data
 from vairdata.estimation.config import FilterConfig
-from vairdata.estimation.layout import Q_FROZEN, Q_GAP, as_structs
+from vairdata.estimation.layout import Q_FROZEN, Q_GAP, as_struct, as_structs
 from vairdata.estimation.run import compiling
 from vairdata.estimation.step import step as filter_step
 from vairdata.io.flight_log import GAP_FACTOR
@@ -283,31 +283,70 @@ def screen_sample(
     return bits
 
 
+class Stream(NamedTuple):
+    """What :func:`stream_step` reads besides the sample, as one structref
+    (:func:`stream_struct`): a compiled call unboxes one pointer (0.7 us) where the three
+    tuples of these fields cost 3 us a step."""
+
+    # the stream's constants, once per flight (the inputs of fill_inputs)
+    use_column: Any
+    col_alt: Any
+    col_vals: Any
+    turb_alt: Any
+    turb_vals: Any
+    turb_fixed: Any
+    turb_min: Any
+    area: Any
+    s_over_m: Any
+    coriolis: Any
+    n_ctrl: Any
+    sigma_t: Any
+    rho_sigma: Any
+    window_s: Any
+    # per-sample arrays
+    t_prev: Any
+    u_prev: Any
+    u: Any
+    atm: Any
+    hold_value: Any
+    hold_start: Any
+    work: Any
+    # the filter: x, P, settings, memory, ADB program and scratches (structrefs, as_structs)
+    x: Any
+    P: Any
+    cfg: Any
+    mem: Any
+    prog: Any
+    aw: Any
+    wk: Any
+
+
 @njit(cache=True)
-def stream_step(
-    sample: FloatArray, first: bool, dt0: float, const: Any, bufs: Any, filt: Any, out: FloatArray
-) -> int:
+def stream_struct(fields: Any) -> Any:
+    """A :class:`Stream` behind one pointer (:func:`~vairdata.estimation.layout.as_struct`,
+    sharing its arrays)."""
+    return as_struct(fields)
+
+
+@njit(cache=True)
+def stream_step(sample: FloatArray, first: bool, dt0: float, s: Any, out: FloatArray) -> int:
     """One streaming step in one compiled call: screening (:func:`screen_sample`), inputs
     (:func:`fill_inputs`), the filter step (:func:`vairdata.estimation.step.step`), air data.
 
-    ``const``: the stream's constants (column and turbulence tables, S, S/m ...); ``bufs``: its
-    per-sample arrays; ``filt``: ``x, P`` and the filter's settings, memory, ADB program and
-    scratches as structrefs (:func:`~vairdata.estimation.layout.as_structs`: one pointer each).
+    ``s``: the stream (:class:`Stream` as a structref, :func:`stream_struct`).
     """
-    use_column, col_alt, col_vals, turb_alt, turb_vals, turb_fixed, turb_min, area, s_over_m = const[:9]
-    coriolis, n_ctrl, sigma_t, rho_sigma, window_s = const[9:]
-    t_prev, u_prev, u, atm, hold_value, hold_start, work = bufs
-    x, P, cfg, mem, prog, aw, wk = filt
-    bits = screen_sample(sample, first, t_prev[0], dt0, window_s, hold_value, hold_start, work)
+    u, work, t_prev, x, P, wk = s.u, s.work, s.t_prev, s.x, s.P, s.wk
+    bits = screen_sample(sample, first, t_prev[0], dt0, s.window_s, s.hold_value, s.hold_start, work)
     if not first:
+        u_prev = s.u_prev
         for i in range(u.shape[0]):
             u_prev[i] = u[i]
-    fill_inputs(work, u, atm, use_column, col_alt, col_vals, turb_alt, turb_vals, turb_fixed, turb_min,
-                area, s_over_m, coriolis, n_ctrl, sigma_t, rho_sigma)  # fmt: skip
+    fill_inputs(work, u, s.atm, s.use_column, s.col_alt, s.col_vals, s.turb_alt, s.turb_vals, s.turb_fixed,
+                s.turb_min, s.area, s.s_over_m, s.coriolis, s.n_ctrl, s.sigma_t, s.rho_sigma)  # fmt: skip
     dt = dt0 if first else work[I_TIME] - t_prev[0]
     t_prev[0] = work[I_TIME]
-    q = filter_step(first, dt, u_prev, u, work[I_VN : I_VN + 3], work[I_FX : I_FX + 3], x, P, cfg, mem,
-                    prog, aw, wk, None)  # fmt: skip
+    q = filter_step(first, dt, s.u_prev, u, work[I_VN : I_VN + 3], work[I_FX : I_FX + 3], x, P, s.cfg, s.mem,
+                    s.prog, s.aw, wk, None)  # fmt: skip
     q |= bits
     state_air_data(x, P, u, q, out, wk)
     return q
@@ -423,6 +462,7 @@ class StreamingVad:
         with compiling():
             structs = as_structs(self.model.settings, self._mem, self.model.prog, self._aw, self._w)
         self._filt = (self.x, self.P, *structs)
+        self._stream: Any = None  # a Stream structref, built at each flight's first sample
 
     def new_sample(self) -> FloatArray:
         """A preallocated input row (fields :attr:`fields`, NaN for unknown)."""
@@ -454,7 +494,7 @@ class StreamingVad:
         if first:
             self._start(sample)
         self._sample[:] = sample  # float64, contiguous, writable: the entry point's type
-        args = (self._sample, first, self.dt, self._const, self._bufs, self._filt, self.out)
+        args = (self._sample, first, self.dt, self._stream, self.out)
         if first:  # later samples call the compiled entry point: the dispatcher's type matching of
             with compiling():  # the structrefs (in Python) costs more than the step
                 stream_step(*args)
@@ -488,6 +528,8 @@ class StreamingVad:
             self._frozen_window_s,
         )  # fmt: skip
         fill_inputs(s, self._u, self._atm, *self._const[:13])
+        with compiling():
+            self._stream = stream_struct(Stream(*self._const, *self._bufs, *self._filt))
         x0, P0 = self.model.prior(s[I_VN : I_VN + 3], self._u)
         self.x[:] = x0
         self.P[:, :] = P0
