@@ -114,3 +114,11 @@ def test_the_childs_headers_are_the_reads_own(tmp_path: Path, children: list[str
             assert all(type(a[k]) is type(b[k]) and a[k] == b[k] for k in a), name
         assert fc.grib_inventory(got, files[name]) == fc.grib_inventory(own), name
         assert gc.grib_check_messages(files[name]) is None  # checked: the read scans itself
+
+
+def test_an_inventory_without_names_never_raises(tmp_path: Path) -> None:
+    """An error's inventory reads the variable names again; if that fails, it names the
+    parameters and the original error is still the one raised."""
+    headers = [{"paramId": 131, "typeOfLevel": "isobaricInhPa", "level": 500, "gridType": "regular_ll"}]
+    text = fc.grib_inventory(headers, tmp_path / "gone.grib2")
+    assert text == "paramId 131 on isobaricInhPa (1 level); grid regular_ll"

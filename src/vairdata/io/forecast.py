@@ -448,12 +448,17 @@ def _grib_headers(path: PathType) -> list[dict[str, Any]]:
 def grib_inventory(headers: Sequence[dict[str, Any]], path: PathType | None = None) -> str:
     """What a GRIB file holds, in one line: variables per level type (and level count).
 
-    Headers without ``shortName`` (the pre-check's) are read again from ``path`` with it."""
+    Headers without ``shortName`` (the pre-check's) are read again from ``path`` with it
+    (else the variables are named by their ``paramId``)."""
     if path is not None and any("shortName" not in d for d in headers):
-        headers = _grib_headers(path)
+        try:
+            headers = _grib_headers(path)
+        except Exception:  # an error message is being raised: never a second one instead
+            pass
     by_type: dict[str, dict[str, set[Any]]] = {}
     for d in headers:
-        by_type.setdefault(str(d["typeOfLevel"]), {}).setdefault(str(d["shortName"]), set()).add(d["level"])
+        name = d["shortName"] if "shortName" in d else f"paramId {d['paramId']}"
+        by_type.setdefault(str(d["typeOfLevel"]), {}).setdefault(str(name), set()).add(d["level"])
     parts = []
     for level_type, names in sorted(by_type.items()):
         levels = set().union(*names.values())

@@ -120,7 +120,10 @@ with open(sys.argv[1], "rb") as handle:
             sys.exit(3)
         finally:
             eccodes.codes_release(h)
-print(json.dumps(headers))
+try:  # a value JSON cannot carry: no headers, the read scans them itself
+    print(json.dumps(headers))
+except (TypeError, ValueError):
+    print("null")
 """
 
 
