@@ -34,9 +34,10 @@ DEG = math.pi / 180.0
 ARM = 8.0
 
 
-def _setup(seed: int = 0) -> tuple[np.ndarray, np.ndarray, object]:
+def _setup(seed: int = 0, vane_hz: float = 0.0) -> tuple[np.ndarray, np.ndarray, object]:
+    """A state and inputs; ``vane_hz`` 0: the readings of the local angles (no vane dynamics)."""
     rng = np.random.default_rng(seed)
-    cfg = FilterConfig(ads_fuse=True, ads_vane_arm_m=ARM)
+    cfg = FilterConfig(ads_fuse=True, ads_vane_arm_m=ARM, ads_vane_frequency_hz=vane_hz)
     settings = settings_from_config(cfg, np.array([2.5, 2.5]), np.array([3000.0, 3000.0]))
     layout = st.StateLayout(True, True)
     x = np.zeros(layout.n)
@@ -44,7 +45,7 @@ def _setup(seed: int = 0) -> tuple[np.ndarray, np.ndarray, object]:
     x[st.DELTA_E], x[st.DELTA_N] = 1.5, -2.0
     x[st.TURB] = rng.normal(0.0, 1.0, 5)
     a0 = layout.ads0
-    x[a0 : a0 + st.N_ADS] = [0.004, 0.02, -0.003, -0.015, 12.0, 0.004, 0.01]
+    x[a0 : a0 + st.N_ADS] = [0.004, 0.02, -0.003, -0.015, 12.0, 0.004, 0.01, 0.09, 0.3, 0.02, -0.2]
     u = np.zeros(U_CTRL)
     C_bn = np.asarray(C_ned_from_body(0.1, 0.08, 0.6), dtype=float).reshape(3, 3).T
     u[0:9] = C_bn.reshape(9)
@@ -72,7 +73,7 @@ def _h(s: int, x: np.ndarray, u: np.ndarray, cfg: object) -> tuple[float, np.nda
 def test_readings_match_independent_formulas() -> None:
     x, u, cfg = _setup()
     a0 = st.StateLayout(True, True).ads0
-    b_a, k_a, b_b, k_b, b_pt, dp, k_ps = x[a0 : a0 + st.N_ADS]
+    b_a, k_a, b_b, k_b, b_pt, dp, k_ps = x[a0 : a0 + st.A_VANE]
     uu, vv, ww = _tas(x, u)
     T, p = u[U_T], u[U_PS] * (1 + dp)
     # vanes: the local flow on a boom ARM ahead of the CG
@@ -115,7 +116,7 @@ def test_jacobian_rows_match_finite_differences_of_h(sensor: int, seed: int) -> 
 def test_layout_without_the_block_is_unchanged() -> None:
     assert st.StateLayout(True).n == 19 and st.StateLayout(False).n == 16
     lay = st.StateLayout(True, True)
-    assert lay.n == 26 and lay.names[19:] == st.ADS_NAMES and lay.ads0 == 19
+    assert lay.n == 30 and lay.names[19:] == st.ADS_NAMES and lay.ads0 == 19
     assert st.StateLayout(False, True).ads0 == 16
     off = settings_from_config(FilterConfig(), np.array([2.5, 2.5]), np.array([3e3, 3e3]))
     assert off.n_ads == 0
@@ -125,7 +126,8 @@ def _stream(cfg_over: dict[str, float], fault: str | None, n: int = 1500) -> tup
     """The ADS units alone on a steady flight: readings from the true state with noise; a
     fault from sample 600 on. Returns the ADS quality bits and the alpha-vane bias estimate."""
     x, u, _ = _setup()
-    cfg = settings_from_config(FilterConfig(ads_fuse=True, ads_vane_arm_m=ARM, **cfg_over),
+    cfg = settings_from_config(FilterConfig(ads_fuse=True, ads_vane_arm_m=ARM, ads_vane_frequency_hz=0.0,
+                                            ads_vane_sigma=math.radians(0.3), **cfg_over),
                                np.array([2.5, 2.5]), np.array([3000.0, 3000.0]))  # fmt: skip
     truth = x.copy()
     lay = st.StateLayout(True, True)
@@ -133,7 +135,7 @@ def _stream(cfg_over: dict[str, float], fault: str | None, n: int = 1500) -> tup
     xf[lay.ads0 : lay.ads0 + st.N_ADS] = 0.0
     P = np.eye(lay.n) * 1e-4
     a0 = lay.ads0
-    P[a0 : a0 + st.N_ADS, a0 : a0 + st.N_ADS] = np.diag([0.005, 0.02, 0.005, 0.02, 30.0, 0.005, 0.015]) ** 2
+    P[a0 : a0 + st.A_VANE, a0 : a0 + st.A_VANE] = np.diag([0.005, 0.02, 0.005, 0.02, 30.0, 0.005, 0.015]) ** 2
     mem, wk = new_memory(lay.n), new_work(lay.n)
     rng = np.random.default_rng(3)
     bits = np.zeros(n, dtype=np.int64)
@@ -173,3 +175,94 @@ def test_fault_tests_name_and_exclude_the_faulty_sensor() -> None:
     # below the q-bar gate nothing is fused or tested
     bits, bias = _stream({"ads_qbar_min_pa": 1e9}, "blocked")
     assert not bits.any() and np.all(bias == 0.0)
+
+
+# -- the vane dynamics (ads_vane_frequency_hz > 0): the vanes' angle and rate as states ------------
+
+
+def test_vane_transition_is_the_exact_second_order_response() -> None:
+    """``vane_transition`` against the matrix exponential of the spring-mass-damper
+    ``theta'' = -wn^2 (theta - a) - 2 zeta wn theta'``, and its physics: a step of the local
+    angle overshoots by ``exp(-pi zeta / sqrt(1 - zeta^2))`` (78 % at zeta = 0.08)."""
+    from scipy.linalg import expm
+
+    for wn, zeta, dt in ((50.0, 0.08, 0.01), (12.0, 0.3, 0.01), (100.0, 0.08, 0.02)):
+        A = np.array([[0.0, 1.0], [-wn * wn, -2.0 * zeta * wn]])
+        np.testing.assert_allclose(np.array(ads.vane_transition(wn, zeta, dt)).reshape(2, 2), expm(A * dt),
+                                   rtol=1e-10, atol=1e-12)  # fmt: skip
+    wn, zeta, dt = 50.0, 0.08, 0.001
+    p11, p12, p21, p22 = ads.vane_transition(wn, zeta, dt)
+    d, r, peak = -1.0, 0.0, -1.0  # theta - a after a unit step of a
+    for _ in range(2000):
+        d, r = p11 * d + p12 * r, p21 * d + p22 * r
+        peak = max(peak, d)
+    assert peak == pytest.approx(math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2)), rel=1e-3)
+
+
+def _propagated(x: np.ndarray, u: np.ndarray, cfg: object, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    n = x.size
+    xn, F = x.copy(), np.eye(n)
+    ads.propagate_vanes(dt, x, xn, u, cfg, F, new_work(n))
+    return xn, F
+
+
+def test_vane_states_follow_the_simulated_vane() -> None:
+    """The filter's vane states against the simulator's vane (an independent integrator,
+    ``simulation.sensors.vane_response``) on the same local angle: a vane released 10 deg away
+    rings down onto it, and the two agree to a small fraction of the ringing."""
+    from vairdata.simulation.sensors import vane_response
+
+    x, u, cfg = _setup(0, vane_hz=8.0)
+    a0 = st.StateLayout(True, True).ads0
+    iv = a0 + st.A_VANE
+    alpha_l = ads.local_angle(0, x, u, cfg, np.zeros(3), np.zeros(5), np.zeros(x.size))
+    tas = _tas(x, u)
+    qbar = u[U_RHO] * float(tas @ tas)
+    wn = 2 * math.pi * 8.0 * math.sqrt(qbar / 10000.0)
+    dt, n = 0.01, 300
+    x[iv], x[iv + 1] = alpha_l + 10 * DEG, 0.0
+    sim = vane_response(np.full(n, alpha_l), np.full(n, wn), 0.08, alpha_l + 10 * DEG, math.radians(60.0), dt)
+    filt = np.empty(n)
+    for k in range(n):
+        filt[k] = x[iv]
+        x, _ = _propagated(x, u, cfg, dt)
+    assert np.max(np.abs(filt - alpha_l)) > 5 * DEG and abs(filt[-1] - alpha_l) < 0.5 * DEG  # rings down
+    # within the simulator's integration error (semi-implicit Euler, h w_n <= 0.05: a phase lead
+    # of a few per cent of the transient), and far closer than a vane 10 % stiffer
+    assert np.max(np.abs(filt - sim)) < 0.03 * 10 * DEG and np.max(np.abs(filt - sim)[100:]) < 1e-3
+    stiff = vane_response(np.full(n, alpha_l), np.full(n, 1.1 * wn), 0.08, alpha_l + 10 * DEG,
+                          math.radians(60.0), dt)  # fmt: skip
+    assert np.max(np.abs(stiff - sim)) > 3 * np.max(np.abs(filt - sim))
+
+
+def test_vane_transition_rows_match_finite_differences() -> None:
+    """The F rows of the vane states: d(theta_1, theta'_1)/dx by central differences of the
+    propagation (the local angle's Jacobian through the velocity, wind and turbulence)."""
+    x, u, cfg = _setup(1, vane_hz=8.0)
+    iv = st.StateLayout(True, True).ads0 + st.A_VANE
+    for s in range(2):  # near the local angles: w_n's own (undifferentiated) part small
+        x[iv + 2 * s] = ads.local_angle(s, x, u, cfg, np.zeros(3), np.zeros(5), np.zeros(x.size)) + 1e-3
+        x[iv + 2 * s + 1] = 0.01
+    _, F = _propagated(x, u, cfg, 0.01)
+    for row in range(iv, iv + 4):
+        fd = np.empty(x.size)
+        for j in range(x.size):
+            step = 1e-6 * max(1.0, abs(x[j]))
+            up, dn = x.copy(), x.copy()
+            up[j] += step
+            dn[j] -= step
+            hi, lo = _propagated(up, u, cfg, 0.01)[0][row], _propagated(dn, u, cfg, 0.01)[0][row]
+            fd[j] = (hi - lo) / (2 * step)
+        np.testing.assert_allclose(F[row], fd, atol=1e-3 * np.max(np.abs(fd)), rtol=0)
+        assert F[row, iv if row < iv + 2 else iv + 2] != 0.0
+
+
+def test_vane_reading_is_the_vane_state() -> None:
+    x, u, cfg = _setup(0, vane_hz=8.0)
+    a0 = st.StateLayout(True, True).ads0
+    for s, (ib, ik) in enumerate(((st.A_BA, st.A_KA), (st.A_BB, st.A_KB))):
+        h, H = _h(s, x, u, cfg)
+        theta = x[a0 + st.A_VANE + 2 * s]
+        assert h == pytest.approx((1 + x[a0 + ik]) * theta + x[a0 + ib], abs=1e-15)
+        nz = {j for j in range(x.size) if H[j] != 0.0}
+        assert nz == {a0 + ib, a0 + ik, a0 + st.A_VANE + 2 * s}

@@ -96,7 +96,9 @@ def _filter_extra(
                            "long_name": "predicted 1-sigma of the innovations, sqrt diag(H P H^T + R)"}),
     }
     names = st.StateLayout.of(config).names
-    ads_units = {"ads_b_alpha": "rad", "ads_b_beta": "rad", "ads_b_pt": "Pa"}
+    ads_units = {"ads_b_alpha": "rad", "ads_b_beta": "rad", "ads_b_pt": "Pa", "ads_vane_alpha": "rad",
+                 "ads_vane_beta": "rad", "ads_vane_rate_alpha": "rad/s",
+                 "ads_vane_rate_beta": "rad/s"}  # fmt: skip
     for i, name in enumerate(names):
         if name.startswith(("delta_", "k_", "e_", "b_", "ads_")):
             units = ads_units.get(name, "1") if name.startswith("ads_") else {"k": "1", "b": "m/s^2"}.get(

@@ -240,14 +240,34 @@ class FilterConfig:
     ads_vane_arm_m
         Distance of the vanes ahead of the CG, m (the flow curvature ``q l / V``, ``r l / V``).
     ads_vane_sigma, ads_pitot_sigma_pa, ads_static_sigma_pa
-        Measurement 1-sigma of a vane (rad; noise and unmodelled vane dynamics), the pitot
-        and the static port (Pa).
+        Measurement 1-sigma of a vane (rad: its noise, with the vane dynamics modelled; the
+        vane innovations of the simulated DTFT flights, seeds 1-2, are 0.11-0.13 deg RMS), the
+        pitot and the static port (Pa).
     ads_vane_qbar_ref_pa, ads_vane_turbulence_gain
-        A vane's variance is ``(ads_vane_sigma^2 + (ads_vane_turbulence_gain sigma_turb /
-        TAS)^2) (1 + ads_vane_qbar_ref_pa / qbar)`` (``sigma_turb`` the Dryden intensity of the
-        sample): a vane is a lightly damped spring-mass whose natural frequency falls with
-        the dynamic pressure, and turbulence rings it (the simulated DTFT vanes in severe
-        turbulence: 0.24 deg of error at 30 kPa, 0.5 deg at 10 kPa, 0.76 deg at 4 kPa).
+        Without the vane dynamics (``ads_vane_frequency_hz = 0``; tuned with
+        ``ads_vane_sigma`` 0.3 deg) a vane's variance is ``(ads_vane_sigma^2 +
+        (ads_vane_turbulence_gain sigma_turb / TAS)^2) (1 + ads_vane_qbar_ref_pa / qbar)``
+        (``sigma_turb`` the Dryden intensity of the sample): a vane is a lightly damped
+        spring-mass whose natural frequency falls with the dynamic pressure, and turbulence
+        rings it (the simulated DTFT vanes in severe
+        turbulence: 0.24 deg of error at 30 kPa, 0.5 deg at 10 kPa, 0.76 deg at 4 kPa). With
+        the vane dynamics modelled (``ads_vane_frequency_hz > 0``) neither term is used: the
+        ringing is the vane states' response to the turbulence states.
+    ads_vane_frequency_hz, ads_vane_frequency_qbar_pa, ads_vane_damping
+        The vanes' second-order dynamics (their calibration): natural frequency at the
+        dynamic pressure ``ads_vane_frequency_qbar_pa``, ``w_n = 2 pi f sqrt(qbar / qbar_ref)``
+        (the aerodynamic spring), damping ratio (< 1). Each vane's angle and rate are states
+        (:data:`vairdata.estimation.state.ADS_NAMES`) driven by the filter's local flow angle
+        (with its turbulence states), so the time-correlated ringing is predicted, not noise.
+        0: no dynamics (a reading is the local angle's, the ringing white noise).
+    ads_vane_initial_sigma
+        1-sigma of a vane's angle about the local flow angle at the first sample, rad (the
+        vanes rest against their stops before release).
+    ads_vane_rate_noise
+        Random walk of the vane rate, rad/s per sqrt(s): what the modelled dynamics miss (the
+        filter's dynamic pressure and so ``w_n``, the turbulence finer than the Dryden states).
+        On dtft2, seeds 1-5, 0.1 and 0.3 gave false alarms of the alpha vane in severe
+        turbulence at low qbar (alpha swinging 2 deg in 0.2 s), 1 none; 3 cost alpha accuracy.
     ads_pressure_lag_s
         First-order pneumatic lag of the pitot and static-port lines, s (the prediction is
         lagged the same way; 0: none).
@@ -341,9 +361,14 @@ class FilterConfig:
     mach_statistical_linearisation: bool = False
     ads_fuse: bool = False
     ads_vane_arm_m: float = 0.0
-    ads_vane_sigma: float = math.radians(0.3)
+    ads_vane_sigma: float = math.radians(0.15)
     ads_vane_qbar_ref_pa: float = 10000.0
     ads_vane_turbulence_gain: float = 0.5
+    ads_vane_frequency_hz: float = 8.0
+    ads_vane_frequency_qbar_pa: float = 10000.0
+    ads_vane_damping: float = 0.08
+    ads_vane_initial_sigma: float = math.radians(20.0)
+    ads_vane_rate_noise: float = 1.0
     ads_pitot_sigma_pa: float = 12.0
     ads_static_sigma_pa: float = 4.0
     ads_pressure_lag_s: float = 0.1
@@ -404,6 +429,10 @@ class FilterConfig:
         ads_modes = [m.strip() for m in self.ads_aero_error_mode.split(",")]
         if len(ads_modes) not in (1, 3) or any(m not in AERO_MODE_WORDS for m in ads_modes):
             raise InputError("must be like aero_error_mode", field="ads_aero_error_mode")
+        if not (self.ads_vane_frequency_hz >= 0 and 0 < self.ads_vane_damping < 1
+                and self.ads_vane_frequency_qbar_pa > 0):  # fmt: skip
+            raise InputError("needs ads_vane_frequency_hz >= 0, 0 < ads_vane_damping < 1, "
+                             "ads_vane_frequency_qbar_pa > 0", field="ads_vane_frequency_hz")  # fmt: skip
         if not (0 < self.ads_gate_probability < 1):
             raise InputError("must be in (0, 1)", field="ads_gate_probability")
         if self.ads_block_s <= 0 or not (1 <= self.ads_persist_n <= self.ads_persist_window <= 30):

@@ -124,6 +124,10 @@ class Settings(NamedTuple):
     ads_vane_qref: float  # Pa: a vane's variance grows as 1 + ads_vane_qref / qbar
     ads_vane_turb: float  # a vane's ringing in turbulence, 1-sigma per (Dryden sigma / TAS)
     ads_isolation: float  # s a vane's exclusion stays provisional (a pitot alarm re-admits it)
+    ads_vane_wn: float  # rad/s, a vane's natural frequency at ads_vane_wn_qbar (0: no vane dynamics)
+    ads_vane_wn_qbar: float  # Pa
+    ads_vane_zeta: float  # a vane's damping ratio
+    ads_vane_sigma0: float  # rad, a vane's angle about the local angle at the first sample
     induced_scaled: int  # 1: the drag scale 1 + k_x multiplies the induced drag's change too
     force_first: int  # 1: force (and ADS) updates before the INS velocity (FilterConfig.linearise_at_prior)
     mach_slr: int  # 1: the force's Mach dependence linearised over sigma_M (mach_statistical_linearisation)
@@ -161,6 +165,7 @@ def settings_from_config(config: Any, wind_sigma: Any, wind_scale_m: Any) -> Set
         ads_rw[st.A_BA] = ads_rw[st.A_BB] = config.ads_vane_bias_rw
         ads_rw[st.A_DP] = config.ads_pressure_rel_rw
         ads_rw[st.A_KPS] = config.ads_position_error_rw
+        ads_rw[st.A_VANE + 1] = ads_rw[st.A_VANE + 3] = config.ads_vane_rate_noise
     vane = config.ads_vane_sigma
     ads_sigma = np.array([vane, vane, config.ads_pitot_sigma_pa, config.ads_static_sigma_pa], dtype=float)
     return Settings(
@@ -202,6 +207,10 @@ def settings_from_config(config: Any, wind_sigma: Any, wind_scale_m: Any) -> Set
         ads_vane_qref=float(config.ads_vane_qbar_ref_pa),
         ads_vane_turb=float(config.ads_vane_turbulence_gain),
         ads_isolation=float(config.ads_isolation_s),
+        ads_vane_wn=2.0 * math.pi * float(config.ads_vane_frequency_hz),
+        ads_vane_wn_qbar=float(config.ads_vane_frequency_qbar_pa),
+        ads_vane_zeta=float(config.ads_vane_damping),
+        ads_vane_sigma0=float(config.ads_vane_initial_sigma),
         induced_scaled=int(bool(getattr(config, "aero_error_induced_drag_scaled", False))),
         force_first=int(bool(getattr(config, "linearise_at_prior", True))),
         mach_slr=int(bool(getattr(config, "mach_statistical_linearisation", False))),
@@ -229,7 +238,7 @@ class Memory(NamedTuple):
 
 
 M_CACHE, M_LP_SET, M_QUALITY = 0, 1, 2
-ADS_MEM = 22
+ADS_MEM = 23
 """Columns of ``Memory.ads`` (:mod:`vairdata.estimation.measurements.air_data_sensors`)."""
 ADS_F_TIME, ADS_F_USED, ADS_F_SINCE = 0, 10, 19
 """``Memory.ads`` columns the update reads: s fused; fused at least once; s since the last fused reading."""

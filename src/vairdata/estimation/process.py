@@ -43,6 +43,7 @@ from vairdata.estimation import state as st
 from vairdata.estimation.jitcall import call
 from vairdata.estimation.layout import M_CACHE, U_G, U_OM, U_RGROW, U_RSIG, U_TURB, U_VD, U_WGROW, U_WSCALE
 from vairdata.estimation.layout import int64 as _int64
+from vairdata.estimation.measurements.air_data_sensors import propagate_vanes
 from vairdata.estimation.measurements.specific_force import linearise, tas_body
 
 SQRT3 = math.sqrt(3.0)
@@ -178,6 +179,8 @@ def predict(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, prog: Any, aw
         )
     if ir >= 0:
         x[ir] = phi_r * xo[ir]
+    if cfg.n_ads and cfg.ads_vane_wn > 0.0:  # the vanes' second-order response (their F rows too)
+        propagate_vanes(dt, xo, x, u, cfg, F, wk)
     # P = F P F^T + Q (the zeros of F skipped; upper triangle, mirrored)
     FP = wk.FP
     FP[:, :] = 0.0

@@ -29,7 +29,15 @@ idx   name          meaning
 +4    ads_b_pt      pitot bias, Pa: ``pt_meas = p (1 + dp) F(M) + b``
 +5    ads_dp        relative error of the forecast static pressure ``p`` (forecast, altimeter)
 +6    ads_k_ps      static-port position error: ``ps_meas = p (1 + dp) + k qbar``
++7    ads_vane_alpha       the alpha vane's own angle, rad (its second-order response to the
+                           local angle of attack): ``alpha_meas = (1 + k) vane + b``
++8    ads_vane_rate_alpha  its rate, rad/s
++9    ads_vane_beta        the beta vane's angle, rad
++10   ads_vane_rate_beta   its rate, rad/s
 ====  ============  ====================================================================
+
+The vane states carry the vane's dynamics (``FilterConfig.ads_vane_frequency_hz``; with 0
+they are idle and a reading is the local angle's, the vane's ringing then white noise).
 
 (``+0`` is :data:`N_CORE` plus the aero-error states; the block is absent by default, so the
 state of a filter without it is unchanged.)
@@ -88,9 +96,12 @@ AERO_NAMES: Final = ("k_x", "k_y", "k_z")
 ATMO_NAMES: Final = ("e_rho",)
 ADS_NAMES: Final = (
     "ads_b_alpha", "ads_k_alpha", "ads_b_beta", "ads_k_beta", "ads_b_pt", "ads_dp", "ads_k_ps",
+    "ads_vane_alpha", "ads_vane_rate_alpha", "ads_vane_beta", "ads_vane_rate_beta",
 )  # fmt: skip
 #: Offsets inside the ADS block.
 A_BA, A_KA, A_BB, A_KB, A_BPT, A_DP, A_KPS = range(7)
+#: The vanes' angle and rate (alpha vane, beta vane: ``A_VANE + 2 s``, ``A_VANE + 2 s + 1``).
+A_VANE: Final = 7
 N_ADS: Final = len(ADS_NAMES)
 N_BASE: Final = len(BASE_NAMES)
 """The 10 states of Eq. 8."""

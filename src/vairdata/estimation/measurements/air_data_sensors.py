@@ -16,6 +16,17 @@ Compiled (``njit``) and allocation-free, like the other measurement units.
   reading ``pt + b`` (bias ``b``, Pa).
 - **Static port**: ``ps = p + k qbar`` (position-error coefficient ``k``), ``qbar = gamma/2 p M^2``.
 
+**Vane dynamics** (``ads_vane_frequency_hz > 0``, the default): a real vane is a lightly
+damped spring-mass, ``theta'' + 2 zeta w_n theta' + w_n^2 theta = w_n^2 angle_local``, whose
+natural frequency follows the aerodynamic spring, ``w_n = 2 pi f sqrt(qbar / qbar_ref)``;
+turbulence rings it (a few tenths of a degree, time-correlated over ``1 / (zeta w_n)``, a
+quarter of a second). Each vane's angle and rate are states (``A_VANE``): :func:`propagate_vanes`
+moves them over a step with the exact transition of the second-order system for the local
+angle held over the step (zero-order hold), driven by the filter's local angle, so their
+covariance with the turbulence and velocity states is carried; the reading is then
+``(1 + k) theta + b``. Without it (0) the reading is the local angle's and the ringing a
+white noise of turbulence-dependent variance.
+
 In the filter the static pressure is the forecast's at the logged altitude times ``1 + dp``
 (state ``ads_dp``: the forecast's and the altimeter's error; the pitot and the port share
 it, so together they measure Mach whatever the forecast's pressure). The pitot and the port
@@ -62,7 +73,7 @@ _G = GAMMA_AIR
 
 #: Columns of ``Memory.ads`` (one row per sensor).
 F_TIME, F_GP, F_GN, F_ZSUM, F_N, F_HIT, F_TB, F_HIST, F_LAG, F_LAGSET, F_USED, F_MACH = range(12)
-F_MM, F_MV, F_PM, F_PV, F_YM, F_YV, F_STUCK, F_SINCE, F_PEND, F_HPOST = range(12, 22)
+F_MM, F_MV, F_PM, F_PV, F_YM, F_YV, F_STUCK, F_SINCE, F_PEND, F_HPOST, F_VINIT = range(12, 23)
 assert (F_USED, F_SINCE) == (ADS_F_USED, ADS_F_SINCE)
 #: The four units in the order of the ADS row (io.variables.ADS_COLUMNS).
 SENSOR_BITS = (1, 2, 4, 8)
@@ -150,6 +161,14 @@ def reading(s: int, x: Any, u: Any, cfg: Any, tas: Any, grad: Any, H: Any) -> fl
     tas_body(x, u, tas)
     a0 = cfg.ads0
     dp = x[a0 + st.A_DP]
+    if s < 2 and cfg.ads_vane_wn > 0.0:  # the vane's own angle (a state): (1 + k) theta + b
+        iv = a0 + st.A_VANE + 2 * s
+        ik, ib = (a0 + st.A_KA, a0 + st.A_BA) if s == 0 else (a0 + st.A_KB, a0 + st.A_BB)
+        theta = x[iv]
+        H[iv], H[ik], H[ib] = 1.0 + x[ik], theta, 1.0
+        grad[0] = grad[1] = grad[2] = 0.0
+        grad[3], grad[4] = theta, 1.0
+        return (1.0 + x[ik]) * theta + x[ib]
     if s == 0:
         h = vane_alpha(tas, u[U_Q], cfg.ads_arm, x[a0 + st.A_KA], x[a0 + st.A_BA], grad)
         H[a0 + st.A_KA], H[a0 + st.A_BA] = grad[3], grad[4]
@@ -166,13 +185,103 @@ def reading(s: int, x: Any, u: Any, cfg: Any, tas: Any, grad: Any, H: Any) -> fl
         h = static_port(tas, u[U_T], u[U_PS] * (1.0 + dp), k, grad)
         H[a0 + st.A_KPS] = grad[3]
         H[a0 + st.A_DP] = (h - u[U_PS] * (1.0 + dp)) / (1.0 + dp) + u[U_PS]
+    _chain(grad, u, H)
+    return h
+
+
+@njit(cache=True, inline="always")
+def _chain(grad: Any, u: Any, H: Any) -> None:
+    """``H`` += ``grad[0:3] dTAS_body/dx`` (the velocity, wind-error and turbulence states)."""
     g0, g1, g2 = grad[0], grad[1], grad[2]
     for j in range(3):
         H[st.V_N + j] = g0 * u[j] + g1 * u[3 + j] + g2 * u[6 + j]
     H[st.DELTA_N] = -H[st.V_N]
     H[st.DELTA_E] = -H[st.V_E]
     H[st.DU], H[st.DV], H[st.DW] = g0, g1, g2
-    return h
+
+
+@njit(cache=True)
+def local_angle(s: int, x: Any, u: Any, cfg: Any, tas: Any, grad: Any, J: Any) -> float:
+    """The local flow angle at vane ``s`` (0 alpha, 1 beta), rad, and its Jacobian row into ``J`` (n,)."""
+    for j in range(x.shape[0]):
+        J[j] = 0.0
+    tas_body(x, u, tas)
+    if s == 0:
+        a = vane_alpha(tas, u[U_Q], cfg.ads_arm, 0.0, 0.0, grad)
+    else:
+        a = vane_beta(tas, u[U_R], cfg.ads_arm, 0.0, 0.0, grad)
+    _chain(grad, u, J)
+    return a
+
+
+@njit(cache=True, inline="always")
+def vane_transition(wn: float, zeta: float, dt: float) -> tuple[float, float, float, float]:
+    """``expm(A dt)`` of ``d = (theta - a, theta')``, ``A = [[0, 1], [-wn^2, -2 zeta wn]]`` (zeta < 1)."""
+    sig = zeta * wn
+    wd = wn * math.sqrt(1.0 - zeta * zeta)
+    e = math.exp(-sig * dt)
+    c, sn = math.cos(wd * dt), math.sin(wd * dt)
+    return e * (c + sig / wd * sn), e * sn / wd, -wn * wn * e * sn / wd, e * (c - sig / wd * sn)
+
+
+@njit(cache=True)
+def propagate_vanes(dt: float, xo: Any, x: Any, u: Any, cfg: Any, F: Any, wk: Any) -> None:
+    """The vane states over ``dt`` from the previous posterior ``xo`` into ``x``, and their rows of ``F``.
+
+    The local angle ``a`` of ``xo`` held over the step (as a vane sees the flow of the start
+    sample): ``theta_1 = a + p11 (theta - a) + p12 theta'``, ``theta'_1 = p21 (theta - a) +
+    p22 theta'``; ``w_n`` from the filter's dynamic pressure (its dependence on the state not
+    differentiated, like the Dryden time constants)."""
+    a0 = cfg.ads0
+    tas_body(xo, u, wk.uvw)
+    qbar = u[U_RHO] * (wk.uvw[0] ** 2 + wk.uvw[1] ** 2 + wk.uvw[2] ** 2)
+    wn = cfg.ads_vane_wn * math.sqrt(max(qbar, 0.0) / cfg.ads_vane_wn_qbar)
+    if wn * dt < 1e-6:  # no aerodynamic spring: the vane keeps its angle and rate
+        wn = 1e-6 / dt
+    p11, p12, p21, p22 = vane_transition(wn, cfg.ads_vane_zeta, dt)
+    J = wk.Hm[0]
+    n = xo.shape[0]
+    for s in range(2):
+        iv = a0 + st.A_VANE + 2 * s
+        a = local_angle(s, xo, u, cfg, wk.uvw, wk.ads_grad, J)
+        d, r = xo[iv] - a, xo[iv + 1]
+        x[iv] = a + p11 * d + p12 * r
+        x[iv + 1] = p21 * d + p22 * r
+        for j in range(n):
+            if J[j] != 0.0:
+                F[iv, j] = (1.0 - p11) * J[j]
+                F[iv + 1, j] = -p21 * J[j]
+        F[iv, iv], F[iv, iv + 1] = p11, p12
+        F[iv + 1, iv], F[iv + 1, iv + 1] = p21, p22
+
+
+@njit(cache=True)
+def _init_vanes(x: Any, P: Any, u: Any, cfg: Any, mem: Any, wk: Any) -> None:
+    """At the first sample: each vane's angle the local angle plus an independent offset of
+    1-sigma ``ads_vane_initial_sigma`` (``P`` of ``theta = a(x) + e``), at rest."""
+    a0 = cfg.ads0
+    n = x.shape[0]
+    J = wk.Hm[0]
+    for s in range(2):
+        if mem.ads[s, F_VINIT] != 0.0:
+            continue
+        mem.ads[s, F_VINIT] = 1.0
+        iv = a0 + st.A_VANE + 2 * s
+        x[iv] = local_angle(s, x, u, cfg, wk.uvw, wk.ads_grad, J)
+        x[iv + 1] = 0.0
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                if J[k] != 0.0:
+                    acc += J[k] * P[k, j]
+            P[iv, j] = acc
+        var = cfg.ads_vane_sigma0**2
+        for k in range(n):
+            var += J[k] * P[iv, k]
+        for j in range(n):
+            P[j, iv] = P[iv, j]
+            P[iv + 1, j] = P[j, iv + 1] = 0.0
+        P[iv, iv] = var
 
 
 @njit(cache=True, inline="always")
@@ -190,6 +299,8 @@ def fuse(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, wk: Any) -> None
     if cfg.n_ads == 0:
         return
     a0 = cfg.ads0
+    if cfg.ads_vane_wn > 0.0 and mem.ads[0, F_VINIT] == 0.0:
+        _init_vanes(x, P, u, cfg, mem, wk)
     tas_body(x, u, wk.uvw)
     mach = math.sqrt(wk.uvw[0] ** 2 + wk.uvw[1] ** 2 + wk.uvw[2] ** 2) / u[U_A]
     d_mach = abs(mach - mem.ads[3, F_MACH]) if mem.ads[3, F_MACH] > 0.0 else 0.0
@@ -236,7 +347,8 @@ def fuse(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, wk: Any) -> None
         wk.y[0] = y
         wk.rows[0] = 0
         wk.R[0, 0] = cfg.ads_sigma[s] ** 2
-        if s < 2:  # the vane rings in turbulence, more at low qbar (its natural frequency falls)
+        if s < 2 and cfg.ads_vane_wn == 0.0:  # no vane dynamics: the ringing in turbulence as noise,
+            # more at low qbar (the natural frequency falls); with them it is the vane states'
             ring = cfg.ads_vane_turb * u[U_TURB] / math.sqrt(max(qbar / u[U_RHO], 1.0))
             wk.R[0, 0] = (wk.R[0, 0] + ring * ring) * (1.0 + cfg.ads_vane_qref / qbar)
         mem.innovation[6 + s] = y
