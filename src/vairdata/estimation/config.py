@@ -278,9 +278,10 @@ class FilterConfig:
         static pressure, static-port position error (fraction of qbar). Near zero sideslip the
         beta scale is unobservable and trades with the side-force scale: with a wide prior
         (0.02) and the side force estimated, dtft1 learnt a beta scale of 0.28 with a
-        side-force error of 0.25 (beta 0.2 deg off); so the side force stays a consider state
-        (``ads_aero_error_mode``) and the scale prior is the installation's (0.01; 0: not
-        estimated).
+        side-force error of 0.25 (beta 0.2 deg off) without the vane dynamics; so the scale
+        prior is the installation's (0.01; 0: not estimated). With it and the vane dynamics
+        the side force is learnt while the ADS is fused (``ads_aero_error_mode``; as a
+        consider state the side-force error was read as a beta-vane scale error of 2-5 %).
     ads_vane_bias_rw, ads_pressure_rel_rw
         Random walks (per sqrt(s)) of the vane biases and of the static-pressure error.
     ads_position_error_rw
@@ -312,8 +313,8 @@ class FilterConfig:
         predicted angles; measured on dtft1/dtft2, seeds 6-15: without it the alpha vane was
         named first in half of the drain-closed blockages).
     ads_aero_error_mode
-        ``aero_error_mode`` while the alpha vane and the pitot are both fused (the lift and
-        drag errors are observable); after either fails the filter reverts to
+        ``aero_error_mode`` while the alpha vane and the pitot are both fused (the drag, side
+        and lift errors are observable); after either fails the filter reverts to
         ``aero_error_mode`` and carries on as the pure VAD with what it learnt.
     """
 
@@ -394,7 +395,7 @@ class FilterConfig:
     ads_stuck_persist: int = 1
     ads_stuck_min_motion_pa: float = 30.0
     ads_isolation_s: float = 1.0
-    ads_aero_error_mode: str = "estimate,consider,estimate"
+    ads_aero_error_mode: str = "estimate,estimate,estimate"
     aero_error_induced_drag_scaled: bool = False
 
     def __post_init__(self) -> None:
