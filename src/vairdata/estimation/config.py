@@ -311,7 +311,10 @@ class FilterConfig:
         A vane's exclusion stays provisional this long: if the pitot alarms meanwhile, the
         vane is re-admitted (a blocked pitot drags the filter's airspeed and with it the
         predicted angles; measured on dtft1/dtft2, seeds 6-15: without it the alpha vane was
-        named first in half of the drain-closed blockages).
+        named first in half of the drain-closed blockages). With the vane dynamics as states
+        a vane is tighter and alarms first in most drain-closed blockages (the frozen pitot
+        drags the airspeed, and through the lift the angle of attack), 1.3-9 s before the
+        pitot is found (dtft1/dtft2, seeds 1-5); 10 s (1 s before) covers that.
     ads_aero_error_mode
         ``aero_error_mode`` while the alpha vane and the pitot are both fused (the drag, side
         and lift errors are observable); after either fails the filter reverts to
@@ -394,7 +397,7 @@ class FilterConfig:
     ads_stuck_min_motion: float = math.radians(0.1)
     ads_stuck_persist: int = 1
     ads_stuck_min_motion_pa: float = 30.0
-    ads_isolation_s: float = 1.0
+    ads_isolation_s: float = 10.0
     ads_aero_error_mode: str = "estimate,estimate,estimate"
     aero_error_induced_drag_scaled: bool = False
 
