@@ -17,6 +17,7 @@ and the pure algebra of :mod:`vairdata.aero.calibration`.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -37,11 +38,18 @@ from vairdata.estimation.config import FilterConfig
 #: * ``jacobian_lowpass_s = 0``: with the default low-pass of the force Jacobian (0.2 s) the
 #:   lift learnt without the ADS was biased by +1.7 % on six flights with an exact ADB (all
 #:   six positive, the same on every flight, so it does not average out over a campaign);
-#:   without it +0.15 %.
+#:   without it +0.15 %;
+#: * the vanes' ringing as noise (``ads_vane_frequency_hz = 0``, vane sigma 0.3 deg), the
+#:   model these figures were measured with: with the vane states (the filter's default
+#:   since 22 Dec 2026) the lift learnt from one dtft1 flight with ADS was overconfident
+#:   (trial seeds 31-80: error RMS 0.58 %, 1-sigma median 0.37 %, error/sigma RMS 1.54, 86 %
+#:   within 2 sigma, against 0.53 %, 0.46 %, 1.04, 96 %; docs/notes/2026-12-22-ads-fuse-2.md).
 CALIBRATION_SETTINGS: dict[str, Any] = {
     "aero_error_mode": "estimate,consider,estimate",
     "ads_aero_error_mode": "estimate,consider,estimate",
     "jacobian_lowpass_s": 0.0,
+    "ads_vane_frequency_hz": 0.0,
+    "ads_vane_sigma": math.radians(0.3),
 }
 STATES = ("k_x", "k_y", "k_z")
 

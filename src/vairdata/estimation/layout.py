@@ -165,7 +165,8 @@ def settings_from_config(config: Any, wind_sigma: Any, wind_scale_m: Any) -> Set
         ads_rw[st.A_BA] = ads_rw[st.A_BB] = config.ads_vane_bias_rw
         ads_rw[st.A_DP] = config.ads_pressure_rel_rw
         ads_rw[st.A_KPS] = config.ads_position_error_rw
-        ads_rw[st.A_VANE + 1] = ads_rw[st.A_VANE + 3] = config.ads_vane_rate_noise
+        if config.ads_vane_frequency_hz > 0:  # (else the vane states are idle)
+            ads_rw[st.A_VANE + 1] = ads_rw[st.A_VANE + 3] = config.ads_vane_rate_noise
     vane = config.ads_vane_sigma
     ads_sigma = np.array([vane, vane, config.ads_pitot_sigma_pa, config.ads_static_sigma_pa], dtype=float)
     return Settings(
