@@ -261,8 +261,8 @@ class FilterConfig:
         (with its turbulence states), so the time-correlated ringing is predicted, not noise.
         0: no dynamics (a reading is the local angle's, the ringing white noise).
     ads_vane_initial_sigma
-        1-sigma of a vane's angle about the local flow angle at the first sample, rad (the
-        vanes rest against their stops before release).
+        1-sigma of a vane's angle about the local flow angle at the first sample, rad (before
+        release a vane rests at an angle of its own).
     ads_vane_rate_noise
         Random walk of the vane rate, rad/s per sqrt(s): what the modelled dynamics miss (the
         filter's dynamic pressure and so ``w_n``, the turbulence finer than the Dryden states).
