@@ -5,6 +5,7 @@ layout with and without the ADS block, and the fault tests on a synthetic stream
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -64,6 +65,18 @@ def _tas(x: np.ndarray, u: np.ndarray) -> np.ndarray:
     return C_bn @ air + x[st.DU : st.DU + 3]
 
 
+def _central_differences(f: Callable[[np.ndarray], float], x: np.ndarray) -> np.ndarray:
+    """d f / d x by central differences, a step of 1e-6 relative (at least 1e-6) per state."""
+    fd = np.empty(x.size)
+    for j in range(x.size):
+        step = 1e-6 * max(1.0, abs(x[j]))
+        up, dn = x.copy(), x.copy()
+        up[j] += step
+        dn[j] -= step
+        fd[j] = (f(up) - f(dn)) / (2 * step)
+    return fd
+
+
 def _h(s: int, x: np.ndarray, u: np.ndarray, cfg: object) -> tuple[float, np.ndarray]:
     H = np.zeros(x.size)
     h = ads.reading(s, x, u, cfg, np.zeros(3), np.zeros(5), H)
@@ -96,13 +109,7 @@ def test_jacobian_rows_match_finite_differences_of_h(sensor: int, seed: int) -> 
     if seed == 1:  # supersonic: the Rayleigh branch of the pitot
         x[st.VEL] = [330.0, 60.0, 60.0]
     _, H = _h(sensor, x, u, cfg)
-    fd = np.empty(x.size)
-    for j in range(x.size):
-        step = 1e-6 * max(1.0, abs(x[j]))
-        up, dn = x.copy(), x.copy()
-        up[j] += step
-        dn[j] -= step
-        fd[j] = (_h(sensor, up, u, cfg)[0] - _h(sensor, dn, u, cfg)[0]) / (2 * step)
+    fd = _central_differences(lambda z: _h(sensor, z, u, cfg)[0], x)
     scale = np.max(np.abs(fd))
     np.testing.assert_allclose(H, fd, atol=1e-7 * scale, rtol=1e-6)
     # only the airspeed states and the sensor's own error states enter
@@ -245,14 +252,7 @@ def test_vane_transition_rows_match_finite_differences() -> None:
         x[iv + 2 * s + 1] = 0.01
     _, F = _propagated(x, u, cfg, 0.01)
     for row in range(iv, iv + 4):
-        fd = np.empty(x.size)
-        for j in range(x.size):
-            step = 1e-6 * max(1.0, abs(x[j]))
-            up, dn = x.copy(), x.copy()
-            up[j] += step
-            dn[j] -= step
-            hi, lo = _propagated(up, u, cfg, 0.01)[0][row], _propagated(dn, u, cfg, 0.01)[0][row]
-            fd[j] = (hi - lo) / (2 * step)
+        fd = _central_differences(lambda z, row=row: _propagated(z, u, cfg, 0.01)[0][row], x)
         np.testing.assert_allclose(F[row], fd, atol=1e-3 * np.max(np.abs(fd)), rtol=0)
         assert F[row, iv if row < iv + 2 else iv + 2] != 0.0
 
