@@ -306,7 +306,15 @@ class FilterConfig:
         than ``ads_stuck_ratio`` times its innovation while its predicted reading moves (the
         prediction's moving standard deviation above ``ads_stuck_min_motion``, rad, for a vane,
         ``ads_stuck_min_motion_pa`` for the pitot) on ``ads_stuck_persist`` blocks in a row is
-        stuck (a seized vane, a pitot blocked with its drain closed).
+        stuck (a seized vane, a pitot blocked with its drain closed). With the vane states the
+        vane's innovation here is its reading less the local flow angle's (the vane state
+        follows a stuck reading).
+    ads_flat_noise_ratio
+        The pitot's flatness test: a reading whose last five block means vary less than this
+        times a block mean's noise variance (``ads_pitot_sigma_pa^2 / n``) while the static
+        pressure changed by more than ``ads_stuck_min_motion_pa`` of the reading is frozen (a
+        pitot blocked with its drain closed, which the filter follows through its turbulence
+        states).
     ads_isolation_s
         A vane's exclusion stays provisional this long: if the pitot alarms meanwhile, the
         vane is re-admitted (a blocked pitot drags the filter's airspeed and with it the
@@ -397,6 +405,7 @@ class FilterConfig:
     ads_stuck_min_motion: float = math.radians(0.1)
     ads_stuck_persist: int = 1
     ads_stuck_min_motion_pa: float = 30.0
+    ads_flat_noise_ratio: float = 2.0
     ads_isolation_s: float = 10.0
     ads_aero_error_mode: str = "estimate,estimate,estimate"
     aero_error_induced_drag_scaled: bool = False

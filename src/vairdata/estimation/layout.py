@@ -117,8 +117,9 @@ class Settings(NamedTuple):
     ads_lag: float  # pneumatic lag of the pitot and static port, s
     ads_qbar_min: float  # Pa
     ads_gate: float  # per-sample chi-square gate, 1 dof
-    ads_fdi: FloatArray  # (11,) warm-up s, block s, CUSUM k, CUSUM h, persist n, persist window,
-    # stuck window s, stuck ratio, stuck least motion (rad), stuck persistence (blocks), (Pa)
+    ads_fdi: FloatArray  # (12,) warm-up s, block s, CUSUM k, CUSUM h, persist n, persist window,
+    # stuck window s, stuck ratio, stuck least motion (rad), stuck persistence (blocks), (Pa),
+    # the pitot's flatness ratio
     ads_gain_weight: FloatArray  # (3,) gain shares of k_x, k_y, k_z while the alpha vane and pitot are fused
     ads_weighted: int  # bit mask of ads_gain_weight < 1
     ads_vane_qref: float  # Pa: a vane's variance grows as 1 + ads_vane_qref / qbar
@@ -147,7 +148,7 @@ def _ads_fdi(config: Any) -> FloatArray:
     """``Settings.ads_fdi`` of a configuration."""
     names = (
         "warmup_s", "block_s", "cusum_k", "cusum_h", "persist_n", "persist_window", "stuck_window_s",
-        "stuck_ratio", "stuck_min_motion", "stuck_persist", "stuck_min_motion_pa",
+        "stuck_ratio", "stuck_min_motion", "stuck_persist", "stuck_min_motion_pa", "flat_noise_ratio",
     )  # fmt: skip
     return np.array([getattr(config, f"ads_{n}") for n in names], dtype=float)
 
@@ -239,7 +240,7 @@ class Memory(NamedTuple):
 
 
 M_CACHE, M_LP_SET, M_QUALITY = 0, 1, 2
-ADS_MEM = 23
+ADS_MEM = 36
 """Columns of ``Memory.ads`` (:mod:`vairdata.estimation.measurements.air_data_sensors`)."""
 ADS_F_TIME, ADS_F_USED, ADS_F_SINCE = 0, 10, 19
 """``Memory.ads`` columns the update reads: s fused; fused at least once; s since the last fused reading."""

@@ -64,7 +64,18 @@ from numba import njit
 from vairdata.constants import GAMMA_AIR, R_AIR
 from vairdata.estimation import state as st
 from vairdata.estimation.jitcall import call
-from vairdata.estimation.layout import ADS_F_SINCE, ADS_F_USED, U_A, U_PS, U_Q, U_R, U_RHO, U_T, U_TURB
+from vairdata.estimation.layout import (
+    ADS_F_SINCE,
+    ADS_F_USED,
+    ADS_MEM,
+    U_A,
+    U_PS,
+    U_Q,
+    U_R,
+    U_RHO,
+    U_T,
+    U_TURB,
+)
 from vairdata.estimation.layout import int64 as _int64
 from vairdata.estimation.measurements.specific_force import tas_body
 from vairdata.estimation.update import apply_group
@@ -74,6 +85,12 @@ _G = GAMMA_AIR
 #: Columns of ``Memory.ads`` (one row per sensor).
 F_TIME, F_GP, F_GN, F_ZSUM, F_N, F_HIT, F_TB, F_HIST, F_LAG, F_LAGSET, F_USED, F_MACH = range(12)
 F_MM, F_MV, F_PM, F_PV, F_YM, F_YV, F_STUCK, F_SINCE, F_PEND, F_HPOST, F_VINIT = range(12, 23)
+#: The pitot's flatness test: this block's sums of the reading and of ``ln p``, the blocks kept,
+#: then the last ``FLAT_BLOCKS`` block means of each (newest first).
+F_RSUM, F_LSUM, F_NFLAT = range(23, 26)
+FLAT_BLOCKS = 5
+F_RB, F_LB = 26, 26 + FLAT_BLOCKS
+assert F_LB + FLAT_BLOCKS == ADS_MEM
 assert (F_USED, F_SINCE) == (ADS_F_USED, ADS_F_SINCE)
 #: The four units in the order of the ADS row (io.variables.ADS_COLUMNS).
 SENSOR_BITS = (1, 2, 4, 8)
@@ -294,6 +311,43 @@ def _popcount(v: int) -> int:
 
 
 @njit(cache=True)
+def _pitot_flat(ms: Any, cfg: Any) -> bool:
+    """The pitot's flatness test at the end of a block (``ms``: its row of ``Memory.ads``).
+
+    A pitot blocked with its drain closed reads its trapped pressure: constant, plus the
+    transducer's noise. A healthy one cannot stay that still while the static pressure around
+    it changes (a descent), unless the Mach number falls at just the rate that cancels it
+    (``d ln F(M) = -d ln p``), and not for a second. Flat: the last ``FLAT_BLOCKS`` block means of
+    the reading vary less than ``ads_flat_noise_ratio`` times a block mean's noise variance
+    (``ads_pitot_sigma_pa^2 / n``), while ``ln p`` (the forecast's static pressure at the logged
+    altitude, which no ADS sensor moves) changed over them by more than
+    ``ads_stuck_min_motion_pa`` of the reading. The filter follows such a pitot through its
+    turbulence states (a drag insensitive to speed near the best glide gives no witness), so
+    its innovations stay small: this test watches the reading itself."""
+    n = ms[F_N]
+    mean_r, mean_l = ms[F_RSUM] / n, ms[F_LSUM] / n
+    ms[F_RSUM] = 0.0
+    ms[F_LSUM] = 0.0
+    for j in range(FLAT_BLOCKS - 1, 0, -1):
+        ms[F_RB + j] = ms[F_RB + j - 1]
+        ms[F_LB + j] = ms[F_LB + j - 1]
+    ms[F_RB], ms[F_LB] = mean_r, mean_l
+    ms[F_NFLAT] = min(ms[F_NFLAT] + 1.0, float(FLAT_BLOCKS))
+    if ms[F_NFLAT] < FLAT_BLOCKS:
+        return False
+    m = 0.0
+    for j in range(FLAT_BLOCKS):
+        m += ms[F_RB + j]
+    m /= FLAT_BLOCKS
+    v = 0.0
+    for j in range(FLAT_BLOCKS):
+        v += (ms[F_RB + j] - m) ** 2
+    v /= FLAT_BLOCKS - 1
+    motion = abs(ms[F_LB] - ms[F_LB + FLAT_BLOCKS - 1]) * abs(m)
+    return motion > cfg.ads_fdi[10] and v < cfg.ads_fdi[11] * cfg.ads_sigma[2] ** 2 / n
+
+
+@njit(cache=True)
 def fuse(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, wk: Any) -> None:
     """The four ADS units of one sample (readings in ``wk.ads_row``, NaN: none) and their fault tests."""
     if cfg.n_ads == 0:
@@ -326,7 +380,12 @@ def fuse(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, wk: Any) -> None
         if not (qbar >= cfg.ads_qbar_min) or V2 < cfg.tas_min**2:  # (NaN too)
             ms[F_LAGSET] = 0.0
             continue
+        pred = 0.0
+        if s < 2 and cfg.ads_vane_wn > 0.0:  # the stuck test's prediction: the flow's local angle
+            pred = local_angle(s, x, u, cfg, wk.uvw, wk.ads_grad, wk.Hm[0])
         h = reading(s, x, u, cfg, wk.uvw, wk.ads_grad, wk.Hm[0])
+        if s < 2 and cfg.ads_vane_wn == 0.0:
+            pred = wk.ads_grad[3]
         lagged = s >= 2 and cfg.ads_lag > 0.0
         if lagged:
             # The lag's offset c = lagged - unlagged reading: c' = -c / tau - dh/dt, driven by the
@@ -354,10 +413,18 @@ def fuse(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, wk: Any) -> None
         mem.innovation[6 + s] = y
         if s < 3:  # the stuck test's moving means and variances: reading, prediction, innovation
             # (the prediction without the sensor's own error states: the vane's local angle, the
-            # pitot's total pressure less its bias; their convergence is not motion)
-            pred = wk.ads_grad[3] if s < 2 else h - x[a0 + st.A_BPT]
+            # pitot's total pressure less its bias; their convergence is not motion). With the vane
+            # states the vane's innovation no longer carries the flow's motion (the vane state
+            # follows its reading): the test's innovation is then the reading less the local
+            # angle's, as without them.
+            if s < 2:
+                ik, ib = (a0 + st.A_KA, a0 + st.A_BA) if s == 0 else (a0 + st.A_KB, a0 + st.A_BB)
+                y_flow = meas - (1.0 + x[ik]) * pred - x[ib]
+            else:
+                pred = h - x[a0 + st.A_BPT]
+                y_flow = y
             a = min(1.0, dt / cfg.ads_fdi[6])
-            for c, val in ((F_MM, meas), (F_PM, pred), (F_YM, y)):
+            for c, val in ((F_MM, meas), (F_PM, pred), (F_YM, y_flow)):
                 if ms[F_USED] == 0.0:
                     ms[c] = val
                 d = val - ms[c]
@@ -375,6 +442,9 @@ def fuse(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, wk: Any) -> None
         z = y / math.sqrt(wk.S[0, 0])
         ms[F_ZSUM] += z
         ms[F_N] += 1.0
+        if s == 2:
+            ms[F_RSUM] += meas
+            ms[F_LSUM] += math.log(u[U_PS])
         if z * z > cfg.ads_gate:
             ms[F_HIT] += 1.0
         ms[F_TB] += dt
@@ -394,6 +464,8 @@ def fuse(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, wk: Any) -> None
             else:
                 ms[F_STUCK] = 0.0
             stuck = ms[F_STUCK] >= cfg.ads_fdi[9]
+        if s == 2:
+            stuck = stuck or _pitot_flat(ms, cfg)
         ms[F_ZSUM] = 0.0
         ms[F_N] = 0.0
         ms[F_HIT] = 0.0
