@@ -380,12 +380,12 @@ def fuse(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, wk: Any) -> None
         if not (qbar >= cfg.ads_qbar_min) or V2 < cfg.tas_min**2:  # (NaN too)
             ms[F_LAGSET] = 0.0
             continue
-        pred = 0.0
-        if s < 2 and cfg.ads_vane_wn > 0.0:  # the stuck test's prediction: the flow's local angle
-            pred = local_angle(s, x, u, cfg, wk.uvw, wk.ads_grad, wk.Hm[0])
+        pred = 0.0  # a vane's stuck-test prediction: the flow's local angle (of wk.uvw, just set)
+        if s == 0:
+            pred = vane_alpha(wk.uvw, u[U_Q], cfg.ads_arm, 0.0, 0.0, wk.ads_grad)
+        elif s == 1:
+            pred = vane_beta(wk.uvw, u[U_R], cfg.ads_arm, 0.0, 0.0, wk.ads_grad)
         h = reading(s, x, u, cfg, wk.uvw, wk.ads_grad, wk.Hm[0])
-        if s < 2 and cfg.ads_vane_wn == 0.0:
-            pred = wk.ads_grad[3]
         lagged = s >= 2 and cfg.ads_lag > 0.0
         if lagged:
             # The lag's offset c = lagged - unlagged reading: c' = -c / tau - dh/dt, driven by the
@@ -413,10 +413,10 @@ def fuse(dt: float, u: Any, x: Any, P: Any, cfg: Any, mem: Any, wk: Any) -> None
         mem.innovation[6 + s] = y
         if s < 3:  # the stuck test's moving means and variances: reading, prediction, innovation
             # (the prediction without the sensor's own error states: the vane's local angle, the
-            # pitot's total pressure less its bias; their convergence is not motion). With the vane
-            # states the vane's innovation no longer carries the flow's motion (the vane state
-            # follows its reading): the test's innovation is then the reading less the local
-            # angle's, as without them.
+            # pitot's total pressure less its bias; their convergence is not motion). A vane's
+            # test innovation is its reading less the local angle's (without the vane states its
+            # innovation; with them the vane state follows a stuck reading, so the vane's own
+            # innovation no longer carries the flow's motion).
             if s < 2:
                 ik, ib = (a0 + st.A_KA, a0 + st.A_BA) if s == 0 else (a0 + st.A_KB, a0 + st.A_BB)
                 y_flow = meas - (1.0 + x[ik]) * pred - x[ib]
